@@ -1,0 +1,48 @@
+# Set-up is idempotent: each stamp is rebuilt only when its inputs change.
+#   make run    set up, then run the paper's case study through the ROS graph
+#   make test   set up, then run the test suite
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+OUT    ?= results
+
+DEPS_STAMP := $(VENV)/.stamp-deps
+MSG_STAMP  := $(VENV)/.stamp-msg
+PKG_STAMP  := $(VENV)/.stamp-pkg
+
+.PHONY: setup run test bench clean
+
+setup: $(PKG_STAMP)
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(DEPS_STAMP): requirements.txt constraints.txt | $(PY)
+	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
+	touch $@
+
+# msg_schemas: plain cmake against the ROS wheels, installed into the venv.
+$(MSG_STAMP): $(DEPS_STAMP) msg_schemas/CMakeLists.txt msg_schemas/package.xml $(wildcard msg_schemas/msg/*.msg msg_schemas/srv/*.srv)
+	rm -rf build/msg_schemas
+	mkdir -p build && cmake -S msg_schemas -B build/msg_schemas -DBUILD_TESTING=OFF \
+	  -DCMAKE_PREFIX_PATH=$(CURDIR)/$(VENV) -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(VENV) \
+	  -DPython3_EXECUTABLE=$(CURDIR)/$(PY) > build/msg_schemas.log 2>&1 || (cat build/msg_schemas.log; exit 1)
+	cmake --build build/msg_schemas -j2 >> build/msg_schemas.log 2>&1 || (tail -50 build/msg_schemas.log; exit 1)
+	cmake --install build/msg_schemas >> build/msg_schemas.log 2>&1 || (tail -50 build/msg_schemas.log; exit 1)
+	touch $@
+
+$(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	touch $@
+
+run: setup
+	$(VENV)/bin/wfc paper --out $(OUT)
+
+test: setup
+	$(PY) -m pytest -q test
+
+bench: setup
+	$(PY) bench/bench_sim.py
+
+clean:
+	rm -rf build $(VENV)

@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import setup
+
+package_name = "wfc_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=["wfc_ros", "sim_nodes"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="wfc_ros developers",
+    maintainer_email="wfc@example.com",
+    description="Data-driven MPC for DFIG wind farm primary frequency regulation on ROS 2",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "wfc = wfc_ros.cli:main",
+            "grid_node = sim_nodes.grid_node:main",
+            "turbine_group_node = sim_nodes.turbine_group_node:main",
+        ],
+    },
+)

@@ -1,0 +1,295 @@
+"""Electromechanical DFIG model of section II of the paper, vectorised over units.
+
+A *unit* is one DFIG or an aggregated group of identical DFIGs; every quantity is per unit
+of one unit's rating, so the equations are the same for both. Sources of the numbers:
+Miller, Price, Sanchez-Gasca, "Dynamic modeling of GE 1.5 and 3.6 wind turbine-generators",
+GE report 2003 (via ../shared/model-data.md).
+
+State per unit: rotor speed omega_r, generator speed omega_g, shaft twist delta (eqs. 3-5),
+electrical power p_e (eq. 8 with converter lag and rate limit), pitch angle theta and the
+pitch controller's integral (Fig. 3).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from wfc_ros.params import Param
+
+# GE 1.5 MW power coefficient cp(lambda, theta) = sum_ij a_ij theta^i lambda^j,
+# valid for lambda in [3, 15], theta in degrees (GE report, table in model-data.md).
+CP_ALPHA = np.array([
+    [-4.1909e-1, 2.1808e-1, -1.2406e-2, -1.3365e-4, 1.1524e-5],
+    [-6.7606e-2, 6.0405e-2, -1.3934e-2, 1.0683e-3, -2.3895e-5],
+    [1.5727e-2, -1.0996e-2, 2.1495e-3, -1.4855e-4, 2.7937e-6],
+    [-8.6018e-4, 5.7051e-4, -1.0479e-4, 5.9924e-6, -8.9194e-8],
+    [1.4787e-5, -9.4839e-6, 1.6167e-6, -7.1535e-8, 4.9686e-10],
+])
+LAMBDA_MIN, LAMBDA_MAX = 3.0, 15.0
+
+DFIG_PARAMS = (
+    Param("h_turbine_s", 4.33, "s", "turbine (rotor) inertia constant H_R, eq. 3", "GE 2003", lo=0.1, lo_open=True),
+    Param("h_generator_s", 0.62, "s", "generator inertia constant H_G, eq. 4", "GE 2003", lo=0.01, lo_open=True),
+    Param("k_shaft_pu_per_rad", 1.11, "pu/rad", "shaft stiffness K_s", "GE 2003", lo=0.0, lo_open=True),
+    Param("d_shaft_pu", 1.5, "pu", "shaft damping on omega_r - omega_g", "GE 2003", lo=0.0),
+    Param("omega_base_rad_per_s", 2 * math.pi * 60 / 3, "rad/s", "base electrical speed in the twist equation (eq. 5)", "GE 2003", lo=0.0, lo_open=True),
+    Param("tip_speed_coeff", 56.6, "m/s per pu", "lambda = coeff * omega_r / v (eq. 2, per-unit form)", "GE 2003", lo=0.0, lo_open=True),
+    Param("aero_power_coeff", 0.00159, "pu s^3/m^3", "P_m = coeff * cp * v^3 (eq. 1): 0.5 rho A / 1.5 MW", "model-data.md, derived", lo=0.0, lo_open=True),
+    Param("omega_rated_pu", 1.2, "pu", "rated rotor speed; pitch speed reference", "GE 2003", lo=0.5, hi=2.0),
+    Param("omega_min_pu", 0.7, "pu", "below this speed a unit gives no support beyond MPPT (30 % slip)", "DFIG slip range; our choice", lo=0.3, hi=1.2),
+    Param("omega_max_pu", 1.3, "pu", "rotor speed limit used by controllers", "DFIG slip range; our choice", lo=1.0, hi=2.0),
+    Param("p_min_pu", 0.1, "pu", "lowest power order", "GE 2003 torque loop limits", lo=0.0, hi=1.0),
+    Param("p_max_pu", 1.12, "pu", "highest power order", "GE 2003 torque loop limits", lo=0.5, hi=1.5),
+    Param("p_rate_pu_per_s", 0.45, "pu/s", "power order rate limit", "GE 2003", lo=0.0, lo_open=True),
+    Param("t_power_s", 0.05, "s", "converter power lag (P_e follows P_ref, eq. 8)", "GE 2003", lo=0.001),
+    Param("pitch_kp_deg_per_pu", 150.0, "deg/pu", "pitch speed-error proportional gain Kpp", "GE 2003", lo=0.0),
+    Param("pitch_ki_deg_per_pu_s", 25.0, "deg/(pu s)", "pitch speed-error integral gain Kip", "GE 2003", lo=0.0),
+    Param("pitch_kpc_deg_per_pu", 3.0, "deg/pu", "pitch compensation proportional gain Kpc on P_ord - 1", "GE 2003", lo=0.0),
+    Param("pitch_kic_deg_per_pu_s", 30.0, "deg/(pu s)", "pitch compensation integral gain Kic", "GE 2003", lo=0.0),
+    Param("pitch_lag_s", 0.3, "s", "pitch actuator time constant Tp (Fig. 3)", "GE 2003", lo=0.01),
+    Param("pitch_rate_deg_per_s", 10.0, "deg/s", "pitch rate limit", "GE 2003", lo=0.1),
+    Param("pitch_max_deg", 27.0, "deg", "pitch angle upper limit", "GE 2003", lo=1.0, hi=90.0),
+    Param("substep_s", 0.01, "s", "integration sub-step inside a control step (torsional mode ~1.8 Hz)", "our choice, see test_dfig", lo=1e-4, hi=0.05),
+)
+
+
+@dataclass(frozen=True)
+class DfigParams:
+    h_turbine_s: float = 4.33
+    h_generator_s: float = 0.62
+    k_shaft_pu_per_rad: float = 1.11
+    d_shaft_pu: float = 1.5
+    omega_base_rad_per_s: float = 2 * math.pi * 60 / 3
+    tip_speed_coeff: float = 56.6
+    aero_power_coeff: float = 0.00159
+    omega_rated_pu: float = 1.2
+    omega_min_pu: float = 0.7
+    omega_max_pu: float = 1.3
+    p_min_pu: float = 0.1
+    p_max_pu: float = 1.12
+    p_rate_pu_per_s: float = 0.45
+    t_power_s: float = 0.05
+    pitch_kp_deg_per_pu: float = 150.0
+    pitch_ki_deg_per_pu_s: float = 25.0
+    pitch_kpc_deg_per_pu: float = 3.0
+    pitch_kic_deg_per_pu_s: float = 30.0
+    pitch_lag_s: float = 0.3
+    pitch_rate_deg_per_s: float = 10.0
+    pitch_max_deg: float = 27.0
+    substep_s: float = 0.01
+
+    @classmethod
+    def from_params(cls, values: dict) -> "DfigParams":
+        return cls(**{p.name: values[p.name] for p in DFIG_PARAMS if p.name in values})
+
+
+def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
+    """GE cp(lambda, theta), lambda clipped to the fit's range [3, 15], cp >= 0."""
+    lam = np.clip(lam, LAMBDA_MIN, LAMBDA_MAX)
+    a = CP_ALPHA
+
+    def row(i):
+        return (((a[i, 4] * lam + a[i, 3]) * lam + a[i, 2]) * lam + a[i, 1]) * lam + a[i, 0]
+
+    if not theta_deg.any():  # below rated: theta = 0, only the i = 0 row contributes
+        cp = row(0)
+    else:
+        th = theta_deg
+        cp = (((row(4) * th + row(3)) * th + row(2)) * th + row(1)) * th + row(0)
+    return np.maximum(cp, 0.0)
+
+
+# MPPT characteristic. The GE torque controller tracks omega_ref(P) = -0.67 P^2 + 1.42 P + 0.51
+# (P < 0.75). We use its inverse as the static power order P_MPPT(omega) up to omega = 1.17 pu,
+# and a straight speed-regulation ramp from there to 1 pu at the rated 1.2 pu, which is
+# where the GE PI loop settles between 0.69 and 1 pu. Our choice, documented in the README.
+_MPPT_A, _MPPT_B, _MPPT_C = -0.67, 1.42, 0.51
+MPPT_KNEE_OMEGA_PU = 1.17
+
+
+def _ge_inverse(omega):
+    disc = _MPPT_B * _MPPT_B + 4.0 * _MPPT_A * (omega - _MPPT_C)
+    return (-_MPPT_B + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * _MPPT_A)
+
+
+MPPT_KNEE_P_PU = float(_ge_inverse(MPPT_KNEE_OMEGA_PU))
+
+
+def p_mppt_pu(omega_r_pu: np.ndarray, omega_rated_pu: float = 1.2) -> np.ndarray:
+    """Local MPPT power order [pu] at rotor speed omega_r [pu]."""
+    w = np.asarray(omega_r_pu, dtype=float)
+    low = _ge_inverse(np.clip(w, _MPPT_C, MPPT_KNEE_OMEGA_PU))
+    slope = (1.0 - MPPT_KNEE_P_PU) / (omega_rated_pu - MPPT_KNEE_OMEGA_PU)
+    ramp = MPPT_KNEE_P_PU + slope * (w - MPPT_KNEE_OMEGA_PU)
+    return np.where(w <= MPPT_KNEE_OMEGA_PU, low, np.minimum(ramp, 1.0))
+
+
+def aero_power_pu(p: DfigParams, omega_r, v_mps, theta_deg):
+    lam = p.tip_speed_coeff * omega_r / v_mps
+    return p.aero_power_coeff * cp_ge(lam, theta_deg) * (v_mps * v_mps * v_mps)
+
+
+def shaft_discretisation(p: DfigParams, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation of the linear two-mass shaft (eqs. 3-5, with damping).
+
+    x = [omega_r, omega_g, delta], u = [t_m, t_e]:  x+ = Phi x + Gamma u.
+    Exact for the linear part, so the stiff torsional mode is stable at any sub-step.
+    """
+    hr, hg, k, d, wb = (2 * p.h_turbine_s, 2 * p.h_generator_s, p.k_shaft_pu_per_rad,
+                        p.d_shaft_pu, p.omega_base_rad_per_s)
+    a = np.array([[-d / hr, d / hr, -k / hr],
+                  [d / hg, -d / hg, k / hg],
+                  [wb, -wb, 0.0]])
+    b = np.array([[1 / hr, 0.0], [0.0, -1 / hg], [0.0, 0.0]])
+    m = np.zeros((5, 5))
+    m[:3, :3] = a
+    m[:3, 3:] = b
+    e = expm(m * h)
+    return e[:3, :3], e[:3, 3:]
+
+
+MODE_MPPT, MODE_DROOP, MODE_CENTRAL = 0, 1, 2
+
+
+def _clip(x, lo, hi):
+    """np.clip without its Python-level overhead (hot loop); same values."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+class TurbineArray:
+    """n DFIG units integrated together; all arrays have shape (n,)."""
+
+    def __init__(self, params: DfigParams, n: int):
+        self.p = params
+        self.n = n
+        steps = params.substep_s
+        self.n_sub = max(1, int(round(0.1 / steps)))  # re-set by set_step()
+        self._build(0.1)
+        z = np.zeros(n)
+        self.omega_r, self.omega_g, self.delta = z.copy(), z.copy(), z.copy()
+        self.p_e, self.theta, self.pitch_int = z.copy(), z.copy(), z.copy()
+        # energy accounting over integrate() calls [pu s]
+        self.e_mech = z.copy()
+        self.e_elec = z.copy()
+        self.e_damp = z.copy()
+
+    def _build(self, dt: float):
+        self.dt = dt
+        self.n_sub = max(1, int(round(dt / self.p.substep_s)))
+        h = dt / self.n_sub
+        self.h = h
+        phi, gam = shaft_discretisation(self.p, h)
+        self._phi, self._gam = phi, gam
+        self._k_pe = 1.0 - math.exp(-h / self.p.t_power_s)
+        self._k_th = 1.0 - math.exp(-h / self.p.pitch_lag_s)
+
+    def set_step(self, dt: float):
+        if abs(dt - self.dt) > 1e-12:
+            self._build(dt)
+
+    # --- initial condition -------------------------------------------------------------
+    def init_steady_state(self, v_mps: np.ndarray):
+        """Put every unit at its MPPT equilibrium for wind v (pitching above rated)."""
+        v = np.broadcast_to(np.asarray(v_mps, float), (self.n,)).copy()
+        p = self.p
+        lo, hi = np.full(self.n, 0.52), np.full(self.n, p.omega_rated_pu)
+        # bisection on P_m(omega, v, 0) - P_MPPT(omega) (decreasing through the equilibrium)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            g = aero_power_pu(p, mid, v, np.zeros(self.n)) - p_mppt_pu(mid, p.omega_rated_pu)
+            lo = np.where(g > 0, mid, lo)
+            hi = np.where(g > 0, hi, mid)
+        omega = 0.5 * (lo + hi)
+        theta = np.zeros(self.n)
+        above = aero_power_pu(p, np.full(self.n, p.omega_rated_pu), v, theta) > 1.0
+        if np.any(above):
+            omega = np.where(above, p.omega_rated_pu, omega)
+            tlo, thi = np.zeros(self.n), np.full(self.n, p.pitch_max_deg)
+            w = np.full(self.n, p.omega_rated_pu)
+            for _ in range(60):
+                mid = 0.5 * (tlo + thi)
+                g = aero_power_pu(p, w, v, mid) - 1.0
+                tlo = np.where(g > 0, mid, tlo)
+                thi = np.where(g > 0, thi, mid)
+            theta = np.where(above, 0.5 * (tlo + thi), 0.0)
+        pe = np.minimum(p_mppt_pu(omega, p.omega_rated_pu), 1.0)
+        pe = np.where(above, 1.0, pe)
+        self.omega_r = omega.copy()
+        self.omega_g = omega.copy()
+        self.delta = (pe / omega) / p.k_shaft_pu_per_rad  # shaft carries t_e at rest
+        self.p_e = pe.copy()
+        self.theta = theta.copy()
+        self.pitch_int = theta.copy()  # e = 0 and P_ord = 1 above rated: command = integral
+        return self
+
+    # --- one control step --------------------------------------------------------------
+    def integrate(self, v_mps, mode, p_cmd_pu, dp_droop_pu):
+        """Advance one control step dt with sub-steps.
+
+        v_mps: hub wind held over the step. mode: MODE_* per unit. p_cmd_pu: central
+        P_ref per unit (used where mode == MODE_CENTRAL). dp_droop_pu: local droop offset
+        -K_df * delta_f per unit (used where mode == MODE_DROOP).
+        Returns (mean electrical power over the step, power order at the end).
+        """
+        p = self.p
+        v = np.asarray(v_mps, float)
+        central = mode == MODE_CENTRAL
+        droop_off = np.where(mode == MODE_DROOP, dp_droop_pu, 0.0)
+        phi, gam = self._phi, self._gam
+        h = self.h
+        rate = p.p_rate_pu_per_s * h
+        th_rate = p.pitch_rate_deg_per_s * h
+        wr, wg, dl = self.omega_r, self.omega_g, self.delta
+        pe, th, pint = self.p_e, self.theta, self.pitch_int
+        pe_sum = np.zeros(self.n)
+        v3 = v * v * v
+        for _ in range(self.n_sub):
+            lam = p.tip_speed_coeff * wr / v
+            pm = p.aero_power_coeff * cp_ge(lam, th) * v3
+            pmppt = p_mppt_pu(wr, p.omega_rated_pu)
+            p_ord = np.where(central, p_cmd_pu, pmppt + droop_off)
+            # below omega_min a unit withdraws support beyond MPPT (protects the rotor)
+            p_ord = np.where(wr < p.omega_min_pu, np.minimum(p_ord, pmppt), p_ord)
+            p_ord = _clip(p_ord, p.p_min_pu, p.p_max_pu)
+            # converter: first-order lag with rate limit (eq. 8)
+            pe = pe + _clip((p_ord - pe) * self._k_pe, -rate, rate)
+            # pitch (Fig. 3): PI on speed error + PI compensation on P_ord - 1, anti-windup
+            err = wr - p.omega_rated_pu
+            pint = _clip(pint + h * (p.pitch_ki_deg_per_pu_s * err
+                                       + p.pitch_kic_deg_per_pu_s * (p_ord - 1.0)),
+                           0.0, p.pitch_max_deg)
+            th_cmd = _clip(p.pitch_kp_deg_per_pu * err + p.pitch_kpc_deg_per_pu * (p_ord - 1.0)
+                             + pint, 0.0, p.pitch_max_deg)
+            th = _clip(th + _clip((th_cmd - th) * self._k_th, -th_rate, th_rate),
+                         0.0, p.pitch_max_deg)
+            # two-mass shaft (eqs. 3-7), exact for the linear part with ZOH torques
+            tm = pm / wr
+            te = pe / wg
+            slip = wr - wg
+            self.e_mech += pm * h
+            self.e_elec += pe * h
+            self.e_damp += p.d_shaft_pu * slip * slip * h
+            wr, wg, dl = (phi[0, 0] * wr + phi[0, 1] * wg + phi[0, 2] * dl + gam[0, 0] * tm + gam[0, 1] * te,
+                          phi[1, 0] * wr + phi[1, 1] * wg + phi[1, 2] * dl + gam[1, 0] * tm + gam[1, 1] * te,
+                          phi[2, 0] * wr + phi[2, 1] * wg + phi[2, 2] * dl + gam[2, 0] * tm + gam[2, 1] * te)
+            pe_sum += pe
+        self.omega_r, self.omega_g, self.delta = wr, wg, dl
+        self.p_e, self.theta, self.pitch_int = pe, th, pint
+        self.p_ord = p_ord
+        return pe_sum / self.n_sub, p_ord
+
+    # --- observation ------------------------------------------------------------------
+    def p_mech(self, v_mps):
+        return aero_power_pu(self.p, self.omega_r, np.asarray(v_mps, float), self.theta)
+
+    def p_mppt(self):
+        return p_mppt_pu(self.omega_r, self.p.omega_rated_pu)
+
+    def stored_energy(self):
+        """Kinetic + shaft potential energy [pu s] per unit."""
+        p = self.p
+        return (p.h_turbine_s * self.omega_r ** 2 + p.h_generator_s * self.omega_g ** 2
+                + 0.5 * p.k_shaft_pu_per_rad * self.delta ** 2 / p.omega_base_rad_per_s)

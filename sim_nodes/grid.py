@@ -1,0 +1,100 @@
+"""Grid frequency: one hydro synchronous machine with an IEEEG2 governor, a frequency
+dependent load and the wind farm (which adds no inertia), aggregated as a system frequency
+response model (Anderson & Mirheydar 1990).
+
+    2 H dw/dt = (P_hydro + P_wind - P_load) / S_hydro,        w = f / f_ref - 1
+    P_load = P_load0 (1 + step(t)) (1 + D_load w)
+    IEEEG2:  gate = clip(P_gate0 - K (1 + s T2) / ((1 + s T1)(1 + s T3)) w, Pmin, Pmax)
+             P_hydro = S_hydro (1 - s T4) / (1 + 0.5 s T4) gate          (water column)
+
+The system is sized from the wind farm's output at t = 0: the load is P_wind0 / penetration,
+the hydro unit supplies the rest at ``hydro_loading_pu`` of its rating.
+"""
+from __future__ import annotations
+
+from wfc_ros.params import Param
+
+GRID_PARAMS = (
+    Param("f_ref_hz", 50.0, "Hz", "nominal frequency f_ref (eq. 25)", "paper IV.B (49.3 Hz nadir)", lo=1.0),
+    Param("h_system_s", 4.0, "s", "inertia constant of the hydro machine on its rating", "Anderson & Mirheydar 1990, typical 4 s", lo=0.5, hi=15.0),
+    Param("d_load_pu", 1.0, "pu/pu", "load frequency dependence: 1 % of load per 1 % of frequency", "Anderson & Mirheydar 1990", lo=0.0, hi=5.0),
+    Param("wind_penetration", 0.53, "", "share of the load the wind farm supplies at t = 0", "paper IV.A", lo=0.01, hi=0.95),
+    Param("hydro_loading_pu", 0.8, "pu", "hydro output at t = 0 on its rating (sets the rating)", "our choice", lo=0.1, hi=1.0),
+    Param("gov_k", 20.0, "pu/pu", "IEEEG2 gain K (1/droop)", "OpenIPSL IEEEG2 defaults", lo=1.0, hi=50.0),
+    Param("gov_t1_s", 50.0, "s", "IEEEG2 lag T1", "OpenIPSL IEEEG2 defaults", lo=0.01, hi=100.0),
+    Param("gov_t2_s", 5.0, "s", "IEEEG2 lead T2", "OpenIPSL IEEEG2 defaults", lo=0.0, hi=20.0),
+    Param("gov_t3_s", 1.0, "s", "IEEEG2 lag T3", "OpenIPSL IEEEG2 defaults", lo=0.01, hi=5.0),
+    Param("gov_t4_s", 1.5, "s", "water starting time T4", "OpenIPSL IEEEG2 defaults", lo=0.01, hi=5.0),
+    Param("gov_pmax_pu", 1.043, "pu", "gate upper limit", "OpenIPSL IEEEG2 defaults", lo=0.1, hi=1.5),
+    Param("gov_pmin_pu", 0.09, "pu", "gate lower limit", "OpenIPSL IEEEG2 defaults", lo=0.0, hi=0.5),
+    Param("load_step_pu", 0.05, "pu", "load step as a share of the initial load", "paper IV.B (5 %)", lo=-0.5, hi=0.5),
+    Param("load_step_time_s", 0.5, "s", "time of the load step", "paper IV.B (0.5 s)", lo=0.0),
+    Param("grid_substep_s", 0.005, "s", "integration sub-step of the grid", "our choice", lo=1e-4, hi=0.05),
+)
+
+
+class Grid:
+    """Scalar frequency model integrated over a control step with explicit sub-steps."""
+
+    def __init__(self, values: dict):
+        self.v = {p.name: values.get(p.name, p.default) for p in GRID_PARAMS}
+        self.t = 0.0
+        self.w = 0.0
+        self.p_wind_mw = 0.0
+        self.initialised = False
+
+    def initialise(self, p_wind0_mw: float, t0: float = 0.0):
+        v = self.v
+        if p_wind0_mw <= 0.0:
+            raise ValueError("the wind farm must produce power at t = 0 to size the grid")
+        self.p_load0_mw = p_wind0_mw / v["wind_penetration"]
+        p_hydro0 = self.p_load0_mw - p_wind0_mw
+        self.s_hydro_mw = p_hydro0 / v["hydro_loading_pu"]
+        self.gate0 = v["hydro_loading_pu"]
+        self.t = t0
+        self.w = 0.0
+        self.x_lag1 = 0.0  # 1/(1 + s T1) of w
+        self.x_lag3 = 0.0  # lead-lag internal state
+        self.x_water = self.gate0  # water column state
+        self.p_hydro_mw = p_hydro0
+        self.p_wind_mw = p_wind0_mw
+        self.initialised = True
+        return self
+
+    def p_load_mw(self, t: float, w: float) -> float:
+        v = self.v
+        step = v["load_step_pu"] if t >= v["load_step_time_s"] - 1e-9 else 0.0
+        return self.p_load0_mw * (1.0 + step) * (1.0 + v["d_load_pu"] * w)
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.v["f_ref_hz"] * (1.0 + self.w)
+
+    @property
+    def delta_f_hz(self) -> float:
+        return self.v["f_ref_hz"] * self.w
+
+    def integrate(self, dt: float, p_wind_mw: float):
+        """Advance dt with the wind farm's electrical power held at p_wind_mw."""
+        v = self.v
+        n = max(1, int(round(dt / v["grid_substep_s"])))
+        h = dt / n
+        k, t1, t2, t3, t4 = v["gov_k"], v["gov_t1_s"], v["gov_t2_s"], v["gov_t3_s"], v["gov_t4_s"]
+        two_h_s = 2.0 * v["h_system_s"] * self.s_hydro_mw
+        w, x1, x3, xw = self.w, self.x_lag1, self.x_lag3, self.x_water
+        t = self.t
+        for _ in range(n):
+            # lead-lag (1 + s T2)/(1 + s T3) on x1 = w / (1 + s T1)
+            y = (t2 / t3) * x1 + (1.0 - t2 / t3) * x3
+            gate = min(max(self.gate0 - k * y, v["gov_pmin_pu"]), v["gov_pmax_pu"])
+            p_h = self.s_hydro_mw * (3.0 * xw - 2.0 * gate)
+            acc = (p_h + p_wind_mw - self.p_load_mw(t, w)) / two_h_s
+            x1 += h * (w - x1) / t1
+            x3 += h * (x1 - x3) / t3
+            xw += h * (gate - xw) / (0.5 * t4)
+            w += h * acc
+            t += h
+        self.w, self.x_lag1, self.x_lag3, self.x_water = w, x1, x3, xw
+        self.t = t
+        self.p_hydro_mw = p_h
+        self.p_wind_mw = p_wind_mw

@@ -1,0 +1,135 @@
+"""Grid node: system frequency, and the lock-step master of the simulated graph.
+
+Publishes /grid/state (msg_schemas/GridState) and /clock. Step k is taken when every
+group's state for t_k+1 has arrived (or, after ``step_timeout_s`` of wall time, with the
+missing groups' last power held and listed in ``groups_missing``).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from msg_schemas.msg import GridState, TurbineGroupState
+from sim_nodes.grid import Grid
+from sim_nodes.scenario import GRID_NODE_PARAMS
+from wfc_ros.node_util import QOS_DATA, declare_params, from_time_msg, run_node, to_time_msg
+
+NODE_NAME = "grid"
+
+
+class GridNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.values = v = declare_params(self, GRID_NODE_PARAMS)
+        self.dt_ns = int(round(v["dt_s"] * 1e9))
+        self.k_end = int(round(v["duration_s"] / v["dt_s"])) if v["duration_s"] > 0 else None
+        self.grid = Grid(v)
+        self.pub_state = self.create_publisher(GridState, "/grid/state", QOS_DATA)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.groups = list(v["group_ids"])
+        self.latest: dict[int, TurbineGroupState] = {}   # newest state per group
+        self.power_mw: dict[int, float] = {}             # last mean power per group
+        for gid in self.groups:
+            self.create_subscription(TurbineGroupState, f"/farm/group_{gid}/state",
+                                     lambda m, g=gid: self.on_state(g, m), QOS_DATA)
+        self.k = None  # steps taken; None until started
+        self.wait_since = time.monotonic()
+        self.t_start_wall = None
+        self.done = False
+        self.finished_wall = None
+        self.exit_code = 0
+        self.create_timer(0.005, self.poll)
+        self.get_logger().info(f"waiting for groups {self.groups}")
+
+    def on_state(self, gid: int, msg: TurbineGroupState):
+        self.latest[gid] = msg
+        self.try_advance()
+
+    @staticmethod
+    def group_power_mw(msg: TurbineGroupState, field: str = "p_e_mean_pu") -> float:
+        return float(sum(getattr(msg, field))) * msg.rated_power_mw
+
+    def arrived(self, k: int) -> list[int]:
+        want = k * self.dt_ns
+        return [g for g in self.groups
+                if g in self.latest and from_time_msg(self.latest[g].header.stamp) == want]
+
+    def poll(self):
+        self.try_advance(timer=True)
+
+    def try_advance(self, timer: bool = False):
+        if self.done or self.finished_wall is not None:
+            self.linger()
+            return
+        v = self.values
+        now = time.monotonic()
+        if self.k is None:  # start: every group's initial state and enough subscribers
+            ready = self.arrived(0)
+            if len(ready) == len(self.groups) and self.pub_state.get_subscription_count() >= v["min_subscribers"]:
+                p0 = sum(self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups)
+                self.grid.initialise(p0)
+                self.power_mw = {g: self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups}
+                self.k = 0
+                self.t_start_wall = now
+                self.get_logger().info(f"start: wind {p0:.1f} MW, load {self.grid.p_load0_mw:.1f} MW, "
+                                       f"hydro rating {self.grid.s_hydro_mw:.1f} MW")
+                self.publish([])
+            elif now - self.wait_since > v["startup_timeout_s"]:
+                missing = sorted(set(self.groups) - set(ready))
+                self.get_logger().error(f"no initial state from groups {missing} after "
+                                        f"{v['startup_timeout_s']} s; stopping")
+                self.done, self.exit_code = True, 1
+            return
+        if v["real_time"] and now < self.t_start_wall + (self.k + 1) * v["dt_s"]:
+            return
+        ready = self.arrived(self.k + 1)
+        missing = [g for g in self.groups if g not in ready]
+        if missing and now - self.wait_since < v["step_timeout_s"]:
+            return
+        for g in ready:
+            self.power_mw[g] = self.group_power_mw(self.latest[g])
+        if missing:
+            self.get_logger().warning(f"step {self.k}: no state from groups {missing}; holding their power")
+        self.grid.integrate(v["dt_s"], sum(self.power_mw.values()))
+        self.k += 1
+        self.publish(missing)
+
+    def publish(self, missing):
+        ns = self.k * self.dt_ns
+        stamp = to_time_msg(ns)
+        self.pub_clock.publish(Clock(clock=stamp))
+        m = GridState()
+        m.header.stamp = stamp
+        g = self.grid
+        m.frequency_hz = g.frequency_hz
+        m.f_ref_hz = g.v["f_ref_hz"]
+        m.delta_f_hz = g.delta_f_hz
+        prev = getattr(self, "_f_prev", g.frequency_hz)
+        m.rocof_hz_per_s = (g.frequency_hz - prev) / self.values["dt_s"] if self.k else 0.0
+        self._f_prev = g.frequency_hz
+        m.p_load_mw = g.p_load_mw(g.t, g.w)
+        m.p_hydro_mw = g.p_hydro_mw
+        m.p_wind_mw = g.p_wind_mw
+        m.step = self.k
+        m.groups_missing = [int(x) for x in missing]
+        self.pub_state.publish(m)
+        self.wait_since = time.monotonic()
+        if self.k_end is not None and self.k >= self.k_end:
+            self.get_logger().info(f"reached {self.values['duration_s']} s of simulated time")
+            self.finished_wall = time.monotonic()
+
+    def linger(self):
+        """After the last step, stay up briefly so reliable readers get the final samples."""
+        if self.finished_wall is not None and time.monotonic() - self.finished_wall > 0.5:
+            self.done = True
+
+
+def main(argv=None):
+    sys.exit(run_node(lambda a: GridNode(), NODE_NAME, GRID_NODE_PARAMS, argv))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""A turbine group's local controller: MPPT or local droop, overridden by a fresh central
+P_ref, with every command validated before it can reach the converter.
+
+A command is used for control step k (time t_k) when its stamp is within
+``command_timeout_s`` before t_k (and not in the future); otherwise the units fall back to
+the local mode. NaN or infinite entries are rejected (that unit runs its local mode) and
+entries outside [p_min, p_max] are clamped; both are counted.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim_nodes.dfig import MODE_CENTRAL, MODE_DROOP, MODE_MPPT
+
+LOCAL_MODES = {"mppt": MODE_MPPT, "droop": MODE_DROOP}
+
+
+def droop_delta_p_pu(kdf_pu_per_hz: float, delta_f_hz: float) -> float:
+    """Droop requirement per unit, sign as corrected in model-data.md: dP = -K_df * delta_f."""
+    return -kdf_pu_per_hz * delta_f_hz
+
+
+@dataclass
+class CommandCounters:
+    rejected: int = 0  # NaN / inf entries
+    clamped: int = 0   # entries outside [p_min, p_max]
+    stale: int = 0     # steps without a fresh command while one was expected
+    wrong_shape: int = 0  # whole commands of the wrong length or group
+
+
+@dataclass
+class LocalControl:
+    n_units: int
+    local_mode: str = "mppt"
+    kdf_pu_per_hz: float = 0.2
+    p_min_pu: float = 0.1
+    p_max_pu: float = 1.12
+    command_timeout_s: float = 0.35
+    counters: CommandCounters = field(default_factory=CommandCounters)
+
+    def __post_init__(self):
+        if self.local_mode not in LOCAL_MODES:
+            raise ValueError(f"local mode must be one of {sorted(LOCAL_MODES)}, got {self.local_mode!r}")
+        self._cmd = None            # validated P_ref array
+        self._cmd_valid = None      # bool mask: entry usable
+        self._cmd_stamp = None      # [s]
+        self.ever_commanded = False
+
+    def accept_command(self, stamp_s: float, p_ref_pu) -> str | None:
+        """Validate and store a central command. Returns a reason string if it was refused."""
+        p = np.asarray(p_ref_pu, dtype=float)
+        if p.shape != (self.n_units,):
+            self.counters.wrong_shape += 1
+            return f"expected {self.n_units} P_ref values, got {p.size}"
+        finite = np.isfinite(p)
+        self.counters.rejected += int((~finite).sum())
+        safe = np.where(finite, p, 0.0)
+        out = (safe < self.p_min_pu) | (safe > self.p_max_pu)
+        self.counters.clamped += int((out & finite).sum())
+        self._cmd = np.clip(safe, self.p_min_pu, self.p_max_pu)
+        self._cmd_valid = finite
+        self._cmd_stamp = float(stamp_s)
+        self.ever_commanded = True
+        return None if finite.all() else "non-finite P_ref entries rejected"
+
+    def has_command_for(self, t_s: float) -> bool:
+        return self._cmd_stamp is not None and abs(self._cmd_stamp - t_s) < 1e-6
+
+    def orders(self, t_s: float, delta_f_hz: float):
+        """(mode, p_cmd, dp_droop) per unit for the step starting at t_s."""
+        local = LOCAL_MODES[self.local_mode]
+        mode = np.full(self.n_units, local, dtype=np.int8)
+        p_cmd = np.zeros(self.n_units)
+        fresh = (self._cmd_stamp is not None
+                 and -1e-9 <= t_s - self._cmd_stamp <= self.command_timeout_s + 1e-9)
+        if fresh:
+            mode = np.where(self._cmd_valid, MODE_CENTRAL, local).astype(np.int8)
+            p_cmd = self._cmd
+        elif self.ever_commanded:
+            self.counters.stale += 1
+        dp = np.full(self.n_units, droop_delta_p_pu(self.kdf_pu_per_hz, delta_f_hz))
+        return mode, p_cmd, dp

@@ -1,0 +1,132 @@
+"""The scenario is a ROS 2 params file: one section per node (``grid``,
+``turbine_group_<id>``) and shared values under ``/**``. This module holds the node
+parameter schemas and builds the plant pieces from validated values, for the nodes and for
+the in-process simulation alike.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim_nodes.dfig import DFIG_PARAMS, DfigParams
+from sim_nodes.grid import GRID_PARAMS
+from sim_nodes.local_control import LocalControl
+from sim_nodes.wind import WIND_PARAMS, WindField
+from wfc_ros.params import Param, ParamError, read_params_file, spec, validate, ROS_BUILTIN
+
+SIM_PARAMS = (
+    Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
+    Param("seed", 1, "", "seed of every random draw (wind); same seed, same run", "", lo=0),
+)
+
+GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, (
+    Param("group_ids", [1, 2, 3], "", "turbine groups the grid waits for each step", "paper IV.A (three groups)", lo=1),
+    Param("duration_s", 10.0, "s", "simulated time to run; 0 runs until stopped", "paper IV.B (10 s)", lo=0.0),
+    Param("real_time", False, "", "pace steps by the wall clock instead of as fast as possible", ""),
+    Param("step_timeout_s", 2.0, "s", "wall time to wait for a group's state before holding its last power", "our choice", lo=0.01),
+    Param("startup_timeout_s", 60.0, "s", "wall time to wait for every group before giving up", "our choice", lo=0.1),
+    Param("min_subscribers", 0, "", "start only when this many subscribers see /grid/state", "", lo=0),
+))
+
+GROUP_NODE_PARAMS = spec(SIM_PARAMS, (
+    Param("group_id", 1, "", "index of this group (topics /farm/group_<id>/...)", "", lo=1, hi=999),
+    Param("n_turbines", 50, "", "DFIGs in the group", "paper IV.A (50 x 1.5 MW)", lo=1, hi=1000),
+    Param("turbine_rating_mw", 1.5, "MW", "rating of one DFIG", "paper IV.A", lo=0.01),
+    Param("per_turbine", False, "", "model every DFIG (true) or the group as one aggregated unit", ""),
+    Param("control_mode", "mppt", "", "local mode used without a fresh central command", "paper IV.B", choices=("mppt", "droop")),
+    Param("kdf_pu_per_hz", 0.2, "pu/Hz", "local droop gain K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
+    Param("command_timeout_s", 0.35, "s", "a central P_ref older than this (sim time) is stale: local mode", "our choice (3 steps)", lo=0.0),
+    Param("wait_for_command", False, "", "in lock-step, wait for the central P_ref of each step", ""),
+    Param("command_wait_s", 1.0, "s", "wall time to wait for that command before using the local mode", "our choice", lo=0.0),
+    Param("min_subscribers", 1, "", "announce readiness once this many subscribers see the state topic", "", lo=0),
+), WIND_PARAMS, DFIG_PARAMS)
+
+
+def group_node_name(group_id: int) -> str:
+    return f"turbine_group_{group_id}"
+
+
+@dataclass
+class GroupPlant:
+    """The pieces of one turbine group that both its node and the in-process farm use."""
+    values: dict
+    dfig: DfigParams
+    control: LocalControl
+    wind: WindField
+    n_units: int
+    turbines_per_unit: int
+    unit_rating_mw: float
+
+    @property
+    def group_id(self) -> int:
+        return self.values["group_id"]
+
+    @classmethod
+    def build(cls, values: dict) -> "GroupPlant":
+        dfig = DfigParams.from_params(values)
+        per = values["per_turbine"]
+        n_units = values["n_turbines"] if per else 1
+        tpu = 1 if per else values["n_turbines"]
+        control = LocalControl(n_units=n_units, local_mode=values["control_mode"],
+                               kdf_pu_per_hz=values["kdf_pu_per_hz"], p_min_pu=dfig.p_min_pu,
+                               p_max_pu=dfig.p_max_pu, command_timeout_s=values["command_timeout_s"])
+        wind = WindField(values, values["dt_s"], values["seed"], values["group_id"], n_units)
+        return cls(values, dfig, control, wind, n_units, tpu, values["turbine_rating_mw"] * tpu)
+
+
+@dataclass
+class Scenario:
+    path: str
+    grid: dict
+    groups: list  # validated value dicts, one per group id
+
+    @property
+    def dt_s(self) -> float:
+        return self.grid["dt_s"]
+
+
+def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenario:
+    shared = sections.get("**", {})
+    known = set(GRID_NODE_PARAMS) | set(GROUP_NODE_PARAMS) | set(ROS_BUILTIN)
+    for name in shared:
+        if name not in known:
+            raise ParamError(f"{where}: /**: unknown parameter '{name}'")
+    grid_vals = {**{k: v for k, v in shared.items() if k in GRID_NODE_PARAMS}, **sections.get("grid", {})}
+    grid = validate(grid_vals, GRID_NODE_PARAMS, f"{where}: grid", allow_unknown=ROS_BUILTIN)
+    groups = []
+    for gid in grid["group_ids"]:
+        name = group_node_name(gid)
+        vals = {**{k: v for k, v in shared.items() if k in GROUP_NODE_PARAMS}, **sections.get(name, {})}
+        vals.setdefault("group_id", gid)
+        g = validate(vals, GROUP_NODE_PARAMS, f"{where}: {name}", allow_unknown=ROS_BUILTIN)
+        if g["group_id"] != gid:
+            raise ParamError(f"{where}: {name}: parameter 'group_id' is {g['group_id']}, expected {gid}")
+        if g["dt_s"] != grid["dt_s"] or g["seed"] != grid["seed"]:
+            raise ParamError(f"{where}: {name}: dt_s and seed must equal the grid's (set them under /**)")
+        groups.append(g)
+    extra = set(sections) - {"**", "grid"} - {group_node_name(g) for g in grid["group_ids"]}
+    # sections for other nodes (identification, mpc, recorder...) are theirs to validate
+    del extra
+    return Scenario(where, grid, groups)
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario params file; ``overrides`` apply to every plant node
+    that has the parameter (e.g. {'control_mode': 'droop', 'seed': 3})."""
+    sections = read_params_file(path)
+    if overrides:
+        sections.setdefault("**", {})
+        for k, v in overrides.items():
+            sections["**"][k] = v
+            for node in list(sections):
+                if node != "**" and k in sections[node]:
+                    sections[node][k] = v
+    return scenario_from_sections(sections, str(path))
+
+
+def scenario_sections(sc: Scenario) -> dict:
+    """Validated scenario back to params-file sections (every value explicit)."""
+    out = {"grid": dict(sc.grid)}
+    for g in sc.groups:
+        out[group_node_name(g["group_id"])] = dict(g)
+    return out

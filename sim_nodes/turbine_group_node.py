@@ -1,0 +1,139 @@
+"""Turbine group node: one DFIG group (aggregated, or one unit per turbine).
+
+Subscribes /grid/state (the lock-step tick) and /farm/group_<id>/p_ref; publishes
+/farm/group_<id>/state. Run one per group, e.g.
+  ros2 run wfc_ros turbine_group_node --ros-args --params-file paper_case.yaml -r __node:=turbine_group_2
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+
+from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
+from sim_nodes.dfig import TurbineArray
+from sim_nodes.farm import group_sample
+from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
+from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, declare_params, from_time_msg, run_node,
+                               to_time_msg)
+
+NODE_NAME = "turbine_group"
+ALL = slice(None)
+
+
+class TurbineGroupNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.values = v = declare_params(self, GROUP_NODE_PARAMS, self.on_param_change)
+        self.plant = GroupPlant.build(v)
+        self.gid = v["group_id"]
+        self.dt_ns = int(round(v["dt_s"] * 1e9))
+        self.arr = TurbineArray(self.plant.dfig, self.plant.n_units)
+        self.arr.set_step(v["dt_s"])
+        self.k = None          # step of the current state; None until initialised
+        self.tick = None       # GridState of the step waiting to be taken
+        self.tick_wall = 0.0
+        self.last_sample = None
+        self.pub = self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", QOS_DATA)
+        self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
+        self.create_subscription(PowerCommand, f"/farm/group_{self.gid}/p_ref", self.on_command, QOS_COMMAND)
+        self.create_timer(0.2, self.announce)
+        self.create_timer(0.01, self.check_wait)
+        self.done = False
+
+    # -- parameters that may change at run time ------------------------------------------
+    def on_param_change(self, new: dict):
+        c = self.plant.control
+        if "control_mode" in new:
+            c.local_mode = new["control_mode"]
+        if "kdf_pu_per_hz" in new:
+            c.kdf_pu_per_hz = new["kdf_pu_per_hz"]
+        if "command_timeout_s" in new:
+            c.command_timeout_s = new["command_timeout_s"]
+        return None
+
+    def initialise(self, k: int):
+        self.arr.init_steady_state(self.plant.wind.at_step(k))
+        self.k = k
+        v = self.plant.wind.at_step(k)
+        self.last_sample = group_sample(self.arr, ALL, v, self.arr.p_e, self.arr.p_e,
+                                        np.zeros(self.plant.n_units))
+
+    def announce(self):
+        """Before the first tick: publish the initial state once enough subscribers see it."""
+        if self.tick is None and (self.k is None or self.k == 0):
+            if self.k is None:
+                self.initialise(0)
+            if self.pub.get_subscription_count() >= self.values["min_subscribers"]:
+                self.publish(0)
+
+    def on_tick(self, msg: GridState):
+        k = int(msg.step)
+        if self.k is None:
+            self.initialise(k)  # (re)started mid-run: join at the current step
+            self.get_logger().info(f"joined at step {k}")
+        if k < self.k:
+            return  # old or duplicated tick
+        if k > self.k:
+            self.get_logger().warning(f"missed ticks {self.k}..{k - 1}; re-synchronising")
+            self.k = k
+        self.tick = msg
+        self.tick_wall = time.monotonic()
+        self.try_step()
+
+    def on_command(self, msg: PowerCommand):
+        if msg.group_id != self.gid:
+            self.plant.control.counters.wrong_shape += 1
+            self.get_logger().warning(f"P_ref for group {msg.group_id} on group {self.gid}'s topic: ignored")
+            return
+        reason = self.plant.control.accept_command(from_time_msg(msg.header.stamp) * 1e-9, list(msg.p_ref_pu))
+        if reason:
+            self.get_logger().warning(f"P_ref from '{msg.source}': {reason}")
+        self.try_step()
+
+    def check_wait(self):
+        if self.tick is not None and time.monotonic() - self.tick_wall > self.values["command_wait_s"]:
+            self.try_step(force=True)
+
+    def try_step(self, force: bool = False):
+        if self.tick is None:
+            return
+        t = self.k * self.values["dt_s"]
+        if self.values["wait_for_command"] and not force and not self.plant.control.has_command_for(t):
+            return
+        mode, p_cmd, dp = self.plant.control.orders(t, self.tick.delta_f_hz)
+        v = self.plant.wind.at_step(self.k)
+        pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
+        self.k += 1
+        self.tick = None
+        self.last_sample = group_sample(self.arr, ALL, v, pe_mean, p_ord, mode)
+        self.publish(self.k)
+
+    def publish(self, k: int):
+        s, p, c = self.last_sample, self.plant, self.plant.control
+        m = TurbineGroupState()
+        m.header.stamp = to_time_msg(k * self.dt_ns)
+        m.group_id = self.gid
+        m.rated_power_mw = p.unit_rating_mw
+        m.turbines_per_unit = p.turbines_per_unit
+        d = p.dfig
+        m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
+        m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
+        for f in ("omega_r_pu", "omega_g_pu", "wind_speed_mps", "pitch_deg", "p_mech_pu", "p_e_pu",
+                  "p_e_mean_pu", "p_mppt_pu", "p_ref_pu"):
+            setattr(m, f, s[f].tolist())
+        m.mode = [int(x) for x in s["mode"]]
+        m.commands_rejected = c.counters.rejected
+        m.commands_clamped = c.counters.clamped
+        m.commands_stale = c.counters.stale
+        self.pub.publish(m)
+
+
+def main(argv=None):
+    sys.exit(run_node(lambda a: TurbineGroupNode(), NODE_NAME, GROUP_NODE_PARAMS, argv))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,79 @@
+"""Hub wind per unit: Weibull mean, IEC 61400-1 normal turbulence, Kaimal spectrum.
+
+Each unit's series is periodic (FFT synthesis over ``period_s``), sampled at the control
+step and seeded from (seed, group_id, unit index), so any node that is restarted
+reproduces exactly the wind it would have seen.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from wfc_ros.params import Param
+
+WIND_PARAMS = (
+    Param("wind_mean_mps", 9.0, "m/s", "mean hub wind of the group; 0 draws it from the Weibull below", "paper Fig. 10 (three different winds); our values", lo=0.0, hi=25.0),
+    Param("wind_weibull_scale_mps", 9.6, "m/s", "Weibull scale c of the mean wind (IEC class II: 2 V_ave / sqrt(pi))", "model-data.md", lo=0.1),
+    Param("wind_weibull_shape", 2.0, "", "Weibull shape k", "model-data.md", lo=0.1),
+    Param("turbulence_ref", 0.14, "", "IEC reference turbulence intensity I_ref (A 0.16, B 0.14, C 0.12); 0 = steady wind", "IEC 61400-1 ed. 3", lo=0.0, hi=0.5),
+    Param("hub_height_m", 80.0, "m", "hub height (GE 1.5 MW)", "GE 1.5sle data sheet", lo=10.0),
+    Param("wind_period_s", 3600.0, "s", "length after which a synthesised series repeats", "our choice", lo=60.0),
+    Param("wind_min_mps", 3.0, "m/s", "the series is floored here (cut-in)", "GE cut-in 3 m/s", lo=0.5),
+)
+
+
+def weibull_mean(rng: np.random.Generator, scale_mps: float, shape: float) -> float:
+    return float(scale_mps * rng.weibull(shape))
+
+
+def turbulence_sigma_mps(v_mean: float, i_ref: float) -> float:
+    """IEC 61400-1 normal turbulence model: sigma = I_ref (0.75 V_hub + 5.6)."""
+    return i_ref * (0.75 * v_mean + 5.6)
+
+
+def kaimal_series(rng: np.random.Generator, n: int, dt: float, v_mean: float, sigma: float,
+                  hub_height_m: float) -> np.ndarray:
+    """Zero-mean periodic longitudinal turbulence of length n with a Kaimal spectrum.
+
+    S(f) = 4 sigma^2 (L/V) / (1 + 6 f L/V)^(5/3), L = 8.1 Lambda, Lambda = 0.7 min(z, 60 m).
+    Random-phase synthesis, then scaled to the exact sigma.
+    """
+    if sigma <= 0.0:
+        return np.zeros(n)
+    lam1 = 0.7 * min(hub_height_m, 60.0)
+    length = 8.1 * lam1
+    f = np.fft.rfftfreq(n, dt)[1:]
+    s = 4.0 * sigma ** 2 * (length / v_mean) / (1.0 + 6.0 * f * length / v_mean) ** (5.0 / 3.0)
+    df = 1.0 / (n * dt)
+    amp = np.sqrt(s * df / 2.0) * n  # two-sided amplitude for irfft normalisation
+    spec = np.zeros(n // 2 + 1, dtype=complex)
+    spec[1:] = amp * np.exp(2j * np.pi * rng.random(f.size))
+    if n % 2 == 0:
+        spec[-1] = spec[-1].real
+    x = np.fft.irfft(spec, n)
+    std = x.std()
+    return x * (sigma / std) if std > 0 else x
+
+
+class WindField:
+    """Wind of the n units of one group, indexed by control step k."""
+
+    def __init__(self, values: dict, dt: float, seed: int, group_id: int, n_units: int):
+        self.dt = dt
+        self.n_units = n_units
+        n = int(round(values["wind_period_s"] / dt))
+        ss = np.random.SeedSequence([int(seed), int(group_id)])
+        rng_mean = np.random.default_rng(ss.spawn(1)[0])
+        mean = values["wind_mean_mps"]
+        if mean <= 0.0:
+            mean = weibull_mean(rng_mean, values["wind_weibull_scale_mps"], values["wind_weibull_shape"])
+        self.mean_mps = mean
+        sigma = turbulence_sigma_mps(mean, values["turbulence_ref"])
+        self.sigma_mps = sigma
+        self.series = np.empty((n, n_units))
+        for j in range(n_units):
+            rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(group_id), j, 7]))
+            self.series[:, j] = mean + kaimal_series(rng, n, dt, mean, sigma, values["hub_height_m"])
+        np.maximum(self.series, values["wind_min_mps"], out=self.series)
+
+    def at_step(self, k: int) -> np.ndarray:
+        return self.series[k % self.series.shape[0]]

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from sim_nodes.dfig import (MODE_CENTRAL, MODE_DROOP, MODE_MPPT, DfigParams, TurbineArray, cp_ge,
+                            p_mppt_pu)
+
+P = DfigParams()
+
+
+def run(arr, v_series, mode, p_cmd=None, dp=None, record=None):
+    n = arr.n
+    p_cmd = np.zeros(n) if p_cmd is None else p_cmd
+    dp = np.zeros(n) if dp is None else dp
+    for v in v_series:
+        arr.integrate(v, np.full(n, mode), p_cmd, dp)
+        if record is not None:
+            record.append((arr.omega_r.copy(), arr.p_e.copy(), arr.theta.copy()))
+
+
+def test_cp_surface_matches_published_maximum():
+    lam = np.linspace(3, 15, 12001)
+    cp = cp_ge(lam, np.zeros_like(lam))
+    assert cp.max() == pytest.approx(0.517, abs=1e-3)          # model-data.md
+    assert lam[cp.argmax()] == pytest.approx(8.8, abs=0.1)
+
+
+def test_mppt_curve_is_the_ge_characteristic():
+    # omega_ref = -0.67 P^2 + 1.42 P + 0.51 below the knee
+    p = np.array([0.2, 0.4, 0.6])
+    w = -0.67 * p ** 2 + 1.42 * p + 0.51
+    np.testing.assert_allclose(p_mppt_pu(w), p, atol=1e-12)
+    assert p_mppt_pu(np.array([1.2]))[0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("v", [6.0, 7.5, 9.0, 10.5, 11.4, 13.0, 16.0, 20.0, 24.0])
+def test_steady_state_across_wind_range(v):
+    arr = TurbineArray(P, 1).init_steady_state(np.array([v]))
+    w0 = arr.omega_r.copy()
+    run(arr, [np.array([v])] * 300, MODE_MPPT)  # 30 s
+    assert abs(arr.omega_r[0] - w0[0]) / 30.0 < 1e-5
+    # at the equilibrium the aerodynamic power equals the power order (MPPT or rated)
+    assert arr.p_mech(np.array([v]))[0] == pytest.approx(arr.p_e[0], abs=1e-4)
+
+
+def test_pitch_only_above_rated():
+    rng = np.random.default_rng(3)
+    below = 8.0 + 1.0 * np.sin(np.arange(600) * 0.05) + 0.3 * rng.standard_normal(600)
+    above = 15.0 + 1.0 * np.sin(np.arange(600) * 0.05)
+    arr = TurbineArray(P, 2).init_steady_state(np.array([below[0], above[0]]))
+    rec = []
+    run(arr, np.column_stack([below, above]), MODE_MPPT, record=rec)
+    theta = np.array([r[2] for r in rec])
+    assert theta[:, 0].max() == 0.0
+    assert theta[:, 1].min() > 1.0
+
+
+def test_energy_balance_of_drive_train():
+    rng = np.random.default_rng(1)
+    v = 9.0 + np.cumsum(0.05 * rng.standard_normal((300, 4)), axis=0)
+    arr = TurbineArray(P, 4).init_steady_state(v[0])
+    e0 = arr.stored_energy()
+    modes = [MODE_MPPT, MODE_DROOP, MODE_CENTRAL, MODE_CENTRAL]
+    for k in range(300):
+        cmd = np.array([0, 0, 0.5 + 0.2 * np.sin(k / 7), 0.3])
+        arr.integrate(v[k], np.array(modes), cmd, np.full(4, 0.05))
+    residual = arr.stored_energy() - e0 - (arr.e_mech - arr.e_elec - arr.e_damp)
+    assert np.all(np.abs(residual) <= 1e-3 * arr.e_mech)
+
+
+def test_limits_respected_under_extreme_commands():
+    n_sub = int(round(0.1 / P.substep_s))
+    h = 0.1 / n_sub
+    arr = TurbineArray(P, 3).init_steady_state(np.array([7.0, 10.0, 14.0]))
+    prev_pe, prev_th = arr.p_e.copy(), arr.theta.copy()
+    for k in range(200):
+        cmd = np.full(3, 5.0 if (k // 20) % 2 else -5.0)  # bang-bang far outside the limits
+        arr.integrate(np.array([7.0, 10.0, 14.0 + 6 * ((k // 30) % 2)]), np.full(3, MODE_CENTRAL), cmd, np.zeros(3))
+        assert np.all(arr.p_e >= P.p_min_pu - 1e-12) and np.all(arr.p_e <= P.p_max_pu + 1e-12)
+        assert np.all(np.abs(arr.p_e - prev_pe) <= P.p_rate_pu_per_s * h * n_sub + 1e-12)
+        assert np.all(arr.theta >= 0) and np.all(arr.theta <= P.pitch_max_deg)
+        assert np.all(np.abs(arr.theta - prev_th) <= P.pitch_rate_deg_per_s * 0.1 + 1e-9)
+        prev_pe, prev_th = arr.p_e.copy(), arr.theta.copy()
+
+
+def test_substep_convergence_and_stiff_stability():
+    v = 9.0 + 0.8 * np.sin(np.arange(100) * 0.3)
+    res = {}
+    for h in (0.001, 0.01, 0.05):
+        arr = TurbineArray(DfigParams(substep_s=h), 1).init_steady_state(np.array([v[0]]))
+        for k in range(100):
+            arr.integrate(np.array([v[k]]), np.array([MODE_DROOP]), np.zeros(1), np.array([0.08]))
+        res[h] = arr.omega_r[0]
+    assert abs(res[0.01] - res[0.001]) < 1e-3
+    assert abs(res[0.05] - res[0.001]) < 1e-2  # the shaft discretisation is exact: no blow-up
+
+
+def test_min_speed_protection_withdraws_support():
+    arr = TurbineArray(P, 1).init_steady_state(np.array([6.0]))
+    for _ in range(300):
+        arr.integrate(np.array([6.0]), np.array([MODE_DROOP]), np.zeros(1), np.array([0.3]))
+    assert arr.omega_r[0] > P.omega_min_pu - 0.02

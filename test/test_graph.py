@@ -1,0 +1,140 @@
+"""The plant as a ROS 2 graph of separate processes (needs DDS; own domain per test process)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from sim_nodes.farm import FarmSim
+from sim_nodes.scenario import load_scenario, scenario_sections
+from wfc_ros.graph import Children, NODE_MODULES, collect_run, node_command
+from wfc_ros.metrics import run_metrics
+from wfc_ros.params import write_params_file
+
+
+@pytest.mark.parametrize("policy", ["mppt", "droop"])
+def test_graph_matches_in_process(tmp_path, paper_case, policy):
+    sc = load_scenario(paper_case, {"control_mode": policy})
+    graph = run_metrics(collect_run(sc, tmp_path, timeout_s=120))
+    local = run_metrics(FarmSim(load_scenario(paper_case, {"control_mode": policy})).run(10.0))
+    assert abs(graph["nadir_hz"] - local["nadir_hz"]) < 0.01
+    assert graph["rotor_speed_distortion_pu_per_s"] == pytest.approx(local["rotor_speed_distortion_pu_per_s"], rel=1e-6)
+
+
+def test_wfc_run_cli_writes_metrics(tmp_path):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "droop", "--kdf", "0.2",
+                        "--duration", "3", "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["path"] == "ros-graph" and m["steps"] == 30
+    assert {"nadir_hz", "nadir_time_s", "rotor_speed_distortion_pu_per_s"} <= set(m)
+
+
+class Probe:
+    """A test node: watches the grid and one group, may publish P_ref for that group."""
+
+    def __init__(self, gid=1):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
+        from wfc_ros.node_util import QOS_COMMAND, QOS_DATA
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = Node("probe", context=self.ctx)
+        self.grid, self.state = [], []
+        self.node.create_subscription(GridState, "/grid/state", self.grid.append, QOS_DATA)
+        self.node.create_subscription(TurbineGroupState, f"/farm/group_{gid}/state", self.state.append, QOS_DATA)
+        self.pub = self.node.create_publisher(PowerCommand, f"/farm/group_{gid}/p_ref", QOS_COMMAND)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.PowerCommand = PowerCommand
+
+    def spin_until(self, cond, timeout=60.0, each=None):
+        t0 = time.monotonic()
+        while not cond():
+            if time.monotonic() - t0 > timeout:
+                raise TimeoutError("condition not reached")
+            self.ex.spin_once(timeout_sec=0.02)
+            if each:
+                each()
+
+    def close(self):
+        import rclpy
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def start_plant(tmp_path, paper_case, probed_gid, **grid_over):
+    sc = load_scenario(paper_case, {"control_mode": "droop"})
+    sec = scenario_sections(sc)
+    sec["grid"].update({"duration_s": 0.0, "real_time": False, "step_timeout_s": 0.5,
+                        "min_subscribers": 4, **grid_over})
+    for g in (1, 2, 3):
+        sec[f"turbine_group_{g}"]["min_subscribers"] = 2 if g == probed_gid else 1  # grid (+ probe)
+    pf = tmp_path / "params.yaml"
+    write_params_file(pf, sec)
+    ch = Children(tmp_path / "logs")
+    for g in (1, 2, 3):
+        ch.start(f"g{g}", node_command(NODE_MODULES["turbine_group"], pf, f"turbine_group_{g}"))
+    ch.start("grid", node_command(NODE_MODULES["grid"], pf, "grid"))
+    return ch, pf
+
+
+def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case):
+    probe = Probe(gid=2)
+    ch, pf = start_plant(tmp_path, paper_case, 2)
+    try:
+        probe.spin_until(lambda: probe.grid and probe.grid[-1].step >= 20)
+        name, victim = ch.procs[1]
+        assert name == "g2"
+        os.killpg(victim.pid, signal.SIGKILL)
+        victim.wait()
+        probe.spin_until(lambda: any(2 in m.groups_missing for m in probe.grid))
+        k_killed = probe.grid[-1].step
+        probe.spin_until(lambda: probe.grid[-1].step >= k_killed + 5)  # the others go on
+        assert all(p.poll() is None for n, p in ch.procs if n != "g2")
+        n_before = len(probe.state)
+        ch.start("g2b", node_command(NODE_MODULES["turbine_group"], pf, "turbine_group_2"))
+        probe.spin_until(lambda: len(probe.state) > n_before + 5 and not probe.grid[-1].groups_missing)
+        last = probe.grid[-1]
+        assert not last.groups_missing and last.step > k_killed + 5
+        assert np.isfinite(probe.state[-1].omega_r_pu).all()
+    finally:
+        ch.stop()
+        probe.close()
+    assert all(p.poll() is not None for _, p in ch.procs)
+
+
+def test_bad_p_ref_over_dds_is_not_applied(tmp_path, paper_case):
+    probe = Probe(gid=1)
+    ch, _ = start_plant(tmp_path, paper_case, 1)
+    try:
+        probe.spin_until(lambda: probe.grid and probe.grid[-1].step >= 3)
+
+        def send():
+            if probe.grid:
+                m = probe.PowerCommand()
+                m.header.stamp = probe.grid[-1].header.stamp
+                m.group_id = 1
+                k = probe.grid[-1].step
+                m.p_ref_pu = [float("nan")] if k % 2 else [7.5]
+                m.source = "test"
+                probe.pub.publish(m)
+        probe.spin_until(lambda: probe.state and probe.state[-1].commands_rejected >= 3
+                         and probe.state[-1].commands_clamped >= 3, each=send)
+        for s in probe.state:
+            assert np.isfinite(s.p_ref_pu).all()
+            assert s.p_min_pu - 1e-9 <= s.p_ref_pu[0] <= s.p_max_pu + 1e-9
+            assert np.isfinite(s.p_e_pu).all() and s.p_e_pu[0] <= s.p_max_pu + 1e-9
+    finally:
+        ch.stop()
+        probe.close()

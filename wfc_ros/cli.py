@@ -1,0 +1,179 @@
+"""`wfc`: the command line of the wind farm frequency control graph."""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from wfc_ros.params import ParamError
+
+
+def default_scenario() -> Path:
+    """The paper's case study, installed with the package (share/wfc_ros/config) or in the tree."""
+    here = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
+    if here.exists():
+        return here
+    return Path(sys.prefix) / "share" / "wfc_ros" / "config" / "paper_case.yaml"
+
+
+def write_timeseries_csv(path: Path, log) -> None:
+    arrays = log.arrays()
+    cols, data = [], []
+    for name, a in arrays.items():
+        if a.ndim == 1:
+            cols.append(name)
+            data.append(a)
+        else:  # (samples, units): one column per unit
+            for j in range(a.shape[1]):
+                cols.append(name if a.shape[1] == 1 else f"{name}[{j}]")
+                data.append(a[:, j])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for row in zip(*data):
+            w.writerow([f"{x:.9g}" for x in row])
+
+
+def cmd_run(args) -> int:
+    from sim_nodes.scenario import load_scenario
+    from wfc_ros.metrics import run_metrics
+
+    overrides = {"control_mode": args.policy}
+    for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
+        if val is not None:
+            overrides[key] = val
+    if args.per_turbine:
+        overrides["per_turbine"] = True
+    scenario_path = Path(args.scenario) if args.scenario else default_scenario()
+    sc = load_scenario(scenario_path, overrides)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if args.in_process:
+        from sim_nodes.farm import FarmSim
+        log = FarmSim(sc).run(sc.grid["duration_s"])
+        path = "in-process"
+    else:
+        from wfc_ros.graph import collect_run
+
+        def progress(t, f):
+            print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
+        log = collect_run(sc, out, progress=progress)
+        path = "ros-graph"
+    wall = time.perf_counter() - t0
+    m = run_metrics(log)
+    m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
+              "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
+              "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall,
+              "ros_domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")) if path == "ros-graph" else None})
+    (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+    write_timeseries_csv(out / "timeseries.csv", log)
+    if args.in_process:
+        from sim_nodes.scenario import scenario_sections
+        from wfc_ros.params import write_params_file
+        write_params_file(out / "params.yaml", scenario_sections(sc))
+    print(f"{args.policy} ({path}): nadir {m['nadir_hz']:.3f} Hz at {m['nadir_time_s']:.1f} s, "
+          f"gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s  -> {out / 'metrics.json'}")
+    return 0
+
+
+PAPER_NADIR_HZ = {("mppt", 0.2): 49.3, ("droop", 0.2): 49.7, ("mpc", 0.2): 49.7, ("mpc", 0.3): 49.75}
+PAPER_GAMMA = {("mppt", 0.2): 2.25e-3, ("droop", 0.2): 2.29e-3, ("mpc", 0.2): 2.16e-3,
+               ("mppt", 0.3): 2.25e-3, ("droop", 0.3): 2.29e-3, ("mpc", 0.3): 2.15e-3}
+
+
+def cmd_paper(args) -> int:
+    """The paper's case study: every available policy at K_df 0.2 and 0.3."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for kdf in (0.2, 0.3):
+        for policy in ("mppt", "droop"):
+            if policy == "mppt" and kdf != 0.2:
+                rows.append(dict(rows[-2], kdf_pu_per_hz=kdf))  # MPPT ignores K_df: same run
+                continue
+            sub = out / f"{policy}_kdf{kdf}"
+            run_args = argparse.Namespace(policy=policy, kdf=kdf, seed=args.seed, duration=None,
+                                          scenario=args.scenario, per_turbine=False,
+                                          in_process=args.in_process, out=str(sub))
+            cmd_run(run_args)
+            m = json.loads((sub / "metrics.json").read_text())
+            rows.append({"policy": policy, "kdf_pu_per_hz": kdf, "nadir_hz": m["nadir_hz"],
+                         "nadir_time_s": m["nadir_time_s"],
+                         "rotor_speed_distortion_pu_per_s": m["rotor_speed_distortion_pu_per_s"],
+                         "path": m["path"]})
+    lines = ["# Paper case study: nadir and rotor speed distortion", "",
+             "| policy | K_df (pu/Hz) | nadir (Hz) | paper nadir | gamma (pu/s) | paper gamma | gamma vs MPPT | paper vs MPPT |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        key = (r["policy"], r["kdf_pu_per_hz"])
+        base = next(x for x in rows if x["policy"] == "mppt")["rotor_speed_distortion_pu_per_s"]
+        pg = PAPER_GAMMA.get(key)
+        pn = PAPER_NADIR_HZ.get(key)
+        rel = 100 * (r["rotor_speed_distortion_pu_per_s"] / base - 1)
+        prel = f"{100 * (pg / 2.25e-3 - 1):+.2f} %" if pg else "-"
+        lines.append(f"| {r['policy']} | {r['kdf_pu_per_hz']} | {r['nadir_hz']:.3f} | "
+                     f"{pn if pn else '-'} | {r['rotor_speed_distortion_pu_per_s']:.3e} | "
+                     f"{f'{pg:.2e}' if pg else '-'} | {rel:+.2f} % | {prel} |")
+    lines += ["", "MPC joins this table with issue 4 (central MPC node)."]
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+def cmd_params(args) -> int:
+    from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
+    for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS)):
+        print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
+        for p in schema.values():
+            print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
+        print()
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="wfc", description="Wind farm primary frequency control (data-driven MPC) on ROS 2")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run the scenario and write DIR/metrics.json")
+    r.add_argument("--policy", choices=("mppt", "droop"), required=True, help="farm policy")
+    r.add_argument("--kdf", type=float, help="droop gain K_df [pu/Hz] (default from the scenario: 0.2)")
+    r.add_argument("--seed", type=int, help="wind seed (default from the scenario)")
+    r.add_argument("--duration", type=float, help="simulated seconds (default from the scenario: 10)")
+    r.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
+    r.add_argument("--per-turbine", action="store_true", help="model each of the 150 DFIGs")
+    r.add_argument("--in-process", action="store_true", help="simulate in this process, without DDS")
+    r.add_argument("--out", required=True, help="output directory")
+    r.set_defaults(func=cmd_run)
+    pp = sub.add_parser("paper", help="the paper's case study: every policy at K_df 0.2 and 0.3")
+    pp.add_argument("--out", required=True, help="output directory")
+    pp.add_argument("--seed", type=int, help="wind seed (default from the scenario)")
+    pp.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
+    pp.add_argument("--in-process", action="store_true", help="simulate without DDS")
+    pp.set_defaults(func=cmd_paper)
+    p = sub.add_parser("params", help="list every parameter with its default, unit and source")
+    p.set_defaults(func=cmd_params)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ParamError as exc:
+        print(f"wfc: error: {exc}", file=sys.stderr)
+        return 2
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"wfc: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""Run a scenario through the ROS graph: every node its own process, the run's data
+collected by a node in this process into the same RunLog the in-process path produces."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim_nodes.farm import GROUP_FIELDS, RunLog
+from sim_nodes.scenario import Scenario, group_node_name, scenario_sections
+from wfc_ros.params import write_params_file
+
+NODE_MODULES = {
+    "grid": "sim_nodes.grid_node",
+    "turbine_group": "sim_nodes.turbine_group_node",
+}
+
+
+def node_command(module: str, params_file: str, name: str | None = None, extra=()) -> list[str]:
+    cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
+    if name:
+        cmd += ["-r", f"__node:={name}"]
+    return cmd + list(extra)
+
+
+class Children:
+    """Child processes that are always stopped: SIGINT, then SIGTERM, then SIGKILL."""
+
+    def __init__(self, log_dir: Path):
+        self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.log_dir = log_dir
+        log_dir.mkdir(parents=True, exist_ok=True)
+
+    def start(self, name: str, cmd: list[str], env=None) -> subprocess.Popen:
+        out = open(self.log_dir / f"{name}.log", "w")
+        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.procs.append((name, p))
+        return p
+
+    def dead(self) -> list[tuple[str, int]]:
+        return [(n, p.returncode) for n, p in self.procs if p.poll() is not None]
+
+    def stop(self, timeout_s: float = 5.0):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for _, p in self.procs if p.poll() is None]
+            if not alive:
+                break
+            for p in alive:
+                try:
+                    os.killpg(p.pid, sig)
+                except ProcessLookupError:
+                    pass
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < timeout_s and any(p.poll() is None for p in alive):
+                time.sleep(0.02)
+        for _, p in self.procs:
+            p.wait()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
+                progress=None) -> RunLog:
+    """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from msg_schemas.msg import GridState, TurbineGroupState
+    from wfc_ros.node_util import QOS_DATA, from_time_msg
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sections = scenario_sections(scenario)
+    gids = [g["group_id"] for g in scenario.groups]
+    n_extra_subs = 1  # this collector
+    sections["grid"]["min_subscribers"] = len(gids) + n_extra_subs + sections["grid"].get("min_subscribers", 0)
+    for g in scenario.groups:
+        sections[group_node_name(g["group_id"])]["min_subscribers"] = 1 + n_extra_subs  # grid + collector
+    params_file = out_dir / "params.yaml"
+    write_params_file(params_file, sections)
+    dt_ns = int(round(scenario.dt_s * 1e9))
+    k_end = int(round(scenario.grid["duration_s"] / scenario.dt_s))
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("wfc_run_collector", context=ctx)
+    grid_msgs: dict[int, GridState] = {}
+    arrival: dict[int, float] = {}  # wall time each grid step arrived (for benchmarks)
+
+    def on_grid(m):
+        grid_msgs[int(m.step)] = m
+        arrival[int(m.step)] = time.perf_counter()
+    group_msgs: dict[int, dict[int, TurbineGroupState]] = {g: {} for g in gids}
+    node.create_subscription(GridState, "/grid/state", on_grid, QOS_DATA)
+    for g in gids:
+        node.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
+                                 lambda m, g=g: group_msgs[g].__setitem__(from_time_msg(m.header.stamp) // dt_ns, m),
+                                 QOS_DATA)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        with Children(out_dir / "logs") as ch:
+            for g in gids:
+                name = group_node_name(g)
+                ch.start(name, node_command(NODE_MODULES["turbine_group"], params_file, name))
+            for name, cmd in extra_nodes:
+                ch.start(name, cmd)
+            ch.start("grid", node_command(NODE_MODULES["grid"], params_file, "grid"))
+            t0 = time.monotonic()
+            last_report = 0.0
+            while True:
+                ex.spin_once(timeout_sec=0.05)
+                if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
+                    break
+                dead = [(n, rc) for n, rc in ch.dead() if rc != 0]
+                if dead:
+                    raise RuntimeError(f"node(s) exited early: {dead}; see {out_dir / 'logs'}")
+                if time.monotonic() - t0 > timeout_s:
+                    raise TimeoutError(f"run did not finish in {timeout_s} s; see {out_dir / 'logs'}")
+                if progress and grid_msgs and time.monotonic() - last_report > 1.0:
+                    k = max(grid_msgs)
+                    progress(k * scenario.dt_s, grid_msgs[k].frequency_hz)
+                    last_report = time.monotonic()
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    log = log_from_messages(scenario, grid_msgs, group_msgs, k_end)
+    log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
+    return log
+
+
+def log_from_messages(scenario: Scenario, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:
+    log = RunLog(scenario.dt_s)
+    missing = [k for k in range(k_end + 1) if k not in grid_msgs]
+    if missing:
+        raise RuntimeError(f"lost grid samples at steps {missing[:10]}")
+    for k in range(k_end + 1):
+        m = grid_msgs[k]
+        log.add_grid(k * scenario.dt_s, m.frequency_hz, m.p_wind_mw)
+    for gid, msgs in group_msgs.items():
+        lost = [k for k in range(k_end + 1) if k not in msgs]
+        if lost:
+            raise RuntimeError(f"lost group {gid} samples at steps {lost[:10]}")
+        first = msgs[0]
+        log.unit_rating_mw[gid] = first.rated_power_mw
+        log.turbines_per_unit[gid] = first.turbines_per_unit
+        for k in range(k_end + 1):
+            m = msgs[k]
+            log.add_group(gid, {f: np.asarray(getattr(m, f), float) for f in GROUP_FIELDS})
+    return log

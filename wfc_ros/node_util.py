@@ -1,0 +1,127 @@
+"""rclpy glue shared by every node: parameters from a schema, QoS, stamps, and main()."""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Mapping
+
+import rclpy
+import rclpy.executors
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from wfc_ros.params import Param, ParamError, load_node_params
+
+# Lock-step data (states, grid samples): reliable, deep enough that a slow recorder or
+# collector loses nothing while the simulation runs ahead.
+QOS_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Commands: reliable, keep-last 1 (only the newest P_ref matters).
+QOS_COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def params_files_from_argv(argv) -> list[str]:
+    out, it = [], iter(argv)
+    for a in it:
+        if a == "--params-file":
+            out.append(next(it, ""))
+    return out
+
+
+def prevalidate(argv, node_name: str, schema: Mapping[str, Param]) -> None:
+    """Check every --params-file with our schema before rcl reads it, so that a bad file
+    stops the node with a message naming the file and the field."""
+    for path in params_files_from_argv(argv):
+        load_node_params(path, node_name, schema)
+
+
+def declare_params(node: Node, schema: Mapping[str, Param],
+                   on_change: Callable[[dict], None] | None = None) -> dict:
+    """Declare every parameter (dynamically typed, so 10 and 10.0 both work), validate the
+    values the node received, and reject invalid changes at run time with a reason."""
+    values = {}
+    for name, p in schema.items():
+        desc = ParameterDescriptor(
+            description=f"{p.doc} [{p.unit}]" + (f" (source: {p.source})" if p.source else ""),
+            dynamic_typing=True)
+        value = node.declare_parameter(name, p.default, desc).value
+        try:
+            values[name] = p.check(value)
+        except ValueError as exc:
+            raise ParamError(f"node '{node.get_name()}': parameter '{name}': {exc}") from None
+
+    def callback(params):
+        new = {}
+        for prm in params:
+            if prm.name not in schema:
+                continue
+            try:
+                new[prm.name] = schema[prm.name].check(prm.value)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f"{prm.name}: {exc}")
+        if on_change and new:
+            reason = on_change(new)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        values.update(new)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
+    return values
+
+
+def stamp_ns(k: int, dt_ns: int) -> int:
+    return k * dt_ns
+
+
+def to_time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_time_msg(t) -> int:
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def node_name_from_argv(argv, default: str) -> str:
+    """The node name after a `-r __node:=NAME` remap, as rcl resolves it."""
+    name = default
+    for a in argv:
+        if a.startswith("__node:=") or a.startswith("__name:="):
+            name = a.split(":=", 1)[1]
+    return name
+
+
+def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mapping[str, Param],
+             argv=None) -> int:
+    """Conventional main: init, spin until done or Ctrl-C, shut down; bad parameters exit 2."""
+    argv = sys.argv if argv is None else argv
+    node_name = node_name_from_argv(argv, default_name)
+    try:
+        prevalidate(argv, node_name, schema)
+    except ParamError as exc:
+        print(f"[{node_name}] error: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = make_node(argv)
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+        code = getattr(node, "exit_code", 0)
+    except ParamError as exc:
+        print(f"[{node_name}] error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

@@ -1,0 +1,175 @@
+"""Parameter schemas and the ROS 2 params-file loader, without rclpy.
+
+Every node declares its parameters from a schema defined next to the numerics that use
+them (a tuple of :class:`Param`). The same schema validates a ``--params-file`` YAML for
+the in-process simulation, so both paths read one source of truth and reject the same
+bad values with the same message.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+
+class ParamError(ValueError):
+    """A parameter file or value is invalid; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    unit: str = ""
+    doc: str = ""
+    source: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False  # True: value must be strictly greater than lo
+    choices: tuple | None = None
+
+    @property
+    def kind(self) -> type:
+        d = self.default
+        if isinstance(d, bool):
+            return bool
+        if isinstance(d, int):
+            return int
+        if isinstance(d, float):
+            return float
+        if isinstance(d, str):
+            return str
+        if isinstance(d, (list, tuple)):
+            return list
+        raise TypeError(f"unsupported default for {self.name}: {d!r}")
+
+    def check(self, value: Any) -> Any:
+        """Return the value coerced to the parameter's type, or raise ValueError with a reason."""
+        kind = self.kind
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise ValueError(f"expected true/false, got {value!r}")
+            return value
+        if kind in (int, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"expected a number [{self.unit}], got {value!r}")
+            if kind is int and not float(value).is_integer():
+                raise ValueError(f"expected an integer, got {value!r}")
+            value = kind(value)
+            if not math.isfinite(value):
+                raise ValueError(f"must be finite, got {value!r}")
+            if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
+                op = ">" if self.lo_open else ">="
+                raise ValueError(f"must be {op} {self.lo} {self.unit}, got {value}".rstrip())
+            if self.hi is not None and value > self.hi:
+                raise ValueError(f"must be <= {self.hi} {self.unit}, got {value}".rstrip())
+            return value
+        if kind is str:
+            if not isinstance(value, str):
+                raise ValueError(f"expected a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ValueError(f"must be one of {list(self.choices)}, got {value!r}")
+            return value
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"expected a list, got {value!r}")
+        item_kind = type(self.default[0]) if self.default else float
+        out = []
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"expected a list of numbers, got {value!r}")
+            out.append(item_kind(v))
+        if self.lo is not None and any(v < self.lo for v in out):
+            raise ValueError(f"every entry must be >= {self.lo}, got {out}")
+        return out
+
+
+def spec(*groups: Iterable[Param]) -> dict[str, Param]:
+    """Merge parameter tuples into one name -> Param mapping (later groups may not redefine)."""
+    out: dict[str, Param] = {}
+    for g in groups:
+        for p in g:
+            if p.name in out:
+                raise TypeError(f"parameter {p.name} defined twice")
+            out[p.name] = p
+    return out
+
+
+def validate(values: Mapping[str, Any], schema: Mapping[str, Param], where: str,
+             allow_unknown: Iterable[str] = ()) -> dict[str, Any]:
+    """Check values against schema; fill defaults. ``where`` prefixes every error message."""
+    allowed = set(allow_unknown)
+    out = {name: p.default for name, p in schema.items()}
+    for name, value in values.items():
+        if name not in schema:
+            if name in allowed:
+                continue
+            raise ParamError(f"{where}: unknown parameter '{name}' "
+                             f"(known: {', '.join(sorted(schema))})")
+        try:
+            out[name] = schema[name].check(value)
+        except ValueError as exc:
+            raise ParamError(f"{where}: parameter '{name}': {exc}") from None
+    return out
+
+
+# Parameters every ROS node has; a params file may set them for any node.
+ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
+
+
+def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 params file: {node_name: {param: value}} (node names without leading '/')."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamError(f"{path}: cannot read parameter file: {exc.strerror}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ParamError(f"{path}: not valid YAML{at}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(doc, dict):
+        raise ParamError(f"{path}: expected a mapping of node names to "
+                         f"'ros__parameters', got {type(doc).__name__}")
+    out: dict[str, dict[str, Any]] = {}
+    for node, body in doc.items():
+        if not isinstance(body, dict) or "ros__parameters" not in body:
+            raise ParamError(f"{path}: section '{node}' has no 'ros__parameters' mapping")
+        params = body["ros__parameters"]
+        if params is None:
+            params = {}
+        if not isinstance(params, dict):
+            raise ParamError(f"{path}: {node}.ros__parameters must be a mapping")
+        out[str(node).lstrip("/")] = params
+    return out
+
+
+def node_params(file_params: Mapping[str, Mapping[str, Any]], node_name: str) -> dict[str, Any]:
+    """Parameters that a node named ``node_name`` receives: '/**' first, then its own section."""
+    merged: dict[str, Any] = {}
+    merged.update(file_params.get("**", {}))
+    merged.update(file_params.get(node_name, {}))
+    return merged
+
+
+def load_node_params(path: str | Path, node_name: str, schema: Mapping[str, Param]) -> dict[str, Any]:
+    """Validated parameters of one node from a params file.
+
+    Wildcard ('/**') entries that the node does not know are ignored, as rclpy ignores
+    undeclared overrides; an unknown name in the node's own section is an error.
+    """
+    fp = read_params_file(path)
+    shared = {k: v for k, v in fp.get("**", {}).items() if k in schema}
+    own = dict(fp.get(node_name, {}))
+    values = {**shared, **own}
+    return validate(values, schema, f"{path}: {node_name}", allow_unknown=ROS_BUILTIN)
+
+
+def write_params_file(path: str | Path, sections: Mapping[str, Mapping[str, Any]]) -> None:
+    """Write {node_name: params} as a ROS 2 params file."""
+    doc = {("/**" if n == "**" else n): {"ros__parameters": dict(p)} for n, p in sections.items()}
+    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
