@@ -21,8 +21,8 @@ NODE_NAME = "grid"
 
 
 class GridNode(Node):
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, GRID_NODE_PARAMS)
         self.dt_ns = int(round(v["dt_s"] * 1e9))
         self.k_end = int(round(v["duration_s"] / v["dt_s"])) if v["duration_s"] > 0 else None

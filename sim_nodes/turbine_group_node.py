@@ -24,8 +24,8 @@ ALL = slice(None)
 
 
 class TurbineGroupNode(Node):
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, GROUP_NODE_PARAMS, self.on_param_change)
         self.plant = GroupPlant.build(v)
         self.gid = v["group_id"]

@@ -138,3 +138,34 @@ def test_bad_p_ref_over_dds_is_not_applied(tmp_path, paper_case):
     finally:
         ch.stop()
         probe.close()
+
+
+def test_invalid_runtime_parameter_rejected_with_reason():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from sim_nodes.turbine_group_node import TurbineGroupNode
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = TurbineGroupNode(context=ctx)
+        bad = node.set_parameters([Parameter("kdf_pu_per_hz", value=-1.0)])[0]
+        assert not bad.successful and "kdf_pu_per_hz" in bad.reason and ">= 0.0" in bad.reason
+        bad = node.set_parameters([Parameter("control_mode", value="pid")])[0]
+        assert not bad.successful and "must be one of" in bad.reason
+        ok = node.set_parameters([Parameter("kdf_pu_per_hz", value=0.3)])[0]
+        assert ok.successful and node.plant.control.kdf_pu_per_hz == 0.3
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
+    sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})
+    sc.grid["real_time"] = True
+    log = collect_run(sc, tmp_path, timeout_s=120)
+    span = float(np.sum(log.step_wall_s))
+    assert span >= 1.3  # 15 steps of 0.1 s, paced by the wall clock
+    fast = FarmSim(load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})).run(1.5)
+    assert log.frequency_hz[-1] == pytest.approx(fast.frequency_hz[-1], abs=1e-9)
