@@ -165,9 +165,7 @@ class TurbineArray:
     def __init__(self, params: DfigParams, n: int):
         self.p = params
         self.n = n
-        steps = params.substep_s
-        self.n_sub = max(1, int(round(0.1 / steps)))  # re-set by set_step()
-        self._build(0.1)
+        self._build(0.1)  # default control step; set_step() changes it
         z = np.zeros(n)
         self.omega_r, self.omega_g, self.delta = z.copy(), z.copy(), z.copy()
         self.p_e, self.theta, self.pitch_int = z.copy(), z.copy(), z.copy()

@@ -58,6 +58,7 @@ class Grid:
         self.x_water = self.gate0  # water column state
         self.p_hydro_mw = p_hydro0
         self.p_wind_mw = p_wind0_mw
+        self.rocof_hz_per_s = 0.0
         self.initialised = True
         return self
 
@@ -94,6 +95,7 @@ class Grid:
             xw += h * (gate - xw) / (0.5 * t4)
             w += h * acc
             t += h
+        self.rocof_hz_per_s = (w - self.w) * v["f_ref_hz"] / dt
         self.w, self.x_lag1, self.x_lag3, self.x_water = w, x1, x3, xw
         self.t = t
         self.p_hydro_mw = p_h

@@ -107,9 +107,7 @@ class GridNode(Node):
         m.frequency_hz = g.frequency_hz
         m.f_ref_hz = g.v["f_ref_hz"]
         m.delta_f_hz = g.delta_f_hz
-        prev = getattr(self, "_f_prev", g.frequency_hz)
-        m.rocof_hz_per_s = (g.frequency_hz - prev) / self.values["dt_s"] if self.k else 0.0
-        self._f_prev = g.frequency_hz
+        m.rocof_hz_per_s = g.rocof_hz_per_s
         m.p_load_mw = g.p_load_mw(g.t, g.w)
         m.p_hydro_mw = g.p_hydro_mw
         m.p_wind_mw = g.p_wind_mw

@@ -104,9 +104,7 @@ def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenari
         if g["dt_s"] != grid["dt_s"] or g["seed"] != grid["seed"]:
             raise ParamError(f"{where}: {name}: dt_s and seed must equal the grid's (set them under /**)")
         groups.append(g)
-    extra = set(sections) - {"**", "grid"} - {group_node_name(g) for g in grid["group_ids"]}
-    # sections for other nodes (identification, mpc, recorder...) are theirs to validate
-    del extra
+    # sections of other nodes (identification, MPC, recorder) are validated by those nodes
     return Scenario(where, grid, groups)
 
 

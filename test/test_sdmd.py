@@ -1,0 +1,102 @@
+"""SDMD library mechanics (issue 3, in progress): least squares, recursion, cleaning, files."""
+import json
+
+import numpy as np
+import pytest
+
+from wfc_ros.sdmd import (OBSERVABLE_SETS, RecursiveSdmd, SdmdModel, clean_samples, fit, lift,
+                          regressors)
+
+
+def data(n=3000, seed=0):
+    """A mildly nonlinear rotor held near 1 pu by a speed feedback, excited by P_ref steps."""
+    rng = np.random.default_rng(seed)
+    v = 9.0 + 1.5 * np.sin(np.arange(n) / 97.0) + np.cumsum(0.02 * rng.standard_normal(n))
+    w = np.empty(n)
+    p = np.empty(n)
+    w[0] = 1.0
+    for k in range(n):
+        pm = 0.0016 * v[k] ** 3 * np.exp(-0.3 * v[k] / w[k])
+        p[k] = pm + 0.2 * (w[k] - 1.0) + 0.08 * np.sign(np.sin(k / 29.0)) + 0.01 * rng.standard_normal()
+        if k + 1 < n:
+            w[k + 1] = w[k] + 0.1 * (pm - p[k]) / (2 * 4.95 * w[k])
+    return w, p, v
+
+
+@pytest.mark.parametrize("obs", sorted(OBSERVABLE_SETS))
+def test_lift_layout(obs):
+    z = lift([1.1], [8.0], obs, 0.2)
+    assert z.shape == (1, 5)
+    assert z[0, 0] == 1.1 and z[0, 1] == pytest.approx(1 / 8.0) and z[0, 4] == pytest.approx(1.21)
+
+
+def test_fit_is_the_least_squares_solution():
+    w, p, v = data()
+    m = fit(w, p, v, "paper", 0.02)
+    X, Y = regressors(w, p, v, "paper", 0.02)
+    theta, *_ = np.linalg.lstsq(X, Y, rcond=None)
+    np.testing.assert_allclose(np.hstack([m.A, m.B]), theta.T, rtol=1e-6, atol=1e-9)
+    assert m.n_samples == len(w) - 1
+
+
+def test_recursive_window_matches_batch_refit():
+    w, p, v = data(4000)
+    rec = RecursiveSdmd("paper", 0.02, window=1500)
+    for k in range(len(w)):
+        rec.add(w[k], p[k], v[k])
+    assert rec.n_pairs == 1500
+    batch = fit(w[-1501:], p[-1501:], v[-1501:], "paper", 0.02)
+    u = np.column_stack([p[-100:], v[-100:]])
+    a = rec.model().predict(w[-101], v[-101], u)
+    b = batch.predict(w[-101], v[-101], u)
+    np.testing.assert_allclose(a, b, rtol=1e-6)
+
+
+def test_forgetting_weights_recent_data():
+    w, p, v = data(2000)
+    rec = RecursiveSdmd("paper", 0.02, forgetting=0.999)
+    for k in range(len(w)):
+        rec.add(w[k], p[k], v[k])
+    assert np.isfinite(rec.model().A).all()
+    with pytest.raises(ValueError):
+        RecursiveSdmd(forgetting=1.5)
+
+
+def test_clean_samples_rejects_and_splits():
+    t = np.arange(20) * 0.1
+    w = np.full(20, 1.0)
+    p = np.full(20, 0.5)
+    v = np.full(20, 9.0)
+    w[3] = np.nan          # non-finite
+    v[7] = 0.0             # wind at zero
+    p[9] = 50.0            # out of range
+    t[12] = t[11]          # duplicated stamp
+    t[15:] += 1.0          # a gap
+    r = clean_samples(t, w, p, v)
+    assert (r.rejected_nonfinite, r.rejected_wind, r.rejected_range, r.rejected_stamp, r.gaps) == (1, 1, 1, 1, 1)
+    inside = {i for a, b in r.segments for i in range(a, b)}
+    assert not inside & {3, 7, 9, 12}
+    assert all(np.all(np.diff(t[a:b]) > 0) for a, b in r.segments)
+
+
+def test_model_round_trip_and_bad_files(tmp_path):
+    w, p, v = data(500)
+    m = fit(w, p, v, "inverse", 0.37)
+    f = tmp_path / "m.json"
+    m.save(f)
+    m2 = SdmdModel.load(f)
+    np.testing.assert_array_equal(m.A, m2.A)
+    assert m2.observables == "inverse" and m2.alpha == 0.37
+    d = json.loads(f.read_text())
+    d["observable_exprs"] = ["1/v", "w/v", "exp(-a*w)", "w^3"]
+    (tmp_path / "other.json").write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="other.json: observables"):
+        SdmdModel.load(tmp_path / "other.json")
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(ValueError, match="broken.json: cannot read"):
+        SdmdModel.load(tmp_path / "broken.json")
+    d = json.loads(f.read_text())
+    d["A"] = [[1, 2], [3, 4]]
+    (tmp_path / "shape.json").write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="A must be 5x5"):
+        SdmdModel.load(tmp_path / "shape.json")

@@ -1,0 +1,258 @@
+"""Specialised DMD (section III.B): a linear model of a DFIG's rotor speed in a lifted space.
+
+    z_k = psi(omega_k, v_k)            lifted state, eqs. (15)-(16), z[0] = omega
+    u_k = [P_ref_k, v_k]               input, eq. (12)
+    z_k+1 = A z_k + B u_k              eq. (21), A and B by least squares, eq. (20)
+
+The observable set is data (OBSERVABLE_SETS), not code: "paper" is eq. (16) as printed,
+"inverse" uses exp(-alpha v / omega), the form the exponential cp curve suggests
+(../shared/model-data.md). numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+# name -> the four observables phi of eq. (16) after omega, as expressions of (w, v, a)
+OBSERVABLE_SETS = {
+    "paper": ("1/v", "w/v", "exp(-a*w*v)", "w^2"),
+    "inverse": ("1/v", "w/v", "exp(-a*v/w)", "w^2"),
+}
+N_LIFT = 5
+N_INPUT = 2
+
+# Default alpha of the "inverse" set from the exponential cp form (model-data.md):
+# e^(-c5/lambda_i) at theta = 0 with lambda = 56.6 omega / v gives exp(-(21/56.6) v / omega).
+ALPHA_FROM_CP_INVERSE = 21.0 / 56.6
+
+
+def lift(omega, v, observables: str = "paper", alpha: float = 0.05) -> np.ndarray:
+    """Lifted states z (N, 5) for rotor speeds omega [pu] and winds v [m/s] (eqs. 15-16)."""
+    if observables not in OBSERVABLE_SETS:
+        raise ValueError(f"unknown observable set {observables!r}; known: {sorted(OBSERVABLE_SETS)}")
+    w = np.atleast_1d(np.asarray(omega, float))
+    v = np.atleast_1d(np.asarray(v, float))
+    e = np.exp(-alpha * w * v) if observables == "paper" else np.exp(-alpha * v / w)
+    return np.column_stack([w, 1.0 / v, w / v, e, w * w])
+
+
+def regressors(omega, p_ref, v, observables, alpha):
+    """(X, Y): X_k = [z_k, u_k] (N-1, 7), Y_k = z_k+1 (N-1, 5) for one contiguous segment."""
+    z = lift(omega, v, observables, alpha)
+    u = np.column_stack([np.asarray(p_ref, float), np.asarray(v, float)])
+    return np.hstack([z[:-1], u[:-1]]), z[1:]
+
+
+@dataclass
+class SdmdModel:
+    A: np.ndarray                 # (5, 5)
+    B: np.ndarray                 # (5, 2), inputs [P_ref pu, v m/s]
+    observables: str = "paper"
+    alpha: float = 0.05
+    dt_s: float = 0.1
+    residual_rms: float = float("nan")  # one-step rms of z residuals on the fitting data
+    n_samples: int = 0
+    condition: float = float("nan")     # condition number of the regressor Gram matrix
+
+    def predict(self, omega0: float, v0: float, u: np.ndarray) -> np.ndarray:
+        """Rotor speed omega_1..omega_T for inputs u (T, 2) = [P_ref, v], from omega_0, v_0.
+
+        Lifts once (eq. 29) and iterates eq. (21)."""
+        u = np.asarray(u, float)
+        z = lift([omega0], [v0], self.observables, self.alpha)[0]
+        out = np.empty(len(u))
+        A, B = self.A, self.B
+        for k in range(len(u)):
+            z = A @ z + B @ u[k]
+            out[k] = z[0]
+        return out
+
+    # -- persistence ----------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {"format": "wfc_ros.sdmd/1", "observables": self.observables,
+                "observable_exprs": list(OBSERVABLE_SETS[self.observables]), "alpha": self.alpha,
+                "dt_s": self.dt_s, "A": self.A.tolist(), "B": self.B.tolist(),
+                "residual_rms": self.residual_rms, "n_samples": self.n_samples,
+                "condition": self.condition}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "<model>") -> "SdmdModel":
+        if not isinstance(d, dict) or d.get("format") != "wfc_ros.sdmd/1":
+            raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.sdmd/1' expected)")
+        obs = d.get("observables")
+        if obs not in OBSERVABLE_SETS:
+            raise ValueError(f"{where}: unknown observable set {obs!r}; known: {sorted(OBSERVABLE_SETS)}")
+        if list(d.get("observable_exprs", [])) != list(OBSERVABLE_SETS[obs]):
+            raise ValueError(f"{where}: observables {d.get('observable_exprs')} differ from this "
+                             f"version's '{obs}' set {list(OBSERVABLE_SETS[obs])}")
+        try:
+            A = np.asarray(d["A"], float)
+            B = np.asarray(d["B"], float)
+            alpha = float(d["alpha"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: malformed model: {exc}") from None
+        if A.shape != (N_LIFT, N_LIFT) or B.shape != (N_LIFT, N_INPUT):
+            raise ValueError(f"{where}: A must be 5x5 and B 5x2, got {A.shape} and {B.shape}")
+        if not (np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(alpha)):
+            raise ValueError(f"{where}: A, B and alpha must be finite")
+        return cls(A, B, obs, alpha, float(d.get("dt_s", 0.1)), float(d.get("residual_rms", np.nan)),
+                   int(d.get("n_samples", 0)), float(d.get("condition", np.nan)))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SdmdModel":
+        try:
+            d = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read model: {exc}") from None
+        return cls.from_dict(d, str(path))
+
+
+def _solve(gram: np.ndarray, cross: np.ndarray):
+    """Theta = cross gram^-1 (normal equations of eq. 20), with the Gram matrix's condition."""
+    d = np.sqrt(np.maximum(np.diag(gram), 1e-300))  # column scaling for conditioning
+    gs = gram / np.outer(d, d)
+    cond = float(np.linalg.cond(gs))
+    theta = np.linalg.solve(gs, (cross / d).T).T / d
+    return theta, cond
+
+
+def fit(omega, p_ref, v, observables: str = "paper", alpha: float = 0.05, dt_s: float = 0.1,
+        segments=None) -> SdmdModel:
+    """Batch least-squares fit of eq. (20) on samples at a fixed step.
+
+    ``segments``: optional list of (start, stop) index ranges of contiguous data; pairs
+    (k, k+1) are formed only inside a segment (see clean_samples)."""
+    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    segs = segments or [(0, len(omega))]
+    xs, ys = [], []
+    for a, b in segs:
+        if b - a >= 2:
+            x, y = regressors(omega[a:b], p_ref[a:b], v[a:b], observables, alpha)
+            xs.append(x)
+            ys.append(y)
+    if not xs:
+        raise ValueError("need at least two consecutive samples to fit")
+    X, Y = np.vstack(xs), np.vstack(ys)
+    scale = np.maximum(np.abs(X).max(axis=0), 1e-300)  # column scaling, then QR/SVD least squares
+    sol, _, _, sv = np.linalg.lstsq(X / scale, Y, rcond=None)
+    theta = (sol / scale[:, None]).T
+    cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else float("inf")  # of the Gram matrix
+    res = Y - X @ theta.T
+    return SdmdModel(theta[:, :N_LIFT].copy(), theta[:, N_LIFT:].copy(), observables, alpha, dt_s,
+                     float(np.sqrt(np.mean(res ** 2))), len(X), cond)
+
+
+class RecursiveSdmd:
+    """Sliding-window least squares of eq. (20) with O(1) cost per sample in the window length.
+
+    Keeps the Gram matrices G = sum x x^T and C = sum y x^T over the last ``window`` pairs
+    (adding the newest, subtracting the oldest), optionally with exponential forgetting
+    (0 < forgetting <= 1; with forgetting < 1 old pairs fade instead of being subtracted).
+    """
+
+    def __init__(self, observables="paper", alpha=0.05, window: int = 6000, forgetting: float = 1.0,
+                 dt_s: float = 0.1):
+        if not 0.0 < forgetting <= 1.0:
+            raise ValueError("forgetting must be in (0, 1]")
+        self.observables, self.alpha, self.window = observables, alpha, int(window)
+        self.forgetting, self.dt_s = float(forgetting), dt_s
+        d = N_LIFT + N_INPUT
+        self.G = np.zeros((d, d))
+        self.C = np.zeros((N_LIFT, d))
+        self._pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        self._last = None  # (z, u) of the previous sample
+        self._head = 0
+
+    def reset_segment(self):
+        """Break continuity (a gap or a rejected sample): the next sample starts a new pair."""
+        self._last = None
+
+    def add(self, omega: float, p_ref: float, v: float) -> None:
+        z = lift([omega], [v], self.observables, self.alpha)[0]
+        u = np.array([p_ref, v], float)
+        if self._last is not None:
+            x = np.concatenate(self._last)
+            lam = self.forgetting
+            if lam < 1.0:
+                self.G *= lam
+                self.C *= lam
+            self.G += np.outer(x, x)
+            self.C += np.outer(z, x)
+            if lam == 1.0:
+                self._pairs.append((x, z))
+                if len(self._pairs) - self._head > self.window:
+                    xo, zo = self._pairs[self._head]
+                    self._pairs[self._head] = None
+                    self._head += 1
+                    self.G -= np.outer(xo, xo)
+                    self.C -= np.outer(zo, xo)
+                    if self._head > 4 * self.window:  # compact the list occasionally
+                        self._pairs = self._pairs[self._head:]
+                        self._head = 0
+        self._last = (z, u)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self._pairs) - self._head if self.forgetting == 1.0 else -1
+
+    def model(self) -> SdmdModel:
+        theta, cond = _solve(self.G, self.C)
+        return SdmdModel(theta[:, :N_LIFT].copy(), theta[:, N_LIFT:].copy(), self.observables,
+                         self.alpha, self.dt_s, float("nan"), max(self.n_pairs, 0), cond)
+
+
+@dataclass
+class CleanReport:
+    segments: list           # (start, stop) index ranges of usable contiguous samples
+    rejected_nonfinite: int = 0
+    rejected_range: int = 0
+    rejected_wind: int = 0
+    rejected_stamp: int = 0  # non-monotonic or duplicated stamps
+    gaps: int = 0            # breaks larger than 1.5 dt
+
+
+def clean_samples(t_s, omega, p_ref, v, dt_s: float = 0.1, omega_range=(0.3, 2.0),
+                  p_range=(-0.5, 2.0)) -> CleanReport:
+    """Split a sample stream into contiguous usable segments; count every rejection.
+
+    Rejected (never inside a segment): NaN/inf, omega or P_ref out of range, wind <= 0,
+    stamps that do not increase. A gap longer than 1.5 dt ends a segment."""
+    t, w, p, vv = (np.asarray(a, float) for a in (t_s, omega, p_ref, v))
+    n = len(t)
+    rep = CleanReport(segments=[])
+    ok = np.ones(n, bool)
+    finite = np.isfinite(t) & np.isfinite(w) & np.isfinite(p) & np.isfinite(vv)
+    rep.rejected_nonfinite = int((~finite).sum())
+    ok &= finite
+    rng_bad = finite & ((w < omega_range[0]) | (w > omega_range[1]) | (p < p_range[0]) | (p > p_range[1]))
+    rep.rejected_range = int(rng_bad.sum())
+    ok &= ~rng_bad
+    wind_bad = finite & ~rng_bad & (vv <= 0.0)
+    rep.rejected_wind = int(wind_bad.sum())
+    ok &= ~wind_bad
+    start, last_t = None, None
+    for i in range(n):
+        if ok[i] and last_t is not None and t[i] <= last_t:
+            ok[i] = False
+            rep.rejected_stamp += 1
+        if not ok[i]:
+            if start is not None:
+                rep.segments.append((start, i))
+                start = None
+            continue
+        if start is not None and t[i] - last_t > 1.5 * dt_s:
+            rep.gaps += 1
+            rep.segments.append((start, i))
+            start = None
+        if start is None:
+            start = i
+        last_t = t[i]
+    if start is not None:
+        rep.segments.append((start, n))
+    return rep
