@@ -276,15 +276,11 @@ class TurbineArray:
             pe_sum += pe
         self.omega_r, self.omega_g, self.delta = wr, wg, dl
         self.p_e, self.theta, self.pitch_int = pe, th, pint
-        self.p_ord = p_ord
         return pe_sum / self.n_sub, p_ord
 
     # --- observation ------------------------------------------------------------------
     def p_mech(self, v_mps):
         return aero_power_pu(self.p, self.omega_r, np.asarray(v_mps, float), self.theta)
-
-    def p_mppt(self):
-        return p_mppt_pu(self.omega_r, self.p.omega_rated_pu)
 
     def stored_energy(self):
         """Kinetic + shaft potential energy [pu s] per unit."""

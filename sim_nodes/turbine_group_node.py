@@ -55,9 +55,9 @@ class TurbineGroupNode(Node):
         return None
 
     def initialise(self, k: int):
-        self.arr.init_steady_state(self.plant.wind.at_step(k))
-        self.k = k
         v = self.plant.wind.at_step(k)
+        self.arr.init_steady_state(v)
+        self.k = k
         self.last_sample = group_sample(self.arr, ALL, v, self.arr.p_e, self.arr.p_e,
                                         np.zeros(self.plant.n_units))
 

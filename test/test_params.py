@@ -47,16 +47,13 @@ def test_section_without_ros_parameters(tmp_path):
     ("turbine_group_2", "group_id", "7", "'group_id' is 7, expected 2"),
 ])
 def test_bad_field_named(tmp_path, paper_case, section, field, value, message):
-    text = paper_case.read_text() + f"\n{section}:\n  ros__parameters:\n    {field}: {value}\n"
-    # a later duplicate key would replace the whole section; merge instead
-    import yaml
+    import yaml  # merge into the section (a duplicate YAML key would replace it whole)
     doc = yaml.safe_load(paper_case.read_text())
     doc.setdefault(section, {"ros__parameters": {}})["ros__parameters"][field] = yaml.safe_load(value)
     p = write(tmp_path, yaml.safe_dump(doc))
     with pytest.raises(ParamError) as e:
         load_scenario(p)
     assert str(p) in str(e.value) and section in str(e.value) and message in str(e.value)
-    del text
 
 
 def test_integer_for_float_accepted(tmp_path):
