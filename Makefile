@@ -43,6 +43,7 @@ test: setup
 
 bench: setup
 	$(PY) bench/bench_sim.py
+	$(PY) bench/bench_sdmd.py
 
 clean:
 	rm -rf build $(VENV)

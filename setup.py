@@ -26,6 +26,7 @@ setup(
             "wfc = wfc_ros.cli:main",
             "grid_node = sim_nodes.grid_node:main",
             "turbine_group_node = sim_nodes.turbine_group_node:main",
+            "identification_node = wfc_ros.identification_node:main",
         ],
     },
 )

@@ -41,6 +41,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GridState.msg"
   "msg/TurbineGroupState.msg"
   "msg/PowerCommand.msg"
+  "msg/KoopmanModel.msg"
   DEPENDENCIES std_msgs
 )
 wfc_fix_wheel_include_dirs()

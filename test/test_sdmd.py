@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from wfc_ros.sdmd import (OBSERVABLE_SETS, RecursiveSdmd, SdmdModel, clean_samples, fit, lift,
-                          regressors)
+from wfc_ros.sdmd import (OBSERVABLE_SETS, RCOND, RHO_MAX, RecursiveSdmd, SdmdModel, alpha_candidates,
+                          clean_samples, fit, lift, regressors, select_alpha)
 
 
 def data(n=3000, seed=0):
@@ -32,11 +32,36 @@ def test_lift_layout(obs):
 
 def test_fit_is_the_least_squares_solution():
     w, p, v = data()
-    m = fit(w, p, v, "paper", 0.02)
     X, Y = regressors(w, p, v, "paper", 0.02)
+    # untruncated: the plain least-squares solution of eq. (20)
+    m = fit(w, p, v, "paper", 0.02, rcond=1e-12)
     theta, *_ = np.linalg.lstsq(X, Y, rcond=None)
     np.testing.assert_allclose(np.hstack([m.A, m.B]), theta.T, rtol=1e-6, atol=1e-9)
     assert m.n_samples == len(w) - 1
+    # default: truncated SVD of the unit-norm columns, as documented
+    s = np.linalg.norm(X, axis=0)
+    sol, *_ = np.linalg.lstsq(X / s, Y, rcond=RCOND)
+    d = fit(w, p, v, "paper", 0.02)
+    np.testing.assert_allclose(np.hstack([d.A, d.B]), (sol / s[:, None]).T, rtol=1e-8, atol=1e-12)
+
+
+def test_alpha_by_holdout_on_the_window_only():
+    w, p, v = data(3000)
+    alpha, scores = select_alpha(w, p, v, "paper")
+    assert alpha in scores and scores[alpha] == min(scores.values()) and np.isfinite(scores[alpha])
+    assert np.allclose(sorted(scores), sorted(alpha_candidates(w[:2400], v[:2400], "paper")))
+    m = fit(w, p, v, "paper")  # alpha=None: the same selection, then a fit on the whole window
+    assert m.alpha == alpha and m.spectral_radius <= RHO_MAX
+    with pytest.raises(ValueError, match="too short"):
+        select_alpha(w[:150], p[:150], v[:150])
+
+
+def test_ill_conditioned_data_gives_a_finite_truncated_model():
+    n = 1000  # no excitation at all: constant wind and P_ref, rotor at rest at 1 pu
+    m = fit(np.ones(n), np.full(n, 0.5), np.full(n, 9.0), "paper", 0.02)
+    assert m.condition > 1e12
+    assert np.isfinite(m.A).all() and np.isfinite(m.B).all()
+    np.testing.assert_allclose(m.predict(1.0, 9.0, np.tile([0.5, 9.0], (100, 1))), 1.0, atol=1e-9)
 
 
 def test_recursive_window_matches_batch_refit():

@@ -129,6 +129,87 @@ def cmd_paper(args) -> int:
     return 0
 
 
+def cmd_table1(args) -> int:
+    """Table I: SDMD against EDMD-101 on random scenarios of the plant simulator."""
+    from wfc_ros.table1 import markdown, run_table1, write_outputs
+
+    def progress(j, n, r):
+        print(f"\r[table1] scenario {j}/{n}  v_mean {r['wind_mean_mps']:5.1f} m/s  "
+              f"SDMD {r['sdmd']['lift_once']:.4f}  EDMD {r['edmd']['lift_once']:.4f}",
+              end="" if j < n else "\n", file=sys.stderr, flush=True)
+
+    if args.scenarios < 1:
+        raise ParamError("--scenarios must be at least 1")
+    lo, hi = args.turbulence
+    if not 0.0 <= lo <= hi <= 0.5:
+        raise ParamError("--turbulence LO HI needs 0 <= LO <= HI <= 0.5")
+    res = run_table1(args.scenarios, args.seed, (lo, hi), progress)
+    write_outputs(res, Path(args.out))
+    print(markdown(res))
+    print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png "
+          f"({res['total_s']:.0f} s)")
+    return 0
+
+
+IDENTIFY_COLUMNS = ("t_s", "omega_r_pu", "p_ref_pu", "wind_speed_mps")
+
+
+def read_identify_csv(path: Path, group=None, unit: int = 0) -> dict:
+    """Columns t_s, omega_r_pu, p_ref_pu, wind_speed_mps; with group G the `wfc run`
+    timeseries.csv layout (g<G>_omega_r_pu[unit] ...)."""
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ParamError(f"{path}: cannot read: {exc}") from None
+    if len(rows) < 2:
+        raise ParamError(f"{path}: no samples")
+    head = rows[0]
+    out = {}
+    for name in IDENTIFY_COLUMNS:
+        cands = [name] if group is None or name == "t_s" else [f"g{group}_{name}[{unit}]", f"g{group}_{name}"]
+        col = next((head.index(c) for c in cands if c in head), None)
+        if col is None:
+            raise ParamError(f"{path}: missing column {cands[0]!r} (have {', '.join(head[:8])}...)")
+        vals = []
+        for i, r in enumerate(rows[1:], start=2):
+            try:
+                vals.append(float(r[col]))
+            except (ValueError, IndexError):
+                vals.append(float("nan"))  # counted as non-finite by clean_samples
+        out[name] = np.array(vals)
+    return out
+
+
+def cmd_identify(args) -> int:
+    """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
+    from wfc_ros.sdmd import clean_samples, fit
+
+    d = read_identify_csv(Path(args.source), args.group, args.unit)
+    rep = clean_samples(d["t_s"], d["omega_r_pu"], d["p_ref_pu"], d["wind_speed_mps"], args.dt)
+    rejected = {k: getattr(rep, k) for k in ("rejected_nonfinite", "rejected_range", "rejected_wind",
+                                               "rejected_stamp", "gaps")}
+    if not rep.segments:
+        raise ParamError(f"{args.source}: no usable samples ({rejected})")
+    a, b = max(rep.segments, key=lambda s: s[1] - s[0])
+    w, p, v = (d[k][a:b] for k in ("omega_r_pu", "p_ref_pu", "wind_speed_mps"))
+    try:
+        if args.alpha is None:  # alpha by holdout on the longest segment
+            m = fit(w, p, v, args.observables, None, args.dt)
+        else:
+            m = fit(d["omega_r_pu"], d["p_ref_pu"], d["wind_speed_mps"], args.observables,
+                    args.alpha, args.dt, segments=rep.segments)
+    except ValueError as exc:
+        raise ParamError(f"{args.source}: cannot fit: {exc}") from None
+    out = Path(args.out)
+    m.save(out)
+    print(json.dumps({"model": str(out), "observables": m.observables, "alpha": m.alpha,
+                      "n_samples": m.n_samples, "residual_rms": m.residual_rms,
+                      "condition": m.condition, "spectral_radius": m.spectral_radius,
+                      "segments": len(rep.segments), **rejected}, indent=1))
+    return 0
+
+
 def cmd_params(args) -> int:
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
     for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS)):
@@ -158,6 +239,24 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
     pp.add_argument("--in-process", action="store_true", help="simulate without DDS")
     pp.set_defaults(func=cmd_paper)
+    t1 = sub.add_parser("table1", help="Table I: SDMD vs EDMD-101 prediction on random scenarios")
+    t1.add_argument("--scenarios", type=int, default=100, help="number of random scenarios (100)")
+    t1.add_argument("--seed", type=int, default=1, help="scenario seed (1; seed 2 is for development)")
+    t1.add_argument("--turbulence", type=float, nargs=2, default=(0.02, 0.035), metavar=("LO", "HI"),
+                    help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
+    t1.add_argument("--out", required=True, help="output directory")
+    t1.set_defaults(func=cmd_table1)
+    idf = sub.add_parser("identify", help="fit an SDMD model from recorded history (CSV)")
+    idf.add_argument("source", help="CSV with t_s, omega_r_pu, p_ref_pu, wind_speed_mps "
+                                    "(or a `wfc run` timeseries.csv with --group)")
+    idf.add_argument("--group", type=int, help="group id in a `wfc run` timeseries.csv")
+    idf.add_argument("--unit", type=int, default=0, help="unit index within the group (0)")
+    idf.add_argument("--observables", choices=("paper", "inverse"), default="paper",
+                     help="observable set (eq. 16 as printed, or exp(-alpha v/omega))")
+    idf.add_argument("--alpha", type=float, help="exponent alpha (default: by holdout on the data)")
+    idf.add_argument("--dt", type=float, default=0.1, help="sample step [s] (0.1)")
+    idf.add_argument("--out", default="sdmd_model.json", help="model file to write (JSON)")
+    idf.set_defaults(func=cmd_identify)
     p = sub.add_parser("params", help="list every parameter with its default, unit and source")
     p.set_defaults(func=cmd_params)
     return ap

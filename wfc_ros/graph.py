@@ -18,6 +18,7 @@ from wfc_ros.params import write_params_file
 NODE_MODULES = {
     "grid": "sim_nodes.grid_node",
     "turbine_group": "sim_nodes.turbine_group_node",
+    "identification": "wfc_ros.identification_node",
 }
 
 
@@ -69,8 +70,11 @@ class Children:
 
 
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
-                progress=None) -> RunLog:
-    """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step."""
+                progress=None, state_subscribers: int = 0) -> RunLog:
+    """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step.
+
+    ``state_subscribers``: other nodes (started elsewhere) that subscribe every group's state;
+    the run starts only once they are connected, so they see every sample."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -85,7 +89,7 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
     n_extra_subs = 1  # this collector
     sections["grid"]["min_subscribers"] = len(gids) + n_extra_subs + sections["grid"].get("min_subscribers", 0)
     for g in scenario.groups:
-        sections[group_node_name(g["group_id"])]["min_subscribers"] = 1 + n_extra_subs  # grid + collector
+        sections[group_node_name(g["group_id"])]["min_subscribers"] = 1 + n_extra_subs + state_subscribers
     params_file = out_dir / "params.yaml"
     write_params_file(params_file, sections)
     dt_ns = int(round(scenario.dt_s * 1e9))

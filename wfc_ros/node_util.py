@@ -20,6 +20,9 @@ QOS_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 # Commands: reliable, keep-last 1 (only the newest P_ref matters).
 QOS_COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Models: reliable, transient local, keep-last 1 (a late joiner gets the latest model at once).
+QOS_MODEL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def params_files_from_argv(argv) -> list[str]:

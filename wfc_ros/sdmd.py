@@ -11,6 +11,7 @@ The observable set is data (OBSERVABLE_SETS), not code: "paper" is eq. (16) as p
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,15 +58,24 @@ class SdmdModel:
     n_samples: int = 0
     condition: float = float("nan")     # condition number of the regressor Gram matrix
 
-    def predict(self, omega0: float, v0: float, u: np.ndarray) -> np.ndarray:
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |eigenvalue| of A; > 1 means predictions grow without bound."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def predict(self, omega0: float, v0: float, u: np.ndarray, relift: bool = False) -> np.ndarray:
         """Rotor speed omega_1..omega_T for inputs u (T, 2) = [P_ref, v], from omega_0, v_0.
 
-        Lifts once (eq. 29) and iterates eq. (21)."""
+        Default: lift once (eq. 29) and iterate eq. (21), the linear predictor the MPC uses.
+        relift=True re-lifts every step from the predicted omega and the known wind u[k, 1]
+        (u[0, 1] must be v_0); nonlinear in omega, so for offline prediction only."""
         u = np.asarray(u, float)
         z = lift([omega0], [v0], self.observables, self.alpha)[0]
         out = np.empty(len(u))
         A, B = self.A, self.B
         for k in range(len(u)):
+            if relift and k:
+                z = lift([z[0]], [u[k, 1]], self.observables, self.alpha)[0]
             z = A @ z + B @ u[k]
             out[k] = z[0]
         return out
@@ -113,22 +123,109 @@ class SdmdModel:
         return cls.from_dict(d, str(path))
 
 
-def _solve(gram: np.ndarray, cross: np.ndarray):
-    """Theta = cross gram^-1 (normal equations of eq. 20), with the Gram matrix's condition."""
+# Truncated least squares (as in DMD's truncated SVD): directions of the column-scaled
+# regressors whose singular value is below RCOND times the largest are dropped. Near-
+# collinear observables (little excitation, e.g. a rotor held at rated speed) otherwise give
+# noise-fitted, unstable A. 1e-3 was chosen among 1e-2..1e-6 on development scenarios
+# (`wfc table1 --seed 2`); Table I is evaluated on seed 1.
+RCOND = 1e-3
+
+
+def _solve(gram: np.ndarray, cross: np.ndarray, rcond: float = RCOND):
+    """Theta = cross gram^+ (normal equations of eq. 20), truncated like fit(); also returns
+    the condition number of the column-scaled Gram matrix."""
     d = np.sqrt(np.maximum(np.diag(gram), 1e-300))  # column scaling for conditioning
     gs = gram / np.outer(d, d)
-    cond = float(np.linalg.cond(gs))
-    theta = np.linalg.solve(gs, (cross / d).T).T / d
+    ev, V = np.linalg.eigh(gs)
+    cond = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
+    keep = ev > (rcond * rcond) * ev[-1]  # eigenvalues of the Gram = squared singular values
+    inv = (V[:, keep] / ev[keep]) @ V[:, keep].T
+    theta = ((cross / d) @ inv) / d
     return theta, cond
 
 
-def fit(omega, p_ref, v, observables: str = "paper", alpha: float = 0.05, dt_s: float = 0.1,
-        segments=None) -> SdmdModel:
+def eq30_rmse(pred, true) -> float:
+    """RMSE of eq. (30) as printed: root of the *sum* of squared errors over the horizon."""
+    return float(np.sqrt(np.sum((np.asarray(pred) - np.asarray(true)) ** 2)))
+
+
+def holdout_score(model, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
+    """Mean eq.-(30) RMSE of horizon-step predictions started every ``stride`` samples.
+
+    Predictions that diverge (non-finite) score inf."""
+    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    errs = []
+    for k0 in range(0, len(omega) - horizon, stride):
+        u = np.column_stack([p_ref[k0:k0 + horizon], v[k0:k0 + horizon]])
+        with np.errstate(all="ignore"):
+            pred = model.predict(omega[k0], v[k0], u)
+        e = eq30_rmse(pred, omega[k0 + 1:k0 + 1 + horizon])
+        errs.append(e if np.isfinite(e) else np.inf)
+    if not errs:
+        raise ValueError(f"holdout needs more than {horizon} samples, got {len(omega)}")
+    return float(np.mean(errs))
+
+
+# Candidate exponents, relative to the data: alpha = c / median(omega v) for "paper" (so the
+# exponent alpha omega v spans 0.03..3 over the window) and c / median(v / omega) for "inverse".
+ALPHA_GRID_RELATIVE = tuple(np.logspace(-1.5, 0.5, 9))
+
+
+def alpha_candidates(omega, v, observables="paper") -> np.ndarray:
+    w, vv = np.asarray(omega, float), np.asarray(v, float)
+    typical = np.median(w * vv) if observables == "paper" else np.median(vv / w)
+    return np.asarray(ALPHA_GRID_RELATIVE) / typical
+
+
+# The plant is stable, so a candidate model whose 100-step growth rho^100 exceeds ~1.6 is
+# noise-fitted and is skipped.
+RHO_MAX = 1.005
+
+
+def select_alpha(omega, p_ref, v, observables="paper", candidates=None, holdout: float = 0.2,
+                 horizon: int = 100, rcond: float = None, rho_max: float = RHO_MAX
+                 ) -> tuple[float, dict]:
+    """alpha by validation on the window's own data (never on evaluation scenarios).
+
+    For each candidate, fit eq. (20) on the first (1 - holdout) of the window and score the
+    held-back rest by horizon-step prediction (holdout_score); candidates whose A has a
+    spectral radius above rho_max are skipped (ValueError if none is left). Returns the best alpha and {alpha: score}.
+    A user with another turbine gets alpha from that turbine's data alone."""
+    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    rcond = RCOND if rcond is None else rcond
+    n_fit = int(round(len(omega) * (1.0 - holdout)))
+    if n_fit < 10 or len(omega) - n_fit <= horizon:
+        raise ValueError(f"window of {len(omega)} samples too short for a {holdout:.0%} holdout "
+                         f"with a {horizon}-step horizon")
+    if candidates is None:
+        candidates = alpha_candidates(omega[:n_fit], v[:n_fit], observables)
+    scores = {}
+    for a in candidates:
+        try:
+            m = fit(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables, float(a), rcond=rcond)
+            ok = m.spectral_radius <= rho_max
+            scores[float(a)] = (holdout_score(m, omega[n_fit:], p_ref[n_fit:], v[n_fit:], horizon)
+                                if ok else np.inf)
+        except (np.linalg.LinAlgError, ValueError):
+            scores[float(a)] = np.inf
+    best = min(scores, key=scores.get)
+    if not np.isfinite(scores[best]):
+        raise ValueError("no alpha candidate gives a stable model that predicts the holdout")
+    return best, scores
+
+
+def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None, dt_s: float = 0.1,
+        segments=None, rcond: float = RCOND) -> SdmdModel:
     """Batch least-squares fit of eq. (20) on samples at a fixed step.
 
+    ``alpha=None`` selects alpha by holdout validation on these samples (select_alpha).
     ``segments``: optional list of (start, stop) index ranges of contiguous data; pairs
     (k, k+1) are formed only inside a segment (see clean_samples)."""
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    if alpha is None:
+        if segments:
+            raise ValueError("alpha=None (holdout selection) needs one contiguous segment")
+        alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond)
     segs = segments or [(0, len(omega))]
     xs, ys = [], []
     for a, b in segs:
@@ -139,8 +236,8 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float = 0.05, dt_s: 
     if not xs:
         raise ValueError("need at least two consecutive samples to fit")
     X, Y = np.vstack(xs), np.vstack(ys)
-    scale = np.maximum(np.abs(X).max(axis=0), 1e-300)  # column scaling, then QR/SVD least squares
-    sol, _, _, sv = np.linalg.lstsq(X / scale, Y, rcond=None)
+    scale = np.sqrt(np.maximum((X * X).sum(axis=0), 1e-300))  # unit-norm columns, then SVD
+    sol, _, _, sv = np.linalg.lstsq(X / scale, Y, rcond=rcond)
     theta = (sol / scale[:, None]).T
     cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else float("inf")  # of the Gram matrix
     res = Y - X @ theta.T
@@ -166,7 +263,7 @@ class RecursiveSdmd:
         self.G = np.zeros((d, d))
         self.C = np.zeros((N_LIFT, d))
         self._pairs: list[tuple[np.ndarray, np.ndarray]] = []
-        self._last = None  # (z, u) of the previous sample
+        self._last = None  # [z, u] of the previous sample
         self._head = 0
 
     def reset_segment(self):
@@ -174,10 +271,12 @@ class RecursiveSdmd:
         self._last = None
 
     def add(self, omega: float, p_ref: float, v: float) -> None:
-        z = lift([omega], [v], self.observables, self.alpha)[0]
-        u = np.array([p_ref, v], float)
+        w, a = float(omega), self.alpha
+        e = math.exp(-a * w * v) if self.observables == "paper" else math.exp(-a * v / w)
+        zu = np.array([w, 1.0 / v, w / v, e, w * w, p_ref, v])  # lift() of one sample, then u
+        z = zu[:N_LIFT]
         if self._last is not None:
-            x = np.concatenate(self._last)
+            x = self._last
             lam = self.forgetting
             if lam < 1.0:
                 self.G *= lam
@@ -195,7 +294,7 @@ class RecursiveSdmd:
                     if self._head > 4 * self.window:  # compact the list occasionally
                         self._pairs = self._pairs[self._head:]
                         self._head = 0
-        self._last = (z, u)
+        self._last = zu
 
     @property
     def n_pairs(self) -> int:

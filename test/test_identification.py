@@ -1,0 +1,150 @@
+"""Online identification: the core without DDS, then the node in a ROS graph."""
+import math
+
+import numpy as np
+import pytest
+
+from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.params import validate, spec
+from wfc_ros.table1 import draw_scenarios, simulate
+
+SCHEMA = spec(IDENT_PARAMS)
+
+
+def values(**kw):
+    return validate(kw, SCHEMA, "test")
+
+
+@pytest.fixture(scope="module")
+def plant():
+    sc = draw_scenarios(1, seed=4, steps=3000)
+    w, p = simulate(sc)
+    return w[:, 0], p[:, 0], sc.v_mps[:, 0]
+
+
+def feed(ident, w, p, v, k0=0, t0=0.0):
+    published = []
+    for k in range(len(w)):
+        t = t0 + (k0 + k) * 0.1
+        ident.add(t, w[k], p[k], v[k])
+        m, reason = ident.update(t)
+        if m is not None:
+            published.append((t, m))
+    return published
+
+
+def test_nothing_before_enough_good_data_then_a_model(plant):
+    w, p, v = plant
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0))
+    pub = feed(ident, w[:1100], p[:1100], v[:1100])
+    assert pub == [] and "waiting for data" in ident.last_reason
+    pub = feed(ident, w[1100:], p[1100:], v[1100:], k0=1100)
+    assert pub and pub[0][0] >= 119.9
+    m = pub[-1][1]
+    assert m.alpha > 0 and m.n_samples > 1000
+    # every published model predicts the plant's next 10 s sensibly
+    k0 = 2800
+    pred = m.predict(w[k0], v[k0], np.column_stack([p[k0:k0 + 100], v[k0:k0 + 100]]))
+    assert np.sqrt(np.sum((pred - w[k0 + 1:k0 + 101]) ** 2)) < 0.5
+
+
+def test_bad_samples_are_counted_and_never_enter_the_window(plant):
+    w, p, v = plant
+    ident = GroupIdentifier(values())
+    feed(ident, w[:50], p[:50], v[:50])
+    n = len(ident.buf)
+    assert ident.add(5.1, math.nan, 0.5, 9.0) and ident.add(5.1, 1.0, math.inf, 9.0)
+    assert ident.add(5.1, 1.0, 0.5, 0.0) and ident.add(5.1, 1.0, 0.5, -2.0)   # wind <= 0 (1/v)
+    assert ident.add(5.1, 7.0, 0.5, 9.0)                                         # out of range
+    assert ident.add(4.9, 1.0, 0.5, 9.0) and ident.add(4.9, 1.0, 0.5, 9.0)       # stamps back / duplicated
+    c = ident.counts
+    assert (c.rejected_nonfinite, c.rejected_wind, c.rejected_range, c.rejected_stamp) == (2, 2, 1, 2)
+    assert len(ident.buf) == n
+    assert ident.add(9.0, 1.0, 0.5, 9.0) is None and c.gaps == 1                # a gap splits
+
+
+def test_ill_conditioned_window_keeps_the_previous_model(plant):
+    w, p, v = plant
+    ident = GroupIdentifier(values(window_samples=1500, min_samples=1200, update_period_s=1.0))
+    pub = feed(ident, w[:1500], p[:1500], v[:1500])
+    assert pub
+    before = ident.model
+    n = 1600  # then the turbine sits still: constant wind and P_ref, no excitation at all
+    for k in range(n):
+        t = 150.0 + k * 0.1
+        ident.add(t, 1.0, 0.5, 9.0)
+        m, reason = ident.update(t)
+        assert m is None or k < 1500
+    assert ident.model is not None
+    assert ident.counts.models_kept > 0
+    assert ("ill-conditioned" in ident.last_reason or "worse" in ident.last_reason
+            or "unstable" in ident.last_reason)
+    assert before is not None
+
+
+def test_a_worse_candidate_is_not_published(plant, monkeypatch):
+    w, p, v = plant
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=1.0))
+    feed(ident, w[:1300], p[:1300], v[:1300])
+    good = ident.model
+    assert good is not None
+    real = ident.rec.model
+
+    def spoiled():
+        m = real()
+        m.B = m.B * 1.05  # same conditioning, stable, but predicts worse
+        return m
+    monkeypatch.setattr(ident.rec, "model", spoiled)
+    t = 130.0
+    ident.add(t, w[1300], p[1300], v[1300])
+    m, reason = ident.update(t + 1.0)
+    assert m is None and "worse" in reason and ident.model is good
+
+
+def test_identification_node_publishes_transient_local_models(tmp_path, paper_case):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from msg_schemas.msg import KoopmanModel
+    from sim_nodes.scenario import load_scenario
+    from wfc_ros.graph import NODE_MODULES, Children, collect_run, node_command
+    from wfc_ros.identification_node import model_from_msg
+    from wfc_ros.node_util import QOS_MODEL
+    from wfc_ros.params import write_params_file
+
+    pf = tmp_path / "ident.yaml"
+    write_params_file(pf, {"identification": {"group_ids": [1, 2, 3], "min_samples": 1000,
+                                              "update_period_s": 5.0, "test_samples": 200}})
+    sc = load_scenario(paper_case, {"duration_s": 200.0, "control_mode": "droop"})
+    with Children(tmp_path / "logs") as ch:
+        ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
+        log = collect_run(sc, tmp_path / "run", timeout_s=120, state_subscribers=1)
+        assert len(log.t_s) == 2001
+        # a late joiner gets each group's latest model at once (transient local)
+        ctx = Context()
+        rclpy.init(context=ctx)
+        try:
+            node = Node("late_mpc", context=ctx)
+            got = {}
+            for g in (1, 2, 3):
+                node.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
+                                         lambda m: got.__setitem__(m.group_id, m), QOS_MODEL)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            end = __import__("time").monotonic() + 20
+            while len(got) < 3 and __import__("time").monotonic() < end:
+                ex.spin_once(timeout_sec=0.1)
+        finally:
+            rclpy.shutdown(context=ctx)
+        assert ch.dead() == []
+    assert sorted(got) == [1, 2, 3]
+    for g, msg in got.items():
+        m = model_from_msg(msg)
+        assert m.A.shape == (5, 5) and msg.observables == "paper" and msg.alpha > 0
+        # every step 0..k of the run is in the window (nothing lost); the initial state is
+        # re-announced until subscribers connect, and those repeated stamps are rejected
+        k = round(msg.header.stamp.sec / 0.1 + msg.header.stamp.nanosec * 1e-8)
+        assert k >= 1000 and msg.window_samples == k and msg.gaps == 0
+        assert np.isfinite(msg.condition) and msg.recent_rmse_pu < 1.0

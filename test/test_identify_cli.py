@@ -1,0 +1,51 @@
+"""`wfc identify` on CSV history: a user's own data path."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from wfc_ros.sdmd import SdmdModel
+from wfc_ros.table1 import draw_scenarios, simulate
+
+
+def write_csv(path, t, w, p, v):
+    with open(path, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["t_s", "omega_r_pu", "p_ref_pu", "wind_speed_mps"])
+        for row in zip(t, w, p, v):
+            wr.writerow(row)
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", "identify", *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_identify_csv_with_bad_rows(tmp_path):
+    sc = draw_scenarios(1, seed=5, steps=2000)
+    w, p = simulate(sc)
+    t = np.arange(2000) * 0.1
+    w, p, v = w[:, 0].copy(), p[:, 0].copy(), sc.v_mps[:, 0].copy()
+    w[100] = np.nan
+    v[200] = -1.0
+    t[300] = t[299]
+    f = tmp_path / "hist.csv"
+    write_csv(f, t, w, p, v)
+    out = tmp_path / "m.json"
+    r = run(f, "--out", out)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert (rep["rejected_nonfinite"], rep["rejected_wind"], rep["rejected_stamp"]) == (1, 1, 1)
+    m = SdmdModel.load(out)
+    assert m.alpha == rep["alpha"] and m.n_samples > 1000
+
+
+def test_identify_errors_are_clear(tmp_path):
+    f = tmp_path / "bad.csv"
+    f.write_text("t_s,omega\n0,1\n")
+    r = run(f)
+    assert r.returncode == 2 and "missing column 'omega_r_pu'" in r.stderr
+    r = run(tmp_path / "nope.csv")
+    assert r.returncode == 2 and "cannot read" in r.stderr

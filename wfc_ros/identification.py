@@ -1,0 +1,164 @@
+"""Online SDMD identification of one turbine group (the core of the identification node).
+
+Samples arrive one per control step. Each is validated (clean_samples' rules, applied one
+at a time); good ones enter a sliding-window RecursiveSdmd and a buffer of the same window.
+Every ``update_period_s`` a candidate model is solved from the window and published only if
+
+  1. the window holds at least ``min_samples`` good samples,
+  2. the regressors are not ill-conditioned (condition <= ``max_condition``),
+  3. residual test: its mean eq.-(30) error of 100-step predictions over the most recent
+     ``test_samples`` samples (holdout_score; a divergent prediction scores inf) is no
+     larger than the current model's on the same samples.
+
+A spectral radius of A above RHO_MAX does not block a model that passes the residual test
+(low-excitation windows often give 1.005-1.02); it is published in the message and noted.
+
+Otherwise the current model is kept and the reason is returned. alpha is selected once, by
+holdout on the first full window (select_alpha), unless given. numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wfc_ros.params import Param
+from wfc_ros.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, select_alpha
+
+IDENT_PARAMS = (
+    Param("observables", "paper", "", "observable set: 'paper' (eq. 16 as printed) or 'inverse' (exp(-alpha v/omega))", "paper eq. 16; model-data.md", choices=("paper", "inverse")),
+    Param("alpha", 0.0, "", "exponent of the exp observable; 0 = select by holdout on the first window", "issue 3", lo=0.0),
+    Param("window_samples", 6000, "samples", "sliding window of the recursive fit (10 min at 0.1 s)", "paper section IV.A", lo=200),
+    Param("forgetting", 1.0, "", "exponential forgetting factor; 1 = plain sliding window", "issue 3", lo=0.5, hi=1.0),
+    Param("min_samples", 1200, "samples", "good samples needed before a first model is published (2 min)", "our choice", lo=150),
+    Param("update_period_s", 1.0, "s", "how often a new model is solved and tested", "our choice", lo=0.1),
+    Param("test_samples", 600, "samples", "recent samples of the residual test (1 min)", "our choice", lo=150),
+    Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
+    Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
+)
+
+
+@dataclass
+class Counts:
+    accepted: int = 0
+    rejected_nonfinite: int = 0
+    rejected_range: int = 0
+    rejected_wind: int = 0
+    rejected_stamp: int = 0
+    gaps: int = 0
+    models_published: int = 0
+    models_kept: int = 0
+
+
+@dataclass
+class GroupIdentifier:
+    values: dict
+    dt_s: float = 0.1
+    omega_range: tuple = (0.3, 2.0)
+    p_range: tuple = (-0.5, 2.0)
+    counts: Counts = field(default_factory=Counts)
+
+    def __post_init__(self):
+        v = self.values
+        self.alpha = v["alpha"] if v["alpha"] > 0 else None
+        self.rec: RecursiveSdmd | None = None
+        n = int(v["window_samples"])
+        self.buf = deque(maxlen=n)        # (t, omega, p_ref, v) of the window, for alpha and tests
+        self.last_t = None
+        self.model: SdmdModel | None = None
+        self.model_score = math.inf
+        self.next_update_t = -math.inf
+        self.last_reason = "waiting for data"
+
+    def _new_recursive(self):
+        v = self.values
+        self.rec = RecursiveSdmd(v["observables"], self.alpha, v["window_samples"], v["forgetting"], self.dt_s)
+        for i, (_, w, p, vv) in enumerate(self.buf):  # rebuild from the buffer (once, at alpha selection)
+            if i and self.buf[i][0] - self.buf[i - 1][0] > self.values["max_gap_s"]:
+                self.rec.reset_segment()
+            self.rec.add(w, p, vv)
+
+    def add(self, t_s: float, omega: float, p_ref: float, v: float) -> str | None:
+        """One sample; returns a rejection reason or None. Rejected samples never enter."""
+        c = self.counts
+        if not all(math.isfinite(x) for x in (t_s, omega, p_ref, v)):
+            c.rejected_nonfinite += 1
+            return "non-finite value"
+        if v <= 0.0:
+            c.rejected_wind += 1
+            return f"wind {v} m/s <= 0"
+        if not (self.omega_range[0] <= omega <= self.omega_range[1] and self.p_range[0] <= p_ref <= self.p_range[1]):
+            c.rejected_range += 1
+            return f"out of range (omega {omega}, P_ref {p_ref})"
+        if self.last_t is not None and t_s <= self.last_t:
+            c.rejected_stamp += 1
+            return f"stamp {t_s} not after {self.last_t}"
+        if self.last_t is not None and t_s - self.last_t > self.values["max_gap_s"]:
+            c.gaps += 1
+            if self.rec is not None:
+                self.rec.reset_segment()
+        self.last_t = t_s
+        self.buf.append((t_s, omega, p_ref, v))
+        if self.rec is not None:
+            self.rec.add(omega, p_ref, v)
+        c.accepted += 1
+        return None
+
+    def _recent(self, n):
+        a = np.array(list(self.buf)[-n:])
+        return a[:, 1], a[:, 2], a[:, 3]
+
+    def update(self, t_s: float) -> tuple[SdmdModel | None, str]:
+        """Solve and test a candidate if due; (model to publish or None, reason)."""
+        v = self.values
+        if t_s < self.next_update_t:
+            return None, "not due"
+        self.next_update_t = t_s + v["update_period_s"]
+        if len(self.buf) < v["min_samples"]:
+            self.last_reason = f"waiting for data ({len(self.buf)}/{v['min_samples']} good samples)"
+            return None, self.last_reason
+        if self.rec is None:
+            if self.alpha is None:
+                w, p, vv = self._recent(len(self.buf))
+                try:
+                    self.alpha, _ = select_alpha(w, p, vv, v["observables"])
+                except ValueError:  # no strictly stable candidate: best holdout score among all
+                    try:
+                        self.alpha, _ = select_alpha(w, p, vv, v["observables"], rho_max=math.inf)
+                    except ValueError as exc:
+                        self.last_reason = f"no usable alpha yet: {exc}"
+                        return None, self.last_reason
+            self._new_recursive()
+        cand = self.rec.model()
+        if not (cand.condition <= v["max_condition"]) or not np.isfinite(cand.A).all():
+            return self._keep(f"ill-conditioned window (condition {cand.condition:.2e} > {v['max_condition']:.0e}): "
+                              "too little excitation, previous model kept")
+        w, p, vv = self._recent(min(v["test_samples"], len(self.buf)))
+        score = holdout_score(cand, w, p, vv)
+        old = holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
+        if not score <= old:
+            return self._keep(f"candidate worse on the last {len(w)} samples ({score:.4f} > {old:.4f} p.u.), "
+                              "previous model kept")
+        cand.residual_rms = one_step_rms(cand, w, p, vv)
+        self.model, self.model_score = cand, score
+        self.counts.models_published += 1
+        rho = cand.spectral_radius
+        note = f"; A not strictly stable (spectral radius {rho:.4f})" if rho > RHO_MAX else ""
+        self.last_reason = f"updated (recent 100-step RMSE {score:.4f} p.u.{note})"
+        return cand, self.last_reason
+
+    def _keep(self, reason):
+        self.counts.models_kept += 1
+        self.last_reason = reason
+        return None, reason
+
+
+def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:
+    """RMS of one-step rotor-speed residuals omega_k+1 - (A z_k + B u_k)[0] [pu]."""
+    from wfc_ros.sdmd import lift
+    z = lift(omega[:-1], v[:-1], model.observables, model.alpha)
+    u = np.column_stack([p_ref[:-1], v[:-1]])
+    pred = z @ model.A[0] + u @ model.B[0]
+    return float(np.sqrt(np.mean((omega[1:] - pred) ** 2)))

@@ -1,0 +1,101 @@
+"""Identification node: an SDMD model of every turbine group, fitted online.
+
+Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
+group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
+transient local) whenever GroupIdentifier accepts a new model. Run:
+  ros2 run wfc_ros identification_node --ros-args --params-file ident.yaml
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from rclpy.node import Node
+
+from msg_schemas.msg import KoopmanModel, TurbineGroupState
+from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.node_util import QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros.params import Param, spec
+from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
+
+NODE_NAME = "identification"
+
+IDENT_NODE_PARAMS = spec((
+    Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
+    Param("group_ids", [1, 2, 3], "", "turbine groups to identify", "paper IV.A (three groups)", lo=1),
+), IDENT_PARAMS)
+
+
+def model_msg(gid: int, m: SdmdModel, ident: GroupIdentifier, stamp_ns: int) -> KoopmanModel:
+    msg = KoopmanModel()
+    msg.header.stamp = to_time_msg(stamp_ns)
+    msg.group_id = gid
+    msg.observables = m.observables
+    msg.observable_exprs = list(OBSERVABLE_SETS[m.observables])
+    msg.alpha = float(m.alpha)
+    msg.n_lift, msg.n_input = m.B.shape
+    msg.a_matrix = m.A.ravel().tolist()
+    msg.b_matrix = m.B.ravel().tolist()
+    msg.dt_s = m.dt_s
+    msg.residual_rms_pu = float(m.residual_rms)
+    msg.recent_rmse_pu = float(ident.model_score)
+    msg.window_samples = int(m.n_samples)
+    msg.condition = float(m.condition)
+    msg.spectral_radius = m.spectral_radius
+    c = ident.counts
+    msg.samples_rejected = c.rejected_nonfinite + c.rejected_range + c.rejected_wind + c.rejected_stamp
+    msg.gaps = c.gaps
+    return msg
+
+
+def model_from_msg(msg: KoopmanModel) -> SdmdModel:
+    """The SdmdModel a KoopmanModel message carries (ValueError if inconsistent)."""
+    n, m = msg.n_lift, msg.n_input
+    if len(msg.a_matrix) != n * n or len(msg.b_matrix) != n * m:
+        raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
+                         f"do not match n_lift {n}, n_input {m}")
+    return SdmdModel.from_dict({
+        "format": "wfc_ros.sdmd/1", "observables": msg.observables,
+        "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
+        "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
+        "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,
+        "condition": msg.condition}, f"group {msg.group_id} model")
+
+
+class IdentificationNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.values = v = declare_params(self, IDENT_NODE_PARAMS, lambda new: "restart to change identification parameters")
+        self.idents = {g: GroupIdentifier(v, v["dt_s"]) for g in v["group_ids"]}
+        self.pubs = {g: self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL)
+                     for g in v["group_ids"]}
+        for g in v["group_ids"]:
+            self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
+                                     lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
+        self.reasons = {}
+
+    def on_state(self, gid: int, msg: TurbineGroupState):
+        if msg.group_id != gid or not len(msg.omega_r_pu):
+            return
+        ident = self.idents[gid]
+        stamp_ns = from_time_msg(msg.header.stamp)
+        t = stamp_ns * 1e-9
+        ident.add(t, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
+                  float(np.mean(msg.wind_speed_mps)))
+        model, reason = ident.update(t)
+        if model is not None:
+            self.pubs[gid].publish(model_msg(gid, model, ident, stamp_ns))
+        if reason != "not due" and reason != self.reasons.get(gid):
+            self.reasons[gid] = reason
+            if model is not None or "waiting" in reason:
+                self.get_logger().info(f"group {gid}: {reason}")
+            else:
+                self.get_logger().warning(f"group {gid}: {reason}")
+
+
+def main(argv=None):
+    sys.exit(run_node(lambda a: IdentificationNode(), NODE_NAME, IDENT_NODE_PARAMS, argv))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,235 @@
+"""Table I of the paper: 10 s rotor-speed prediction of SDMD against EDMD-101.
+
+Per scenario: a Weibull mean wind, a turbulence intensity, and a dispatch-like P_ref
+history drive one GE 1.5 MW DFIG of the plant simulator (sim_nodes.dfig) under central
+control for 10 min + 10 s. Each method is fitted on the first 6000 samples and predicts
+the next 100 with the known future inputs; eq. (30) and the per-step RMS are reported.
+
+Dispatch model (our choice; the paper shows its history in Fig. 7 without saying how it
+was made): the unit follows MPPT, curtailed by set-points held 2-6 min (40 % of the time,
+0.4-1.0 pu), plus its droop response -K_df * delta_f to a grid frequency made of
+Ornstein-Uhlenbeck noise (sigma 0.03 Hz, 20 s) and load events of 0.1-0.4 Hz every 1-4 min.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray, p_mppt_pu
+from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
+from wfc_ros.edmd import N_CENTERS, fit_edmd
+from wfc_ros.sdmd import N_LIFT, eq30_rmse, fit, select_alpha
+
+PAPER_TABLE1 = {"sdmd": {"dim": 5, "rmse_pu": 0.082}, "edmd": {"dim": 101, "rmse_pu": 0.819}}
+
+HISTORY_STEPS = 6000     # 10 min at 0.1 s
+HORIZON_STEPS = 100      # 10 s
+# The plant has no cut-in/cut-out logic and a 0.1 pu minimum power order, which exceeds the
+# aerodynamic power below about 5.5 m/s: Weibull draws are truncated to [6, 20] m/s.
+WIND_MEAN_RANGE_MPS = (6.0, 20.0)
+# Default turbulence: around the I_ref 0.027 calibrated on Table II's MPPT gamma (issue 2).
+TURBULENCE_RANGE = (0.02, 0.035)
+
+
+@dataclass
+class Scenarios:
+    wind_mean_mps: np.ndarray   # (n,)
+    turbulence_ref: np.ndarray  # (n,)
+    v_mps: np.ndarray           # (steps, n)
+    dp_pu: np.ndarray           # (steps, n) droop response to the synthetic frequency
+    cap_pu: np.ndarray          # (steps, n) curtailment set-point
+
+
+def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS, dt_s: float = 0.1,
+                   turbulence=TURBULENCE_RANGE, weibull_scale_mps: float = 9.6,
+                   weibull_shape: float = 2.0, kdf_pu_per_hz: float = 0.25) -> Scenarios:
+    rng = np.random.default_rng(seed)
+    means = []
+    while len(means) < n:
+        m = weibull_scale_mps * rng.weibull(weibull_shape)
+        if WIND_MEAN_RANGE_MPS[0] <= m <= WIND_MEAN_RANGE_MPS[1]:
+            means.append(m)
+    means = np.array(means)
+    irefs = rng.uniform(turbulence[0], turbulence[1], n)
+    t = np.arange(steps) * dt_s
+    v = np.empty((steps, n))
+    dp = np.empty((steps, n))
+    cap = np.ones((steps, n))
+    tau_s, sigma_hz = 20.0, 0.03
+    a = np.exp(-dt_s / tau_s)
+    for j in range(n):
+        v[:, j] = means[j] + kaimal_series(rng, steps, dt_s, means[j],
+                                           turbulence_sigma_mps(means[j], irefs[j]), 80.0)
+        noise = sigma_hz * np.sqrt(1 - a * a) * rng.standard_normal(steps)
+        df = np.empty(steps)
+        x = 0.0
+        for k in range(steps):
+            x = a * x + noise[k]
+            df[k] = x
+        te = rng.uniform(0.0, 120.0)
+        while te < t[-1]:
+            depth = rng.uniform(0.1, 0.4) * rng.choice((-1.0, 1.0))
+            m = t >= te
+            s = t[m] - te
+            df[m] -= depth * (1 - np.exp(-s / 1.5)) * np.exp(-s / 25.0)
+            te += rng.uniform(60.0, 240.0)
+        dp[:, j] = -kdf_pu_per_hz * df
+        te = 0.0
+        while te < t[-1]:
+            c = 1.0 if rng.random() < 0.6 else rng.uniform(0.4, 1.0)
+            cap[t >= te, j] = c
+            te += rng.uniform(120.0, 360.0)
+    return Scenarios(means, irefs, np.maximum(v, 3.0), dp, cap)
+
+
+def simulate(sc: Scenarios, params: DfigParams | None = None):
+    """All scenarios at once as independent units: (omega_r, P_ref), each (steps, n)."""
+    steps, n = sc.v_mps.shape
+    p = params or DfigParams()
+    arr = TurbineArray(p, n).init_steady_state(sc.v_mps[0])
+    omega = np.empty((steps, n))
+    p_ref = np.empty((steps, n))
+    mode = np.full(n, MODE_CENTRAL)
+    zero = np.zeros(n)
+    for k in range(steps):
+        pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, p.omega_rated_pu), sc.cap_pu[k]) + sc.dp_pu[k],
+                     p.p_min_pu, p.p_max_pu)
+        omega[k] = arr.omega_r
+        p_ref[k] = pr
+        arr.integrate(sc.v_mps[k], mode, pr, zero)
+    return omega, p_ref
+
+
+METHODS = ("sdmd", "sdmd_inverse", "edmd")
+
+
+def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS) -> dict:
+    """Fit every method on [0, history) and predict [history, history + horizon)."""
+    k0 = history - 1
+    u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
+    true = w[history:history + horizon]
+    out = {}
+    models = {}
+    for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
+        try:
+            alpha, _ = select_alpha(w[:history], p[:history], v[:history], obs)
+            stable = True
+        except ValueError:  # no stable candidate: take the best unstable one, and count it
+            alpha, _ = select_alpha(w[:history], p[:history], v[:history], obs, rho_max=np.inf)
+            stable = False
+        models[name] = fit(w[:history], p[:history], v[:history], obs, alpha)
+        models[name].stable_by_holdout = stable
+    models["edmd"] = fit_edmd(w[:history], p[:history], v[:history])
+    for name, m in models.items():
+        res = {}
+        for mode, relift in (("lift_once", False), ("relift", True)):
+            with np.errstate(all="ignore"):
+                pred = m.predict(w[k0], v[k0], u, relift=relift)
+            e = eq30_rmse(pred, true)
+            res[mode] = e if np.isfinite(e) else float("inf")
+        res["alpha"] = getattr(m, "alpha", None)
+        res["spectral_radius"] = float(np.max(np.abs(np.linalg.eigvals(m.A))))
+        if hasattr(m, "stable_by_holdout"):
+            res["stable_candidate"] = m.stable_by_holdout
+        out[name] = res
+    out["persistence"] = {"lift_once": eq30_rmse(np.full(horizon, w[k0]), true)}
+    return out
+
+
+def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
+    dims = {"sdmd": N_LIFT, "sdmd_inverse": N_LIFT, "edmd": N_CENTERS + 1, "persistence": 1}
+    summary = {}
+    for name in (*METHODS, "persistence"):
+        s = {"dim": dims[name]}
+        for mode in ("lift_once", "relift"):
+            if mode not in per_scenario[0][name]:
+                continue
+            e = np.array([r[name][mode] for r in per_scenario])
+            fin = e[np.isfinite(e)]
+            s[mode] = {"mean_rmse_pu": float(e.mean()) if fin.size == e.size else float("inf"),
+                       "median_rmse_pu": float(np.median(e)),
+                       "mean_step_rms_pu": float(np.mean(e / np.sqrt(horizon))),
+                       "p90_rmse_pu": float(np.percentile(e, 90)),
+                       "diverged": int(e.size - fin.size)}
+        summary[name] = s
+    return summary
+
+
+def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None) -> dict:
+    t0 = time.perf_counter()
+    sc = draw_scenarios(n, seed, turbulence=turbulence)
+    w, p = simulate(sc)
+    t_sim = time.perf_counter() - t0
+    rows = []
+    for j in range(n):
+        r = evaluate_one(w[:, j], p[:, j], sc.v_mps[:, j])
+        r["wind_mean_mps"] = float(sc.wind_mean_mps[j])
+        r["turbulence_ref"] = float(sc.turbulence_ref[j])
+        rows.append(r)
+        if progress:
+            progress(j + 1, n, r)
+    return {"scenarios": n, "seed": seed, "turbulence_ref_range": list(turbulence),
+            "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
+            "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summarise(rows),
+            "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0}
+
+
+NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, exp(-a v/w)",
+         "edmd": "EDMD, 100 Gaussian RBF + w", "persistence": "hold last omega (reference)"}
+
+
+def markdown(res: dict) -> str:
+    s = res["summary"]
+    lines = [f"Table I: {res['scenarios']} scenarios, seed {res['seed']}, I_ref "
+             f"{res['turbulence_ref_range'][0]}-{res['turbulence_ref_range'][1]}, "
+             f"{res['history_steps']}-sample history, {res['horizon_steps']}-step prediction. "
+             "RMSE of eq. (30) in p.u. (root of the sum over the horizon); per-step RMS in brackets.",
+             "",
+             "| method | dim | mean RMSE, eq. 21 (lift once) | median | mean RMSE, re-lifted | paper |",
+             "|---|---|---|---|---|---|"]
+    paper = {"sdmd": "0.082", "edmd": "0.819"}
+    for name in (*METHODS, "persistence"):
+        m = s[name]
+        lo = m["lift_once"]
+        rl = m.get("relift")
+        div = f", {lo['diverged']} diverged" if lo["diverged"] else ""
+        rl_s = "-"
+        if rl:
+            rl_s = (f"{rl['mean_rmse_pu']:.4f} ({rl['mean_step_rms_pu']:.5f})" if not rl["diverged"]
+                    else f"{rl['diverged']} diverged; median {rl['median_rmse_pu']:.4f}")
+        lines.append(f"| {NAMES[name]} | {m['dim']} | {lo['mean_rmse_pu']:.4f} "
+                     f"({lo['mean_step_rms_pu']:.5f}){div} | {lo['median_rmse_pu']:.4f} | {rl_s} | "
+                     f"{paper.get(name, '-')} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_fig9(res: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = res["per_scenario"]
+    x = np.arange(1, len(rows) + 1)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for name, style in (("sdmd", "o-"), ("sdmd_inverse", "s-"), ("edmd", "^-")):
+        e = np.array([r[name]["lift_once"] for r in rows])
+        ax.semilogy(x, np.where(np.isfinite(e), e, np.nan), style, ms=3, lw=0.8, label=NAMES[name])
+    ax.set_xlabel("scenario")
+    ax.set_ylabel("RMSE, eq. (30) [p.u.]")
+    ax.set_title("Fig. 9: 10 s rotor-speed prediction error per scenario (eq. 21)")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_outputs(res: dict, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table1.json").write_text(json.dumps(res, indent=1))
+    (out / "table1.md").write_text(markdown(res))
+    plot_fig9(res, out / "fig9_rmse_per_scenario.png")
