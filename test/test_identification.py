@@ -75,11 +75,9 @@ def test_ill_conditioned_window_keeps_the_previous_model(plant):
         ident.add(t, 1.0, 0.5, 9.0)
         m, reason = ident.update(t)
         assert m is None or k < 1500
-    assert ident.model is not None
+    assert before is not None and ident.model is not None
     assert ident.counts.models_kept > 0
-    assert ("ill-conditioned" in ident.last_reason or "worse" in ident.last_reason
-            or "unstable" in ident.last_reason)
-    assert before is not None
+    assert "ill-conditioned" in ident.last_reason and "previous model kept" in ident.last_reason
 
 
 def test_a_worse_candidate_is_not_published(plant, monkeypatch):

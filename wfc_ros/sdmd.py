@@ -189,8 +189,8 @@ def select_alpha(omega, p_ref, v, observables="paper", candidates=None, holdout:
 
     For each candidate, fit eq. (20) on the first (1 - holdout) of the window and score the
     held-back rest by horizon-step prediction (holdout_score); candidates whose A has a
-    spectral radius above rho_max are skipped (ValueError if none is left). Returns the best alpha and {alpha: score}.
-    A user with another turbine gets alpha from that turbine's data alone."""
+    spectral radius above rho_max are skipped (ValueError if none is left). Returns the best
+    alpha and {alpha: score}. A user with another turbine gets alpha from that turbine's data."""
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
     rcond = RCOND if rcond is None else rcond
     n_fit = int(round(len(omega) * (1.0 - holdout)))
@@ -218,14 +218,18 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
         segments=None, rcond: float = RCOND) -> SdmdModel:
     """Batch least-squares fit of eq. (20) on samples at a fixed step.
 
-    ``alpha=None`` selects alpha by holdout validation on these samples (select_alpha).
+    ``alpha=None`` selects alpha by holdout validation on these samples (select_alpha,
+    preferring candidates with a spectral radius <= RHO_MAX).
     ``segments``: optional list of (start, stop) index ranges of contiguous data; pairs
     (k, k+1) are formed only inside a segment (see clean_samples)."""
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
     if alpha is None:
         if segments:
             raise ValueError("alpha=None (holdout selection) needs one contiguous segment")
-        alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond)
+        try:
+            alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond)
+        except ValueError:  # no strictly stable candidate: the best holdout score among all
+            alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond, rho_max=math.inf)
     segs = segments or [(0, len(omega))]
     xs, ys = [], []
     for a, b in segs:
