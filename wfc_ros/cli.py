@@ -212,7 +212,9 @@ def cmd_identify(args) -> int:
 
 def cmd_params(args) -> int:
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
-    for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS)):
+    from wfc_ros.identification_node import IDENT_NODE_PARAMS
+    for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS),
+                          ("identification", IDENT_NODE_PARAMS)):
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():
             print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
