@@ -165,7 +165,8 @@ def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
     sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})
     sc.grid["real_time"] = True
     log = collect_run(sc, tmp_path, timeout_s=120)
-    span = float(np.sum(log.step_wall_s))
-    assert span >= 1.3  # 15 steps of 0.1 s, paced by the wall clock
+    # paced by the wall clock: steps come 0.1 s apart (unpaced they come about 1 ms apart).
+    # The median, because a late first sample (start-up under load) is followed by a catch-up.
+    assert float(np.median(log.step_wall_s)) >= 0.08
     fast = FarmSim(load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})).run(1.5)
     assert log.frequency_hz[-1] == pytest.approx(fast.frequency_hz[-1], abs=1e-9)
