@@ -27,6 +27,7 @@ setup(
             "grid_node = sim_nodes.grid_node:main",
             "turbine_group_node = sim_nodes.turbine_group_node:main",
             "identification_node = wfc_ros.identification_node:main",
+            "mpc_node = wfc_ros.mpc_node:main",
         ],
     },
 )

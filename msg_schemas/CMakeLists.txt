@@ -42,6 +42,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TurbineGroupState.msg"
   "msg/PowerCommand.msg"
   "msg/KoopmanModel.msg"
+  "msg/MpcStatus.msg"
   DEPENDENCIES std_msgs
 )
 wfc_fix_wheel_include_dirs()

@@ -45,7 +45,7 @@ def cmd_run(args) -> int:
     from sim_nodes.scenario import load_scenario
     from wfc_ros.metrics import run_metrics
 
-    overrides = {"control_mode": args.policy}
+    overrides = {"control_mode": "droop" if args.policy == "mpc" else args.policy}
     for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
         if val is not None:
             overrides[key] = val
@@ -56,19 +56,34 @@ def cmd_run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    if args.in_process:
+    mpc_status = None
+    kdf = sc.groups[0]["kdf_pu_per_hz"]
+
+    def progress(t, f):
+        print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
+    if args.policy == "mpc":
+        from wfc_ros.closed_loop import run_mpc_graph, run_mpc_in_process
+        print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
+        if args.in_process:
+            log, mpc_status = run_mpc_in_process(sc, kdf)
+            path = "in-process"
+        else:
+            log = run_mpc_graph(sc, out, kdf, progress)
+            mpc_status = log.mpc_status
+            path = "ros-graph"
+    elif args.in_process:
         from sim_nodes.farm import FarmSim
         log = FarmSim(sc).run(sc.grid["duration_s"])
         path = "in-process"
     else:
         from wfc_ros.graph import collect_run
-
-        def progress(t, f):
-            print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
         log = collect_run(sc, out, progress=progress)
         path = "ros-graph"
     wall = time.perf_counter() - t0
     m = run_metrics(log)
+    if mpc_status is not None:
+        from wfc_ros.closed_loop import mpc_summary
+        m["mpc"] = mpc_summary(mpc_status)
     m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
               "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall,
@@ -226,7 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="wfc", description="Wind farm primary frequency control (data-driven MPC) on ROS 2")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the scenario and write DIR/metrics.json")
-    r.add_argument("--policy", choices=("mppt", "droop"), required=True, help="farm policy")
+    r.add_argument("--policy", choices=("mppt", "droop", "mpc"), required=True,
+                   help="farm policy: local MPPT, local droop, or the central MPC")
     r.add_argument("--kdf", type=float, help="droop gain K_df [pu/Hz] (default from the scenario: 0.2)")
     r.add_argument("--seed", type=int, help="wind seed (default from the scenario)")
     r.add_argument("--duration", type=float, help="simulated seconds (default from the scenario: 10)")

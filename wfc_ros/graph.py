@@ -19,6 +19,7 @@ NODE_MODULES = {
     "grid": "sim_nodes.grid_node",
     "turbine_group": "sim_nodes.turbine_group_node",
     "identification": "wfc_ros.identification_node",
+    "mpc": "wfc_ros.mpc_node",
 }
 
 
@@ -70,24 +71,27 @@ class Children:
 
 
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
-                progress=None, state_subscribers: int = 0) -> RunLog:
+                progress=None, state_subscribers: int = 0, grid_subscribers: int = 0) -> RunLog:
     """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step.
 
-    ``state_subscribers``: other nodes (started elsewhere) that subscribe every group's state;
-    the run starts only once they are connected, so they see every sample."""
+    ``state_subscribers`` / ``grid_subscribers``: other nodes (extra or started elsewhere)
+    that subscribe every group's state / /grid/state; the run starts only once they are
+    connected, so they see every sample. /mpc/status, if published, is collected into
+    ``log.mpc_status`` (one dict per step)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from msg_schemas.msg import GridState, TurbineGroupState
+    from msg_schemas.msg import GridState, MpcStatus, TurbineGroupState
     from wfc_ros.node_util import QOS_DATA, from_time_msg
 
     out_dir.mkdir(parents=True, exist_ok=True)
     sections = scenario_sections(scenario)
     gids = [g["group_id"] for g in scenario.groups]
     n_extra_subs = 1  # this collector
-    sections["grid"]["min_subscribers"] = len(gids) + n_extra_subs + sections["grid"].get("min_subscribers", 0)
+    sections["grid"]["min_subscribers"] = (len(gids) + n_extra_subs + grid_subscribers
+                                           + sections["grid"].get("min_subscribers", 0))
     for g in scenario.groups:
         sections[group_node_name(g["group_id"])]["min_subscribers"] = 1 + n_extra_subs + state_subscribers
     params_file = out_dir / "params.yaml"
@@ -110,6 +114,9 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
         node.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                  lambda m, g=g: group_msgs[g].__setitem__(from_time_msg(m.header.stamp) // dt_ns, m),
                                  QOS_DATA)
+    mpc_status: dict[int, dict] = {}
+    node.create_subscription(MpcStatus, "/mpc/status",
+                             lambda m: mpc_status.__setitem__(int(m.step), status_dict(m)), QOS_DATA)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     try:
@@ -125,7 +132,8 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
             while True:
                 ex.spin_once(timeout_sec=0.05)
                 if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
-                    break
+                    if not mpc_status or k_end - 1 in mpc_status:
+                        break
                 dead = [(n, rc) for n, rc in ch.dead() if rc != 0]
                 if dead:
                     raise RuntimeError(f"node(s) exited early: {dead}; see {out_dir / 'logs'}")
@@ -141,7 +149,17 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
         rclpy.shutdown(context=ctx)
     log = log_from_messages(scenario, grid_msgs, group_msgs, k_end)
     log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
+    log.mpc_status = [mpc_status[k] for k in sorted(mpc_status)]
     return log
+
+
+STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
+                 "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
+                 "fallback_reason", "saturated", "units")
+
+
+def status_dict(m) -> dict:
+    return {f: getattr(m, f) for f in STATUS_FIELDS}
 
 
 def log_from_messages(scenario: Scenario, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:

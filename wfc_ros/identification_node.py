@@ -15,7 +15,7 @@ from rclpy.node import Node
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
 from wfc_ros.node_util import QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node, to_time_msg
-from wfc_ros.params import Param, spec
+from wfc_ros.params import Param, ParamError, spec
 from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
 
 NODE_NAME = "identification"
@@ -23,6 +23,7 @@ NODE_NAME = "identification"
 IDENT_NODE_PARAMS = spec((
     Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
     Param("group_ids", [1, 2, 3], "", "turbine groups to identify", "paper IV.A (three groups)", lo=1),
+    Param("initial_model_files", [""], "", "model JSON per group (group_ids order), published at start; [''] = none", "e.g. fitted on recorded history by `wfc identify`"),
 ), IDENT_PARAMS)
 
 
@@ -73,6 +74,19 @@ class IdentificationNode(Node):
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                      lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
         self.reasons = {}
+        files = [f for f in v["initial_model_files"] if f]
+        if files and len(files) != len(v["group_ids"]):
+            raise ParamError(f"node '{self.get_name()}': initial_model_files has {len(files)} entries, "
+                             f"group_ids has {len(v['group_ids'])}")
+        for g, f in zip(v["group_ids"], files):
+            try:
+                m = SdmdModel.load(f)
+            except ValueError as exc:
+                raise ParamError(f"node '{self.get_name()}': initial_model_files: {exc}") from None
+            ident = self.idents[g]
+            ident.model, ident.alpha = m, m.alpha
+            self.pubs[g].publish(model_msg(g, m, ident, 0))
+            self.get_logger().info(f"group {g}: initial model from {f} (alpha {m.alpha:.4g})")
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         if msg.group_id != gid or not len(msg.omega_r_pu):

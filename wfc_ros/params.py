@@ -76,6 +76,10 @@ class Param:
         if not isinstance(value, (list, tuple)):
             raise ValueError(f"expected a list, got {value!r}")
         item_kind = type(self.default[0]) if self.default else float
+        if item_kind is str:
+            if not all(isinstance(v, str) for v in value):
+                raise ValueError(f"expected a list of strings, got {value!r}")
+            return [str(v) for v in value]
         out = []
         for v in value:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -172,4 +176,11 @@ def load_node_params(path: str | Path, node_name: str, schema: Mapping[str, Para
 def write_params_file(path: str | Path, sections: Mapping[str, Mapping[str, Any]]) -> None:
     """Write {node_name: params} as a ROS 2 params file."""
     doc = {("/**" if n == "**" else n): {"ros__parameters": dict(p)} for n, p in sections.items()}
-    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
+    Path(path).write_text(yaml.dump(doc, Dumper=_NoAliasDumper, sort_keys=False))
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """rcl's params parser rejects YAML aliases (&id001 / *id001): write repeated values out."""
+
+    def ignore_aliases(self, data):
+        return True

@@ -44,6 +44,34 @@ class Scenarios:
     cap_pu: np.ndarray          # (steps, n) curtailment set-point
 
 
+def dispatch_profile(rng: np.random.Generator, steps: int, dt_s: float = 0.1,
+                     kdf_pu_per_hz: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+    """(droop offset dp, curtailment cap) per step, the dispatch model of this module's doc."""
+    t = np.arange(steps) * dt_s
+    tau_s, sigma_hz = 20.0, 0.03
+    a = np.exp(-dt_s / tau_s)
+    noise = sigma_hz * np.sqrt(1 - a * a) * rng.standard_normal(steps)
+    df = np.empty(steps)
+    x = 0.0
+    for k in range(steps):
+        x = a * x + noise[k]
+        df[k] = x
+    te = rng.uniform(0.0, 120.0)
+    while te < t[-1]:
+        depth = rng.uniform(0.1, 0.4) * rng.choice((-1.0, 1.0))
+        m = t >= te
+        s = t[m] - te
+        df[m] -= depth * (1 - np.exp(-s / 1.5)) * np.exp(-s / 25.0)
+        te += rng.uniform(60.0, 240.0)
+    cap = np.ones(steps)
+    te = 0.0
+    while te < t[-1]:
+        c = 1.0 if rng.random() < 0.6 else rng.uniform(0.4, 1.0)
+        cap[t >= te] = c
+        te += rng.uniform(120.0, 360.0)
+    return -kdf_pu_per_hz * df, cap
+
+
 def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS, dt_s: float = 0.1,
                    turbulence=TURBULENCE_RANGE, weibull_scale_mps: float = 9.6,
                    weibull_shape: float = 2.0, kdf_pu_per_hz: float = 0.25) -> Scenarios:
@@ -55,34 +83,13 @@ def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS
             means.append(m)
     means = np.array(means)
     irefs = rng.uniform(turbulence[0], turbulence[1], n)
-    t = np.arange(steps) * dt_s
     v = np.empty((steps, n))
     dp = np.empty((steps, n))
     cap = np.ones((steps, n))
-    tau_s, sigma_hz = 20.0, 0.03
-    a = np.exp(-dt_s / tau_s)
     for j in range(n):
         v[:, j] = means[j] + kaimal_series(rng, steps, dt_s, means[j],
                                            turbulence_sigma_mps(means[j], irefs[j]), 80.0)
-        noise = sigma_hz * np.sqrt(1 - a * a) * rng.standard_normal(steps)
-        df = np.empty(steps)
-        x = 0.0
-        for k in range(steps):
-            x = a * x + noise[k]
-            df[k] = x
-        te = rng.uniform(0.0, 120.0)
-        while te < t[-1]:
-            depth = rng.uniform(0.1, 0.4) * rng.choice((-1.0, 1.0))
-            m = t >= te
-            s = t[m] - te
-            df[m] -= depth * (1 - np.exp(-s / 1.5)) * np.exp(-s / 25.0)
-            te += rng.uniform(60.0, 240.0)
-        dp[:, j] = -kdf_pu_per_hz * df
-        te = 0.0
-        while te < t[-1]:
-            c = 1.0 if rng.random() < 0.6 else rng.uniform(0.4, 1.0)
-            cap[t >= te, j] = c
-            te += rng.uniform(120.0, 360.0)
+        dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt_s, kdf_pu_per_hz)
     return Scenarios(means, irefs, np.maximum(v, 3.0), dp, cap)
 
 

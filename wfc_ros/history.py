@@ -1,0 +1,85 @@
+"""The 10 minutes of measured history before a run, and SDMD models fitted on it.
+
+The paper's MPC starts with models identified from the past 10 min of online measurements
+(section IV.A). For a simulated run we make that history: every unit of the scenario runs
+for ``history_s`` before t = 0 with its own wind (steps -N..-1 of the same periodic wind
+series), under the dispatch-like P_ref of Table I (MPPT, curtailment set-points, droop
+response to grid frequency noise). One model per unit is fitted with alpha chosen by holdout.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sim_nodes.dfig import MODE_CENTRAL, TurbineArray, p_mppt_pu
+from sim_nodes.scenario import GroupPlant, Scenario
+from wfc_ros.sdmd import SdmdModel, fit
+from wfc_ros.table1 import dispatch_profile
+
+
+def simulate_history(scenario: Scenario, history_s: float = 600.0):
+    """{group_id: (omega (steps, units), p_ref, v)} over [-history_s, 0)."""
+    dt = scenario.dt_s
+    steps = int(round(history_s / dt))
+    out = {}
+    for g in scenario.groups:
+        plant = GroupPlant.build(g)
+        n = plant.n_units
+        v = np.stack([plant.wind.at_step(k) for k in range(-steps, 0)])
+        rng = np.random.default_rng(np.random.SeedSequence([int(scenario.grid["seed"]), plant.group_id, 11]))
+        dp = np.empty((steps, n))
+        cap = np.empty((steps, n))
+        for j in range(n):
+            dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt)
+        arr = TurbineArray(plant.dfig, n)
+        arr.set_step(dt)
+        arr.init_steady_state(v[0])
+        d = plant.dfig
+        w = np.empty((steps, n))
+        p = np.empty((steps, n))
+        mode = np.full(n, MODE_CENTRAL)
+        zero = np.zeros(n)
+        for k in range(steps):
+            pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, d.omega_rated_pu), cap[k]) + dp[k], d.p_min_pu, d.p_max_pu)
+            w[k], p[k] = arr.omega_r, pr
+            arr.integrate(v[k], mode, pr, zero)
+        out[plant.group_id] = (w, p, v)
+    return out
+
+
+# Truncation level of models used for control. The Table I default (RCOND 1e-3, best for
+# open-loop prediction) drops most of the P_ref direction when P_ref mostly follows
+# P_MPPT(omega), which lies in the span of [omega, omega^2]: on the paper case, group 2's
+# identified one-step gain dP_ref -> omega then has the wrong sign. 1e-4 gives stable models
+# with the physical sign for all three groups; 1e-5 and below make group 1's A unstable
+# (spectral radius 1.028). Validation against the plant (10 s response of omega to a
+# sustained +1 pu P_ref): model -0.52 / -0.73 / -1.17 pu, plant -1.03 / -1.08 / -1.32 pu.
+RCOND_CONTROL = 1e-4
+
+
+def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
+                   rcond: float = RCOND_CONTROL, per_unit: bool = True):
+    """{group_id: [SdmdModel per unit]} fitted on simulate_history; per_unit=False fits one
+    model per group on the unit means (what the identification node does)."""
+    hist = simulate_history(scenario, history_s)
+    out = {}
+    for gid, (w, p, v) in hist.items():
+        if not per_unit:
+            w, p, v = (a.mean(axis=1, keepdims=True) for a in (w, p, v))
+        out[gid] = [fit(w[:, j], p[:, j], v[:, j], observables, None, scenario.dt_s, rcond=rcond)
+                    for j in range(w.shape[1])]
+    return out
+
+
+def save_models(models: dict, out_dir) -> dict:
+    """Write group_<id>[_unit<j>].json; returns {group_id: [paths]}."""
+    from pathlib import Path
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for gid, ms in models.items():
+        paths[gid] = []
+        for j, m in enumerate(ms):
+            f = out_dir / (f"group_{gid}.json" if len(ms) == 1 else f"group_{gid}_unit{j}.json")
+            m.save(f)
+            paths[gid].append(str(f))
+    return paths

@@ -1,0 +1,336 @@
+"""Central wind farm MPC (section III.C): allocate the droop response among units, QP by OSQP.
+
+Units i = 1..N (a DFIG group modelled as one unit, or single DFIGs), each with its SDMD model
+(eq. 26) and rating w_i [MW]; W = sum w_i. Every step, from the measurement (eq. 29):
+
+  min   sum_i sum_t  w_omega (omega_i,t+1 - omega_i,t)^2                     (22)
+        + rho_move sum_i sum_j (P_i,j - P_i,j-1)^2 + slack penalties          regularisation
+  s.t.  z_i,t+1 = A_i z_i,t + B_i [P_i,t, v_i]                               (26), condensed
+        sum_i (w_i / W) (P_i,t - P_MPPT,i) = -K_df delta_f   every t          (23)-(25), signed
+        p_min <= P_i,t <= p_max, |P_i,t - P_i,t-1| <= rate dt                 (28), rate limits
+        omega_min - s_i <= omega_i,t <= omega_max + s_i, s_i >= 0             (27), soft
+
+Assumptions over the horizon (the paper is silent): delta_f, wind v_i and P_MPPT,i are held at
+their latest measurements. K_df is per unit of each unit's rating, so the rating-weighted sum
+is the same total the farm gives under local droop.
+
+Structure: the states are eliminated (omega is affine in each unit's own P_i; the
+free response and the Markov parameters come from A_i, B_i), so each unit has only its
+move-blocked inputs P_i (n_blocks values held over blocks of growing length) and one
+slack. Units couple only through the n_blocks droop rows. The Hessian is block diagonal
+with one dense n_blocks x n_blocks block per unit. Matrix values change only when a model
+changes (same sparsity pattern, so OSQP updates in place); vectors change every step. OSQP
+is warm-started from the previous solution.
+
+Regularisation: the omega-increment term alone is positive definite in P, but its
+eigenvalues scale with (dt / 2H)^2 ~ 1e-4. rho_move keeps the QP well conditioned and
+smooths P_ref. The slack has a quadratic and a linear penalty, so the soft bounds are exact
+whenever they can be met.
+
+When the P bounds (with rate limits) cannot deliver the requirement, the requirement is
+saturated at the nearest achievable total for that block and ``saturated`` is set. The
+equality then holds for the saturated total, and the droop tracking error reports the
+shortfall.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from wfc_ros.params import Param
+from wfc_ros.sdmd import SdmdModel, lift
+
+MPC_PARAMS = (
+    Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),
+    Param("block_lengths", [1, 1, 1, 1, 2, 2, 4, 8, 16, 32, 32], "steps",
+          "move blocking: P_ref is held over blocks of these lengths (sum = horizon_steps)", "our choice", lo=1),
+    Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
+    Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
+    Param("slack_quadratic", 1e6, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
+    Param("slack_linear", 1e3, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
+    Param("solver_eps", 1e-7, "", "OSQP eps_abs and eps_rel", "our choice", lo=1e-12, hi=1e-2),
+    Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
+    Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
+)
+
+OK_STATUSES = ("solved", "solved inaccurate")
+
+
+def droop_allocation(p_mppt, delta_f_hz, kdf_pu_per_hz, p_min, p_max):
+    """Fallback: every unit gives -K_df delta_f on its own rating (what local droop asks),
+    clipped to its P bounds."""
+    return np.clip(np.asarray(p_mppt, float) - kdf_pu_per_hz * delta_f_hz, p_min, p_max)
+
+
+@dataclass
+class MpcResult:
+    p_ref_pu: np.ndarray
+    status: str
+    iterations: int
+    solve_s: float
+    objective: float
+    tracking_error_pu: float    # sum_i (w_i/W)(P_i - P_MPPT,i) + K_df delta_f, at the first step
+    fallback: str               # "" when the QP solution is used
+    saturated: bool
+    predicted_omega_pu: np.ndarray | None = None  # (N, T) when solved
+
+
+class _Pattern:
+    """A fixed sparsity pattern: triplets in our order -> CSC with a stable data permutation."""
+
+    def __init__(self, rows, cols, shape):
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        tag = sp.csc_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)), shape=shape)
+        tag.sort_indices()
+        self.perm = tag.data.astype(np.int64) - 1
+        self.indices, self.indptr, self.shape = tag.indices.copy(), tag.indptr.copy(), shape
+
+    def matrix(self, vals):
+        return sp.csc_matrix((np.asarray(vals, float)[self.perm], self.indices, self.indptr), shape=self.shape)
+
+    def data(self, vals):
+        return np.asarray(vals, float)[self.perm]
+
+
+class FarmMpc:
+    def __init__(self, weights_mw, p_min_pu, p_max_pu, omega_min_pu, omega_max_pu, rate_pu_per_step,
+                 values: dict, dt_s: float = 0.1):
+        self.w = np.asarray(weights_mw, float)
+        self.n = n = len(self.w)
+        self.wn = self.w / self.w.sum()
+        bc = lambda x: np.broadcast_to(np.asarray(x, float), (n,)).copy()  # noqa: E731
+        self.p_min, self.p_max = bc(p_min_pu), bc(p_max_pu)
+        self.om_min, self.om_max = bc(omega_min_pu), bc(omega_max_pu)
+        self.rate = bc(rate_pu_per_step)
+        self.v = values
+        self.dt_s = dt_s
+        self.T = T = int(values["horizon_steps"])
+        blocks = [int(b) for b in values["block_lengths"]]
+        if sum(blocks) != T:
+            raise ValueError(f"block_lengths sum to {sum(blocks)}, horizon_steps is {T}")
+        self.nb = nb = len(blocks)
+        self.block_of = np.repeat(np.arange(nb), blocks)            # step -> block
+        self.check = np.cumsum(blocks) - 1                           # omega checked at block ends
+        self.M = np.zeros((T, nb))
+        self.M[np.arange(T), self.block_of] = 1.0
+        D = np.eye(T) - np.eye(T, k=-1)                              # increments of omega_1..T
+        self.D = D
+        self.models: list[SdmdModel | None] = [None] * n
+        self._unit_mats = [None] * n   # (Fz (T,5), fv (T,), GM (T,nb), E (T,nb))
+        self._prob = None
+        self._dirty = True
+        self._build_patterns()
+
+    # -- model handling ------------------------------------------------------------------
+    def set_model(self, i: int, model: SdmdModel) -> None:
+        A, B = model.A, model.B
+        T = self.T
+        Fz = np.empty((T, A.shape[0]))
+        fv = np.empty(T)
+        h = np.empty(T)
+        Ak = np.eye(A.shape[0])
+        acc_v = np.zeros(A.shape[0])
+        for t in range(T):
+            # omega_t+1 = [A^(t+1) z0]_0 + sum_s [A^(t-s) B_v]_0 v + sum_s [A^(t-s) B_p]_0 P_s
+            h[t] = (Ak @ B[:, 0])[0]
+            acc_v = A @ acc_v + B[:, 1]
+            Ak = A @ Ak
+            Fz[t] = Ak[0]
+            fv[t] = acc_v[0]
+        H = np.zeros((T, T))
+        for t in range(T):
+            H[t, :t + 1] = h[t::-1]
+        GM = H @ self.M
+        self._unit_mats[i] = (Fz, fv, GM, self.D @ GM)
+        self.models[i] = model
+        self._dirty = True
+
+    @property
+    def ready(self) -> bool:
+        return all(m is not None for m in self.models)
+
+    # -- QP structure --------------------------------------------------------------------
+    def _build_patterns(self):
+        n, nb, nc = self.n, self.nb, len(self.check)
+        nx = n * nb + n
+        self.nx = nx
+        iu = np.triu_indices(nb)
+        pr, pc = [], []
+        for i in range(n):
+            pr.append(i * nb + iu[0])
+            pc.append(i * nb + iu[1])
+        pr.append(n * nb + np.arange(n))
+        pc.append(n * nb + np.arange(n))
+        self._iu = iu
+        self.P_pat = _Pattern(np.concatenate(pr), np.concatenate(pc), (nx, nx))
+        rows, cols = [], []
+        r = 0
+        # droop rows: one per block
+        for j in range(nb):
+            rows.append(np.full(n, r + j))
+            cols.append(np.arange(n) * nb + j)
+        r += nb
+        self.row_eq = (0, nb)
+        # P bounds
+        rows.append(r + np.arange(n * nb))
+        cols.append(np.arange(n * nb))
+        self.row_bound = (r, r + n * nb)
+        r += n * nb
+        # rate: first block vs previous P_ref, then block to block
+        for i in range(n):
+            rows.append(np.array([r + i * nb]))
+            cols.append(np.array([i * nb]))
+            for j in range(1, nb):
+                rows.append(np.array([r + i * nb + j] * 2))
+                cols.append(np.array([i * nb + j, i * nb + j - 1]))
+        self.row_rate = (r, r + n * nb)
+        r += n * nb
+        # omega soft bounds: lower rows (+s), upper rows (-s), per unit and check point
+        for i in range(n):
+            for side in range(2):
+                for c in range(nc):
+                    rows.append(np.full(nb + 1, r))
+                    cols.append(np.concatenate([i * nb + np.arange(nb), [n * nb + i]]))
+                    r += 1
+        self.row_omega = (self.row_rate[1], r)
+        rows.append(r + np.arange(n))
+        cols.append(n * nb + np.arange(n))
+        r += n
+        self.m = r
+        self.A_pat = _Pattern(np.concatenate(rows), np.concatenate(cols), (r, nx))
+
+    def _matrix_values(self):
+        n, nb, nc = self.n, self.nb, len(self.check)
+        v = self.v
+        Db = np.eye(nb) - np.eye(nb, k=-1)
+        R = v["rho_move"] * (Db.T @ Db)
+        pv = []
+        for i in range(n):
+            E = self._unit_mats[i][3]
+            Hq = 2.0 * (v["weight_omega"] * (E.T @ E) + R)
+            pv.append(Hq[self._iu])
+        pv.append(np.full(n, 2.0 * v["slack_quadratic"]))
+        av = [np.tile(self.wn, nb), np.ones(n * nb)]
+        rate_vals = np.concatenate([[1.0]] + [[1.0, -1.0]] * (nb - 1))
+        av.append(np.tile(rate_vals, n))
+        for i in range(n):
+            GMc = self._unit_mats[i][2][self.check]
+            for sgn in (1.0, -1.0):
+                av.append(np.hstack([GMc, np.full((nc, 1), sgn)]).ravel())
+        av.append(np.ones(n))
+        return np.concatenate(pv), np.concatenate(av)
+
+    # -- one control step ----------------------------------------------------------------
+    def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz) -> MpcResult:
+        omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
+        t0 = time.perf_counter()
+        fb = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, self.p_max)
+        if not self.ready:
+            missing = [i for i, m in enumerate(self.models) if m is None]
+            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0)
+        bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
+        if bad.any() or not math.isfinite(delta_f_hz):
+            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
+        n, nb, T, v = self.n, self.nb, self.T, self.v
+        pp = np.clip(pp, self.p_min, self.p_max)
+        # free response omega_free (N, T) and objective vector
+        free = np.empty((n, T))
+        q = np.zeros(self.nx)
+        for i in range(n):
+            m = self.models[i]
+            z0 = lift([omega[i]], [vv[i]], m.observables, m.alpha)[0]
+            Fz, fv, GM, E = self._unit_mats[i]
+            free[i] = Fz @ z0 + fv * vv[i]
+            d = self.D @ free[i]
+            d[0] -= omega[i]
+            qi = 2.0 * v["weight_omega"] * (E.T @ d)
+            qi[0] -= 2.0 * v["rho_move"] * pp[i]
+            q[i * nb:(i + 1) * nb] = qi
+        q[n * nb:] = v["slack_linear"]
+        # droop requirement per block, saturated at what bounds and rate limits allow
+        req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
+        steps = np.arange(1, nb + 1)[:, None]
+        lo_b = np.maximum(self.p_min, pp - self.rate * steps)       # (nb, N)
+        hi_b = np.minimum(self.p_max, pp + self.rate * steps)
+        req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
+        saturated = bool(abs(req_b[0] - req) > 1e-12)
+        lo = np.empty(self.m)
+        hi = np.empty(self.m)
+        lo[:nb] = hi[:nb] = req_b
+        a, b = self.row_bound
+        lo[a:b] = np.repeat(self.p_min, nb)
+        hi[a:b] = np.repeat(self.p_max, nb)
+        a, b = self.row_rate
+        rl = np.tile(np.concatenate([[0.0], np.full(nb - 1, 0.0)]), n)
+        rl_lo = -np.repeat(self.rate, nb)
+        rl_hi = np.repeat(self.rate, nb)
+        rl[::nb] = pp
+        lo[a:b] = rl + rl_lo
+        hi[a:b] = rl + rl_hi
+        a, b = self.row_omega
+        nc = len(self.check)
+        fc = free[:, self.check]                                      # (N, nc)
+        om = np.empty((n, 2, nc, 2))
+        om[:, 0, :, 0] = (self.om_min[:, None] - fc)
+        om[:, 0, :, 1] = np.inf
+        om[:, 1, :, 0] = -np.inf
+        om[:, 1, :, 1] = (self.om_max[:, None] - fc)
+        lo[a:b] = om[..., 0].ravel()
+        hi[a:b] = om[..., 1].ravel()
+        lo[b:] = 0.0
+        hi[b:] = np.inf
+        if self._prob is None or self._dirty:
+            pv, av = self._matrix_values()
+            if self._prob is None:
+                self._prob = osqp.OSQP()
+                self._prob.setup(self.P_pat.matrix(pv), q, self.A_pat.matrix(av), lo, hi,
+                                 eps_abs=v["solver_eps"], eps_rel=v["solver_eps"],
+                                 max_iter=int(v["solver_max_iter"]), polishing=True, warm_starting=True,
+                                 verbose=False, time_limit=v["time_budget_s"])
+            else:
+                self._prob.update(q=q, l=lo, u=hi, Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
+            self._dirty = False
+        else:
+            self._prob.update(q=q, l=lo, u=hi)
+        res = self._prob.solve(raise_error=False)
+        info = res.info
+        status = str(info.status)
+        if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
+            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, info.iter)
+        x = res.x
+        P = x[:n * nb].reshape(n, nb)
+        p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp)
+        elapsed = time.perf_counter() - t0
+        if elapsed > v["time_budget_s"]:
+            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz,
+                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, info.iter)
+        pred = free + np.einsum("itb,ib->it", np.stack([u[2] for u in self._unit_mats]), P)
+        err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
+        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated, pred)
+
+    def _enforce_first_step(self, p0, target, pp):
+        """Clip to bounds and rate limits, then shift the free units so that the weighted sum
+        equals the (saturated) requirement to machine precision."""
+        lo = np.maximum(self.p_min, pp - self.rate)
+        hi = np.minimum(self.p_max, pp + self.rate)
+        p0 = np.clip(p0, lo, hi)
+        for _ in range(5):
+            r = target - float(self.wn @ p0)
+            if abs(r) < 1e-13:
+                break
+            free = (p0 < hi - 1e-15) if r > 0 else (p0 > lo + 1e-15)
+            if not free.any():
+                break
+            p0[free] += r / float(self.wn[free].sum())
+            p0 = np.clip(p0, lo, hi)
+        return p0
+
+    def _fallback(self, p, pm, df, kdf, reason, t0, status="not solved", iters=0):
+        err = float(self.wn @ (p - pm) + kdf * df)
+        return MpcResult(p, status, int(iters), time.perf_counter() - t0, float("nan"), err, reason,
+                         bool(abs(err) > 1e-12))
