@@ -51,8 +51,8 @@ MPC_PARAMS = (
           "move blocking: P_ref is held over blocks of these lengths (sum = horizon_steps)", "our choice", lo=1),
     Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
-    Param("slack_quadratic", 1e6, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
-    Param("slack_linear", 1e3, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
+    Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
+    Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("solver_eps", 1e-7, "", "OSQP eps_abs and eps_rel", "our choice", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
@@ -263,8 +263,18 @@ class FarmMpc:
         hi = np.empty(self.m)
         lo[:nb] = hi[:nb] = req_b
         a, b = self.row_bound
-        lo[a:b] = np.repeat(self.p_min, nb)
-        hi[a:b] = np.repeat(self.p_max, nb)
+        blo = np.tile(self.p_min, (nb, 1))   # (nb, N) bounds of each block's P
+        bhi = np.tile(self.p_max, (nb, 1))
+        # a saturated block has a single feasible point (every unit at its limit): pin it
+        # through the bounds and free its droop row, instead of a degenerate equality
+        sat_hi = req > hi_b @ self.wn - 1e-12
+        sat_lo = req < lo_b @ self.wn + 1e-12
+        blo[sat_hi] = bhi[sat_hi] = hi_b[sat_hi]
+        blo[sat_lo] = bhi[sat_lo] = lo_b[sat_lo]
+        sat = sat_hi | sat_lo
+        lo[:nb][sat], hi[:nb][sat] = -np.inf, np.inf
+        lo[a:b] = blo.T.ravel()
+        hi[a:b] = bhi.T.ravel()
         a, b = self.row_rate
         rl = np.tile(np.concatenate([[0.0], np.full(nb - 1, 0.0)]), n)
         rl_lo = -np.repeat(self.rate, nb)

@@ -1,0 +1,127 @@
+"""FarmMpc core (no DDS): droop equality, bounds, soft rotor-speed limits, saturation, fallbacks."""
+import numpy as np
+import pytest
+
+from wfc_ros.mpc import MPC_PARAMS, FarmMpc, droop_allocation
+from wfc_ros.params import spec, validate
+from wfc_ros.sdmd import SdmdModel, fit
+from wfc_ros.table1 import draw_scenarios, simulate
+
+SCHEMA = spec(MPC_PARAMS)
+
+
+@pytest.fixture(scope="module")
+def models():
+    sc = draw_scenarios(3, seed=6, steps=3000)
+    w, p = simulate(sc)
+    out = [fit(w[:, j], p[:, j], sc.v_mps[:, j], "paper", None, rcond=1e-4) for j in range(3)]
+    meas = (w[-1], sc.v_mps[-1], p[-1])
+    return out, meas
+
+
+def make(models, n=3, **over):
+    v = validate(over, SCHEMA, "test")
+    mpc = FarmMpc(np.full(n, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
+    for i in range(n):
+        mpc.set_model(i, models[i % len(models)])
+    return mpc
+
+
+def measurement(meas, n=3):
+    w, v, p = (np.resize(a, n) for a in meas)
+    from sim_nodes.dfig import p_mppt_pu
+    return w, v, p_mppt_pu(w), p
+
+
+@pytest.mark.parametrize("df", [-0.2, -0.05, 0.0, 0.1])  # |K_df df| <= the 0.045 pu/step rate
+def test_droop_equality_is_exact_and_bounds_hold(models, df):
+    ms, meas = models
+    mpc = make(ms)
+    w, v, pm, pp = measurement(meas)
+    r = mpc.step(w, v, pm, pp, df, 0.2)
+    assert r.fallback == "" and r.status in ("solved", "solved inaccurate") and not r.saturated
+    assert abs(r.tracking_error_pu) < 1e-9
+    assert np.all(r.p_ref_pu >= 0.1 - 1e-12) and np.all(r.p_ref_pu <= 1.12 + 1e-12)
+    assert np.all(np.abs(r.p_ref_pu - pp) <= 0.045 + 1e-12)  # rate limit from the last P_ref
+    assert r.predicted_omega_pu.shape == (3, 100)
+
+
+def test_requirement_beyond_the_bounds_is_saturated_and_reported(models):
+    ms, meas = models
+    mpc = make(ms)
+    w, v, pm, pp = measurement(meas)
+    r = mpc.step(w, v, pm, pp, -5.0, 1.0)  # asks +5 pu: impossible within bounds and rate limits
+    assert r.saturated and r.fallback == ""
+    assert np.allclose(r.p_ref_pu, np.minimum(1.12, pp + 0.045))  # everyone at its limit
+    assert r.tracking_error_pu < -0.1  # the shortfall is reported, in farm pu
+    assert np.all(np.isfinite(r.p_ref_pu))
+    # the rate limit alone: +0.06 pu asked, at most 0.045 per step: saturated at step 0 only
+    r = mpc.step(w, v, pm, pm, -0.3, 0.2)
+    assert r.saturated and r.fallback == "" and -0.0151 < r.tracking_error_pu < -0.0149
+
+
+def test_missing_model_and_bad_measurement_fall_back_to_droop(models):
+    ms, meas = models
+    v = validate({}, SCHEMA, "test")
+    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
+    mpc.set_model(0, ms[0])
+    w, vv, pm, pp = measurement(meas)
+    r = mpc.step(w, vv, pm, pp, -0.2, 0.2)
+    assert "no model for unit(s) [1, 2]" in r.fallback
+    np.testing.assert_allclose(r.p_ref_pu, droop_allocation(pm, -0.2, 0.2, 0.1, 1.12))
+    assert abs(r.tracking_error_pu) < 1e-12  # the droop allocation gives the same total
+    mpc = make(ms)
+    w2 = w.copy()
+    w2[1] = np.nan
+    r = mpc.step(w2, vv, pm, pp, -0.2, 0.2)
+    assert "non-finite" in r.fallback and np.all(np.isfinite(r.p_ref_pu))
+    vv2 = vv.copy()
+    vv2[0] = 0.0
+    assert "invalid" in mpc.step(w, vv2, pm, pp, -0.2, 0.2).fallback
+
+
+def test_solver_over_its_time_budget_falls_back(models):
+    ms, meas = models
+    mpc = make(ms, time_budget_s=0.001, solver_eps=1e-12, solver_max_iter=1_000_000)
+    w, v, pm, pp = measurement(meas)
+    r = mpc.step(w, v, pm, pp, -0.2, 0.2)
+    assert r.fallback and ("time" in r.fallback or "solver" in r.fallback)
+    np.testing.assert_allclose(r.p_ref_pu, droop_allocation(pm, -0.2, 0.2, 0.1, 1.12))
+
+
+def test_model_change_updates_the_same_solver_in_place(models):
+    ms, meas = models
+    mpc = make(ms)
+    w, v, pm, pp = measurement(meas)
+    mpc.step(w, v, pm, pp, -0.1, 0.2)
+    solver = mpc._prob
+    mpc.set_model(1, ms[2])
+    r = mpc.step(w, v, pm, pp, -0.1, 0.2)
+    assert mpc._prob is solver and r.fallback == "" and abs(r.tracking_error_pu) < 1e-9
+
+
+def test_support_goes_where_rotor_speed_moves_least(models):
+    """Two units, identical except that unit 1's rotor is 4x less sensitive to P_ref: the
+    optimum of (22) gives unit 1 the larger share of the requirement."""
+    ms, meas = models
+    base = ms[0]
+    stiff = SdmdModel(base.A.copy(), base.B.copy(), base.observables, base.alpha)
+    stiff.B[:, 0] *= 0.25
+    v = validate({}, SCHEMA, "test")
+    mpc = FarmMpc(np.full(2, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
+    mpc.set_model(0, base)
+    mpc.set_model(1, stiff)
+    w = np.full(2, meas[0][0])
+    vv = np.full(2, meas[1][0])
+    from sim_nodes.dfig import p_mppt_pu
+    pm = p_mppt_pu(w)
+    r = mpc.step(w, vv, pm, pm, -0.1, 0.2)
+    dp = r.p_ref_pu - pm
+    assert abs(r.tracking_error_pu) < 1e-9
+    assert dp[1] > dp[0]
+
+
+def test_block_lengths_must_cover_the_horizon(models):
+    v = validate({"block_lengths": [1, 2, 3]}, SCHEMA, "test")
+    with pytest.raises(ValueError, match="sum to 6, horizon_steps is 100"):
+        FarmMpc(np.full(2, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)

@@ -1,0 +1,135 @@
+"""The MPC node: operator parameters, fallbacks, and the paper's closed loop through the graph."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from msg_schemas.msg import GridState, TurbineGroupState
+from wfc_ros.identification_node import model_msg
+from wfc_ros.node_util import to_time_msg
+
+
+def state(gid, k, omega=1.0, wind=9.0, p_mppt=0.45, p_ref=0.45):
+    m = TurbineGroupState()
+    m.header.stamp = to_time_msg(int(k * 1e8))
+    m.group_id = gid
+    m.rated_power_mw = 75.0
+    m.p_min_pu, m.p_max_pu, m.omega_min_pu, m.omega_max_pu = 0.1, 1.12, 0.7, 1.3
+    m.omega_r_pu, m.wind_speed_mps, m.p_mppt_pu, m.p_ref_pu = [omega], [wind], [p_mppt], [p_ref]
+    return m
+
+
+def tick(k, df):
+    g = GridState()
+    g.header.stamp = to_time_msg(int(k * 1e8))
+    g.step = k
+    g.delta_f_hz = df
+    return g
+
+
+@pytest.fixture
+def node():
+    import rclpy
+    from rclpy.context import Context
+    from wfc_ros.mpc_node import MpcNode
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    n = MpcNode(context=ctx)
+    out = {"status": [], "cmd": {}}
+    n.status_pub.publish = out["status"].append
+    for g, pub in n.pubs.items():
+        pub.publish = lambda m, g=g: out["cmd"].__setitem__(g, m)
+    yield n, out
+    n.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture(scope="module")
+def group_models():
+    from sim_nodes.scenario import load_scenario
+    from wfc_ros.history import history_models
+    from conftest import PAPER_CASE
+    sc = load_scenario(PAPER_CASE, {})
+    return history_models(sc, history_s=300.0, per_unit=False)
+
+
+def feed_step(n, k, df):
+    for g in (1, 2, 3):
+        n.on_state(g, state(g, k))
+    n.on_tick(tick(k, df))
+
+
+def test_operator_parameters_take_effect_next_step_and_bad_ones_are_rejected(node, group_models):
+    from rclpy.parameter import Parameter
+    from wfc_ros.identification import GroupIdentifier, IDENT_PARAMS
+    from wfc_ros.params import spec, validate
+    n, out = node
+    ident = GroupIdentifier(validate({}, spec(IDENT_PARAMS), "t"))
+    for g in (1, 2, 3):
+        n.on_model(g, model_msg(g, group_models[g][0], ident, 0))
+    feed_step(n, 0, -0.1)
+    s = out["status"][-1]
+    assert s.policy == "mpc" and not s.fallback and abs(s.droop_tracking_error_pu) < 1e-9
+    bad = n.set_parameters([Parameter("policy", value="pid")])[0]
+    assert not bad.successful and "must be one of" in bad.reason
+    bad = n.set_parameters([Parameter("kdf_pu_per_hz", value=-0.2)])[0]
+    assert not bad.successful and "kdf_pu_per_hz" in bad.reason
+    bad = n.set_parameters([Parameter("horizon_steps", value=50)])[0]
+    assert not bad.successful and "fixed at start-up" in bad.reason
+    assert n.set_parameters([Parameter("kdf_pu_per_hz", value=0.3)])[0].successful
+    feed_step(n, 1, -0.1)
+    s = out["status"][-1]
+    assert s.kdf_pu_per_hz == 0.3 and abs(s.droop_tracking_error_pu) < 1e-9
+    total = sum(np.asarray(out["cmd"][g].p_ref_pu)[0] - 0.45 for g in (1, 2, 3)) / 3
+    assert total == pytest.approx(0.03, abs=1e-9)  # -K_df df = 0.3 * 0.1, rating-weighted
+    assert n.set_parameters([Parameter("policy", value="mppt")])[0].successful
+    feed_step(n, 2, -0.1)
+    assert out["status"][-1].policy == "mppt"
+    assert [out["cmd"][g].p_ref_pu[0] for g in (1, 2, 3)] == [0.45, 0.45, 0.45]
+
+
+def test_missing_model_and_stale_group_fall_back_to_droop(node):
+    n, out = node
+    feed_step(n, 0, -0.1)
+    s = out["status"][-1]
+    assert s.fallback and "no model" in s.fallback_reason
+    assert [out["cmd"][g].p_ref_pu[0] for g in (1, 2, 3)] == pytest.approx([0.47] * 3)
+    assert all(out["cmd"][g].source == "mpc:mpc:fallback" for g in (1, 2, 3))
+    # group 3 goes silent: after stale_after_s (3.5 steps) the tick is served with a flag
+    for k in range(1, 6):
+        for g in (1, 2):
+            n.on_state(g, state(g, k))
+        n.on_tick(tick(k, -0.1))
+    reasons = [s.fallback_reason for s in out["status"]]
+    assert any("stale measurement from groups [3]" in r for r in reasons)
+    for s in out["status"]:
+        assert s.fallback
+    for g in (1, 2, 3):
+        p = np.asarray(out["cmd"][g].p_ref_pu)
+        assert np.all(np.isfinite(p)) and np.all((p >= 0.1) & (p <= 1.12))
+
+
+def run_cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("kdf, nadir", [(0.2, 49.7), (0.3, 49.75)])
+def test_mpc_closed_loop_through_the_graph(tmp_path, kdf, nadir):
+    out = tmp_path / f"mpc{kdf}"
+    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["path"] == "ros-graph" and m["policy"] == "mpc"
+    assert abs(m["nadir_hz"] - nadir) <= 0.05
+    s = m["mpc"]
+    assert s["steps"] == 100 and s["fallbacks"] == 0
+    assert s["max_droop_tracking_error_pu"] < 1e-6
+    inproc = tmp_path / "ip"
+    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--in-process", "--out", str(inproc))
+    assert r.returncode == 0, r.stderr[-3000:]
+    mi = json.loads((inproc / "metrics.json").read_text())
+    assert abs(mi["nadir_hz"] - m["nadir_hz"]) < 1e-6  # the node is the same core as in-process
