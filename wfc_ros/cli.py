@@ -99,22 +99,22 @@ def cmd_run(args) -> int:
     return 0
 
 
-PAPER_NADIR_HZ = {("mppt", 0.2): 49.3, ("droop", 0.2): 49.7, ("mpc", 0.2): 49.7, ("mpc", 0.3): 49.75}
-PAPER_GAMMA = {("mppt", 0.2): 2.25e-3, ("droop", 0.2): 2.29e-3, ("mpc", 0.2): 2.16e-3,
-               ("mppt", 0.3): 2.25e-3, ("droop", 0.3): 2.29e-3, ("mpc", 0.3): 2.15e-3}
-
-
 def cmd_paper(args) -> int:
-    """The paper's case study: every available policy at K_df 0.2 and 0.3."""
+    """The paper's case study: MPPT, MPC and local droop at K_df 0.2 and 0.3 (Tables II, III)."""
+    from wfc_ros.report import write_report
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, runs = [], {}
     for kdf in (0.2, 0.3):
-        for policy in ("mppt", "droop"):
-            if policy == "mppt" and kdf != 0.2:
-                rows.append(dict(rows[-2], kdf_pu_per_hz=kdf))  # MPPT ignores K_df: same run
+        for policy in ("mppt", "mpc", "droop"):
+            if policy == "mppt" and kdf != 0.2:  # MPPT ignores K_df: the same run
+                r = next(x for x in rows if x["policy"] == "mppt")
+                rows.append(dict(r, kdf_pu_per_hz=kdf))
+                runs[(policy, kdf)] = runs[(policy, 0.2)]
                 continue
             sub = out / f"{policy}_kdf{kdf}"
+            print(f"[paper] {policy} at K_df {kdf} ...", file=sys.stderr, flush=True)
             run_args = argparse.Namespace(policy=policy, kdf=kdf, seed=args.seed, duration=None,
                                           scenario=args.scenario, per_turbine=False,
                                           in_process=args.in_process, out=str(sub))
@@ -123,24 +123,9 @@ def cmd_paper(args) -> int:
             rows.append({"policy": policy, "kdf_pu_per_hz": kdf, "nadir_hz": m["nadir_hz"],
                          "nadir_time_s": m["nadir_time_s"],
                          "rotor_speed_distortion_pu_per_s": m["rotor_speed_distortion_pu_per_s"],
-                         "path": m["path"]})
-    lines = ["# Paper case study: nadir and rotor speed distortion", "",
-             "| policy | K_df (pu/Hz) | nadir (Hz) | paper nadir | gamma (pu/s) | paper gamma | gamma vs MPPT | paper vs MPPT |",
-             "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        key = (r["policy"], r["kdf_pu_per_hz"])
-        base = next(x for x in rows if x["policy"] == "mppt")["rotor_speed_distortion_pu_per_s"]
-        pg = PAPER_GAMMA.get(key)
-        pn = PAPER_NADIR_HZ.get(key)
-        rel = 100 * (r["rotor_speed_distortion_pu_per_s"] / base - 1)
-        prel = f"{100 * (pg / 2.25e-3 - 1):+.2f} %" if pg else "-"
-        lines.append(f"| {r['policy']} | {r['kdf_pu_per_hz']} | {r['nadir_hz']:.3f} | "
-                     f"{pn if pn else '-'} | {r['rotor_speed_distortion_pu_per_s']:.3e} | "
-                     f"{f'{pg:.2e}' if pg else '-'} | {rel:+.2f} % | {prel} |")
-    lines += ["", "MPC joins this table with issue 4 (central MPC node)."]
-    (out / "results.md").write_text("\n".join(lines) + "\n")
-    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
-    print("\n".join(lines))
+                         "path": m["path"], "mpc": m.get("mpc")})
+            runs[(policy, kdf)] = sub
+    print(write_report(rows, runs, out))
     return 0
 
 

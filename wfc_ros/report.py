@@ -1,0 +1,92 @@
+"""The paper's case study report: Tables II and III and the figures of Figs. 11-20."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+PAPER_NADIR_HZ = {("mppt", 0.2): 49.3, ("droop", 0.2): 49.7, ("mpc", 0.2): 49.7, ("mpc", 0.3): 49.75}
+PAPER_GAMMA = {("mppt", 0.2): 2.25e-3, ("droop", 0.2): 2.29e-3, ("mpc", 0.2): 2.16e-3,
+               ("mppt", 0.3): 2.25e-3, ("droop", 0.3): 2.29e-3, ("mpc", 0.3): 2.15e-3}
+POLICY_NAMES = {"mppt": "MPPT", "mpc": "MPC", "droop": "local droop"}
+TABLE_OF_KDF = {0.2: "II", 0.3: "III"}
+
+
+def read_timeseries(path: Path) -> dict:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    head, data = rows[0], np.array(rows[1:], float)
+    return {name: data[:, i] for i, name in enumerate(head)}
+
+
+def tables(rows: list) -> str:
+    """Markdown Tables II and III from run rows (policy, kdf, nadir, gamma, ...)."""
+    out = []
+    for kdf, name in TABLE_OF_KDF.items():
+        sub = [r for r in rows if r["kdf_pu_per_hz"] == kdf]
+        if not sub:
+            continue
+        base = next(r for r in sub if r["policy"] == "mppt")["rotor_speed_distortion_pu_per_s"]
+        out += [f"Table {name}: K_df = {kdf} pu/Hz", "",
+                "| policy | nadir (Hz) | paper nadir | gamma (pu/s) | vs MPPT | paper gamma | paper vs MPPT | MPC fallbacks | max droop tracking error (pu) |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for pol in ("mppt", "mpc", "droop"):
+            r = next((x for x in sub if x["policy"] == pol), None)
+            if r is None:
+                continue
+            key = (pol, kdf)
+            pg, pn = PAPER_GAMMA.get(key), PAPER_NADIR_HZ.get(key)
+            g = r["rotor_speed_distortion_pu_per_s"]
+            mpc = r.get("mpc") or {}
+            err = mpc.get("max_droop_tracking_error_pu")
+            out.append(f"| {POLICY_NAMES[pol]} | {r['nadir_hz']:.3f} | {pn if pn else '-'} | {g:.3e} | "
+                       f"{100 * (g / base - 1):+.2f} % | {pg:.2e} | {100 * (pg / 2.25e-3 - 1):+.2f} % | "
+                       f"{mpc.get('fallbacks', '-')} | {f'{err:.1e}' if err is not None else '-'} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def figures(runs: dict, out: Path) -> list:
+    """runs: {(policy, kdf): timeseries dir}. Per K_df: frequency, farm power, rotor speed per
+    group, each comparing the policies (the paper's Figs. 11-20)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    styles = {"mppt": ("k", "--"), "droop": ("tab:blue", "-."), "mpc": ("tab:red", "-")}
+    for kdf in TABLE_OF_KDF:
+        ts = {pol: read_timeseries(Path(d) / "timeseries.csv") for (pol, k), d in runs.items() if k == kdf}
+        if not ts:
+            continue
+        gids = sorted({int(c[1:].split("_")[0]) for c in next(iter(ts.values())) if c.startswith("g") and "_omega_r_pu" in c})
+        panels = [("frequency_hz", "frequency [Hz]", "frequency")] + [("p_wind_mw", "farm power [MW]", "farm_power")]
+        panels += [(f"g{g}_omega_r_pu", f"group {g} rotor speed [pu]", f"rotor_speed_g{g}") for g in gids]
+        for col, ylabel, stem in panels:
+            fig, ax = plt.subplots(figsize=(6, 3.2))
+            for pol, d in ts.items():
+                c, ls = styles[pol]
+                ax.plot(d["t_s"], d[col], color=c, ls=ls, label=POLICY_NAMES[pol])
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(ylabel)
+            ax.set_title(f"{ylabel.split(' [')[0]}, K_df = {kdf} pu/Hz")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+            fig.tight_layout()
+            f = out / f"fig_{stem}_kdf{kdf}.png"
+            fig.savefig(f, dpi=110)
+            plt.close(fig)
+            written.append(f.name)
+    return written
+
+
+def write_report(rows: list, runs: dict, out: Path) -> str:
+    md = ["# Paper case study: MPPT, MPC and local droop at K_df 0.2 and 0.3", "", tables(rows)]
+    figs = figures(runs, out)
+    md += ["Figures: " + ", ".join(f"[{f}]({f})" for f in figs), ""]
+    text = "\n".join(md)
+    (out / "results.md").write_text(text)
+    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    return text
