@@ -9,6 +9,7 @@ OUT    ?= results
 DEPS_STAMP := $(VENV)/.stamp-deps
 MSG_STAMP  := $(VENV)/.stamp-msg
 PKG_STAMP  := $(VENV)/.stamp-pkg
+BENCH_STAMP := $(VENV)/.stamp-bench
 
 .PHONY: setup run test bench clean
 
@@ -41,9 +42,15 @@ run: setup
 test: setup
 	$(PY) -m pytest -q test
 
-bench: setup
+# Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
+$(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)
+	$(PY) -m pip install -q -r requirements-bench.txt -c constraints.txt
+	touch $@
+
+bench: setup $(BENCH_STAMP)
 	$(PY) bench/bench_sim.py
 	$(PY) bench/bench_sdmd.py
+	$(PY) bench/bench_mpc.py
 
 clean:
 	rm -rf build $(VENV)

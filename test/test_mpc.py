@@ -125,3 +125,15 @@ def test_block_lengths_must_cover_the_horizon(models):
     v = validate({"block_lengths": [1, 2, 3]}, SCHEMA, "test")
     with pytest.raises(ValueError, match="sum to 6, horizon_steps is 100"):
         FarmMpc(np.full(2, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
+
+
+def test_vectorised_lift_matches_the_library():
+    from wfc_ros.mpc import _lift_units
+    from wfc_ros.sdmd import OBSERVABLE_SETS, lift
+    assert sorted(OBSERVABLE_SETS) == ["inverse", "paper"]  # _lift_units knows these two
+    w, v = np.array([0.9, 1.1, 1.2]), np.array([7.0, 9.0, 11.0])
+    alpha = np.array([0.02, 0.3, 0.05])
+    paper = np.array([True, False, True])
+    z = _lift_units(w, v, alpha, paper)
+    for i in range(3):
+        np.testing.assert_allclose(z[i], lift([w[i]], [v[i]], "paper" if paper[i] else "inverse", alpha[i])[0])

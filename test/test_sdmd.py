@@ -125,3 +125,14 @@ def test_model_round_trip_and_bad_files(tmp_path):
     (tmp_path / "shape.json").write_text(json.dumps(d))
     with pytest.raises(ValueError, match="A must be 5x5"):
         SdmdModel.load(tmp_path / "shape.json")
+
+
+def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
+    from wfc_ros.sdmd import fit_for_control
+    from wfc_ros.table1 import draw_scenarios, simulate
+    sc = draw_scenarios(2, seed=7, steps=3000)
+    w, p = simulate(sc)
+    for j in range(2):
+        m = fit_for_control(w[:, j], p[:, j], sc.v_mps[:, j])
+        assert m.spectral_radius <= RHO_MAX
+        assert m.B[0, 0] < 0  # more electrical power slows the rotor

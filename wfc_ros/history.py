@@ -12,7 +12,7 @@ import numpy as np
 
 from sim_nodes.dfig import MODE_CENTRAL, TurbineArray, p_mppt_pu
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.sdmd import SdmdModel, fit
+from wfc_ros.sdmd import SdmdModel, fit_for_control
 from wfc_ros.table1 import dispatch_profile
 
 
@@ -46,18 +46,10 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0):
     return out
 
 
-# Truncation level of models used for control. The Table I default (RCOND 1e-3, best for
-# open-loop prediction) drops most of the P_ref direction when P_ref mostly follows
-# P_MPPT(omega), which lies in the span of [omega, omega^2]: on the paper case, group 2's
-# identified one-step gain dP_ref -> omega then has the wrong sign. 1e-4 gives stable models
-# with the physical sign for all three groups; 1e-5 and below make group 1's A unstable
-# (spectral radius 1.028). Validation against the plant (10 s response of omega to a
-# sustained +1 pu P_ref): model -0.52 / -0.73 / -1.17 pu, plant -1.03 / -1.08 / -1.32 pu.
-RCOND_CONTROL = 1e-4
 
 
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
-                   rcond: float = RCOND_CONTROL, per_unit: bool = True):
+                   per_unit: bool = True):
     """{group_id: [SdmdModel per unit]} fitted on simulate_history; per_unit=False fits one
     model per group on the unit means (what the identification node does)."""
     hist = simulate_history(scenario, history_s)
@@ -65,7 +57,7 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
     for gid, (w, p, v) in hist.items():
         if not per_unit:
             w, p, v = (a.mean(axis=1, keepdims=True) for a in (w, p, v))
-        out[gid] = [fit(w[:, j], p[:, j], v[:, j], observables, None, scenario.dt_s, rcond=rcond)
+        out[gid] = [fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
                     for j in range(w.shape[1])]
     return out
 

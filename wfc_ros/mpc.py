@@ -43,7 +43,7 @@ import osqp
 import scipy.sparse as sp
 
 from wfc_ros.params import Param
-from wfc_ros.sdmd import SdmdModel, lift
+from wfc_ros.sdmd import SdmdModel
 
 MPC_PARAMS = (
     Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),
@@ -53,7 +53,7 @@ MPC_PARAMS = (
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
-    Param("solver_eps", 1e-7, "", "OSQP eps_abs and eps_rel", "our choice", lo=1e-12, hi=1e-2),
+    Param("solver_eps", 1e-4, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice; bench/bench_mpc.py", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
 )
@@ -78,6 +78,14 @@ class MpcResult:
     fallback: str               # "" when the QP solution is used
     saturated: bool
     predicted_omega_pu: np.ndarray | None = None  # (N, T) when solved
+    polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
+
+
+def _lift_units(omega, v, alpha, paper):
+    """lift() of one sample per unit, each unit with its own alpha and observable set."""
+    e = np.where(paper, np.exp(-alpha * omega * v), np.exp(-alpha * v / omega))
+    z = np.column_stack([omega, 1.0 / v, omega / v, e, omega * omega])
+    return z
 
 
 class _Pattern:
@@ -149,6 +157,7 @@ class FarmMpc:
         self._unit_mats[i] = (Fz, fv, GM, self.D @ GM)
         self.models[i] = model
         self._dirty = True
+        self._stacks = None
 
     @property
     def ready(self) -> bool:
@@ -238,20 +247,14 @@ class FarmMpc:
             return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
         n, nb, T, v = self.n, self.nb, self.T, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
-        # free response omega_free (N, T) and objective vector
-        free = np.empty((n, T))
-        q = np.zeros(self.nx)
-        for i in range(n):
-            m = self.models[i]
-            z0 = lift([omega[i]], [vv[i]], m.observables, m.alpha)[0]
-            Fz, fv, GM, E = self._unit_mats[i]
-            free[i] = Fz @ z0 + fv * vv[i]
-            d = self.D @ free[i]
-            d[0] -= omega[i]
-            qi = 2.0 * v["weight_omega"] * (E.T @ d)
-            qi[0] -= 2.0 * v["rho_move"] * pp[i]
-            q[i * nb:(i + 1) * nb] = qi
-        q[n * nb:] = v["slack_linear"]
+        # free response omega_free (N, T) (eq. 29 lift, then eq. 26) and the objective vector
+        Fz, fv, GM, E, alpha, paper = self._stacked()
+        z0 = _lift_units(omega, vv, alpha, paper)
+        free = np.einsum("ntk,nk->nt", Fz, z0) + fv * vv[:, None]
+        d = np.diff(free, axis=1, prepend=omega[:, None])          # increments from omega_0
+        qP = 2.0 * v["weight_omega"] * np.einsum("ntb,nt->nb", E, d)
+        qP[:, 0] -= 2.0 * v["rho_move"] * pp
+        q = np.concatenate([qP.ravel(), np.full(n, v["slack_linear"])])
         # droop requirement per block, saturated at what bounds and rate limits allow
         req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
         steps = np.arange(1, nb + 1)[:, None]
@@ -319,9 +322,20 @@ class FarmMpc:
         if elapsed > v["time_budget_s"]:
             return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz,
                                   f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, info.iter)
-        pred = free + np.einsum("itb,ib->it", np.stack([u[2] for u in self._unit_mats]), P)
+        pred = free + np.einsum("itb,ib->it", GM, P)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
-        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated, pred)
+        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated, pred,
+                         polished=int(getattr(info, "status_polish", 0)) == 1)
+
+    def _stacked(self):
+        """Per-unit matrices stacked over units (rebuilt when a model changes)."""
+        if getattr(self, "_stacks", None) is None:
+            um = self._unit_mats
+            self._stacks = (np.stack([u[0] for u in um]), np.stack([u[1] for u in um]),
+                            np.stack([u[2] for u in um]), np.stack([u[3] for u in um]),
+                            np.array([m.alpha for m in self.models]),
+                            np.array([m.observables == "paper" for m in self.models]))
+        return self._stacks
 
     def _enforce_first_step(self, p0, target, pp):
         """Clip to bounds and rate limits, then shift the free units so that the weighted sum

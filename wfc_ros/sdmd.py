@@ -249,6 +249,33 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
                      float(np.sqrt(np.mean(res ** 2))), len(X), cond)
 
 
+# Models used for control need the P_ref -> omega gain, which open-loop prediction with the
+# known P_ref does not reward: when P_ref mostly follows P_MPPT(omega) (in the span of
+# [omega, omega^2]) a strong truncation drops that direction, and a weak one can give an
+# unstable A. fit_for_control keeps as much of the input direction as it can: the weakest
+# truncation in RCOND_CONTROL whose model (alpha by holdout) has a strictly stable A
+# (spectral radius <= RHO_MAX) and the sign every DFIG has (more electrical power slows the
+# rotor: B[0, 0] < 0). Selecting the level by the holdout score instead was tried: it favours
+# strong truncation, and the closed loop was worse (gamma 8.5e-3 against 4.8e-3, seed 1).
+RCOND_CONTROL = (1e-5, 1e-4, 1e-3, 1e-2)
+
+
+def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0.1) -> SdmdModel:
+    """A model for the MPC: fit() at the weakest truncation giving a stable A and B[0, 0] < 0.
+
+    If no level qualifies, the plain fit(alpha=None) is returned (its spectral_radius and B
+    say so)."""
+    for rc in RCOND_CONTROL:
+        try:
+            alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rc)
+        except ValueError:
+            continue
+        m = fit(omega, p_ref, v, observables, alpha, dt_s, rcond=rc)
+        if m.B[0, 0] < 0 and m.spectral_radius <= RHO_MAX:
+            return m
+    return fit(omega, p_ref, v, observables, None, dt_s)
+
+
 class RecursiveSdmd:
     """Sliding-window least squares of eq. (20) with O(1) cost per sample in the window length.
 
