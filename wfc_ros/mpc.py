@@ -4,7 +4,8 @@ Units i = 1..N (a DFIG group modelled as one unit, or single DFIGs), each with i
 (eq. 26) and rating w_i [MW]; W = sum w_i. Every step, from the measurement (eq. 29):
 
   min   sum_i sum_t  w_omega (omega_i,t+1 - omega_i,t)^2                     (22)
-        + rho_move sum_i sum_j (P_i,j - P_i,j-1)^2 + slack penalties          regularisation
+        + rho_move sum_i sum_j (P_i,j - P_i,j-1)^2                            regularisation
+        + rho_dev sum_i sum_t (P_i,t - P_MPPT,i)^2 + slack penalties
   s.t.  z_i,t+1 = A_i z_i,t + B_i [P_i,t, v_i]                               (26), condensed
         sum_i (w_i / W) (P_i,t - P_MPPT,i) = -K_df delta_f   every t          (23)-(25), signed
         p_min <= P_i,t <= p_max, |P_i,t - P_i,t-1| <= rate dt                 (28), rate limits
@@ -23,8 +24,11 @@ changes (same sparsity pattern, so OSQP updates in place); vectors change every 
 is warm-started from the previous solution.
 
 Regularisation: the omega-increment term alone is positive definite in P, but its
-eigenvalues scale with (dt / 2H)^2 ~ 1e-4. rho_move keeps the QP well conditioned and
-smooths P_ref. The slack has a quadratic and a linear penalty, so the soft bounds are exact
+eigenvalues scale with (dt / 2H)^2 ~ 1e-4, and units with the same model and nearly the same
+state (turbines sharing their group's model) are almost interchangeable. rho_move smooths
+P_ref; rho_dev makes the split among such units unique (the equal one) and keeps OSQP's
+iterations bounded: with 150 turbines sharing their group models, max iterations 3000
+(rho_dev 0.01), 4000 (0.1), 50 (1, the default). The slack has a quadratic and a linear penalty, so the soft bounds are exact
 whenever they can be met.
 
 When the P bounds (with rate limits) cannot deliver the requirement, the requirement is
@@ -51,6 +55,7 @@ MPC_PARAMS = (
           "move blocking: P_ref is held over blocks of these lengths (sum = horizon_steps)", "our choice", lo=1),
     Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
+    Param("rho_dev", 1.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "smallest of 0.01, 0.1, 1 that bounds OSQP iterations with 150 turbines (README)", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("solver_eps", 1e-4, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice; bench/bench_mpc.py", lo=1e-12, hi=1e-2),
@@ -122,6 +127,7 @@ class FarmMpc:
         if sum(blocks) != T:
             raise ValueError(f"block_lengths sum to {sum(blocks)}, horizon_steps is {T}")
         self.nb = nb = len(blocks)
+        self.block_len = np.asarray(blocks, float)
         self.block_of = np.repeat(np.arange(nb), blocks)            # step -> block
         self.check = np.cumsum(blocks) - 1                           # omega checked at block ends
         self.M = np.zeros((T, nb))
@@ -217,7 +223,7 @@ class FarmMpc:
         n, nb, nc = self.n, self.nb, len(self.check)
         v = self.v
         Db = np.eye(nb) - np.eye(nb, k=-1)
-        R = v["rho_move"] * (Db.T @ Db)
+        R = v["rho_move"] * (Db.T @ Db) + v["rho_dev"] * np.diag(self.block_len)
         pv = []
         for i in range(n):
             E = self._unit_mats[i][3]
@@ -254,6 +260,7 @@ class FarmMpc:
         d = np.diff(free, axis=1, prepend=omega[:, None])          # increments from omega_0
         qP = 2.0 * v["weight_omega"] * np.einsum("ntb,nt->nb", E, d)
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
+        qP -= 2.0 * v["rho_dev"] * self.block_len[None, :] * pm[:, None]
         q = np.concatenate([qP.ravel(), np.full(n, v["slack_linear"])])
         # droop requirement per block, saturated at what bounds and rate limits allow
         req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
