@@ -70,6 +70,7 @@ class InProcessMpc:
             for j in range(p.n_units):
                 self.mpc.set_model(i, ms[j] if len(ms) == p.n_units else ms[0])
                 i += 1
+        self.mpc.prepare()
         self.kdf = kdf_pu_per_hz
         self.results = []
 

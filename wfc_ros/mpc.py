@@ -240,6 +240,29 @@ class FarmMpc:
         av.append(np.ones(n))
         return np.concatenate(pv), np.concatenate(av)
 
+    def prepare(self) -> None:
+        """Set the solver up (factorise) now, outside the control loop, once every model is in."""
+        if self._prob is not None or not self.ready:
+            return
+        pv, av = self._matrix_values()
+        lo, hi = np.full(self.m, -np.inf), np.full(self.m, np.inf)
+        v = self.v
+        self._prob = osqp.OSQP()
+        self._prob.setup(self.P_pat.matrix(pv), np.zeros(self.nx), self.A_pat.matrix(av), lo, hi,
+                         eps_abs=v["solver_eps"], eps_rel=v["solver_eps"],
+                         max_iter=int(v["solver_max_iter"]), polishing=True, warm_starting=True,
+                         verbose=False, time_limit=v["time_budget_s"])
+        self._dirty = False
+
+    def refresh(self) -> None:
+        """Push changed model matrices into the solver now (refactorise outside a step)."""
+        if self._prob is None:
+            self.prepare()
+        elif self._dirty:
+            pv, av = self._matrix_values()
+            self._prob.update(Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
+            self._dirty = False
+
     # -- one control step ----------------------------------------------------------------
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz) -> MpcResult:
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
@@ -304,16 +327,11 @@ class FarmMpc:
         hi[a:b] = om[..., 1].ravel()
         lo[b:] = 0.0
         hi[b:] = np.inf
-        if self._prob is None or self._dirty:
+        if self._prob is None:
+            self.prepare()
+        if self._dirty:  # a model changed: new matrix values on the same pattern
             pv, av = self._matrix_values()
-            if self._prob is None:
-                self._prob = osqp.OSQP()
-                self._prob.setup(self.P_pat.matrix(pv), q, self.A_pat.matrix(av), lo, hi,
-                                 eps_abs=v["solver_eps"], eps_rel=v["solver_eps"],
-                                 max_iter=int(v["solver_max_iter"]), polishing=True, warm_starting=True,
-                                 verbose=False, time_limit=v["time_budget_s"])
-            else:
-                self._prob.update(q=q, l=lo, u=hi, Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
+            self._prob.update(q=q, l=lo, u=hi, Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
             self._dirty = False
         else:
             self._prob.update(q=q, l=lo, u=hi)

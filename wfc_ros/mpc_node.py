@@ -94,10 +94,14 @@ class MpcNode(Node):
         if self.mpc is not None:
             for i in self.unit_index[gid]:
                 self.mpc.set_model(i, m)
+            self.mpc.refresh()
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         k = round(from_time_msg(msg.header.stamp) / (self.values["dt_s"] * 1e9))
         self.states[gid][k] = msg
+        if self.mpc is None and all(self.states[g] for g in self.gids):
+            self._ensure_mpc({g: self.states[g][max(self.states[g])] for g in self.gids})
+            self.mpc.prepare()  # factorise before the first tick, if every model is in
         for old in [j for j in self.states[gid] if j < k - 50]:
             del self.states[gid][old]
         self.try_step()
@@ -147,6 +151,7 @@ class MpcNode(Node):
         for g, m in self.models.items():
             for j in self.unit_index[g]:
                 self.mpc.set_model(j, m)
+        self.mpc.prepare()
 
     def step(self, k: int, tick: GridState, states: dict, stale: str):
         t0 = time.perf_counter()
