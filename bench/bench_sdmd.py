@@ -61,7 +61,7 @@ def main():
         ("100-step prediction", timed(lambda: sd.predict(w[H - 1], v[H - 1], u), a.repeats),
          timed(lambda: ed.predict(w[H - 1], v[H - 1], u), a.repeats)),
     ]
-    print(f"| call | SDMD median | SDMD p99 | EDMD-101 median | EDMD-101 p99 | EDMD/SDMD (median) |")
+    print("| call | SDMD median | SDMD p99 | EDMD-101 median | EDMD-101 p99 | EDMD/SDMD (median) |")
     print("|---|---|---|---|---|---|")
     for name, s, e in rows:
         fmt = lambda x: f"{x * 1e6:.1f} us" if x < 1e-3 else f"{x * 1e3:.2f} ms"  # noqa: E731

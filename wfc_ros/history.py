@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_nodes.dfig import MODE_CENTRAL, TurbineArray, p_mppt_pu
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.sdmd import SdmdModel, fit_for_control
-from wfc_ros.table1 import dispatch_profile
+from wfc_ros.sdmd import fit_for_control
+from wfc_ros.table1 import dispatch_profile, simulate_dispatch
 
 
 def simulate_history(scenario: Scenario, history_s: float = 600.0):
@@ -30,18 +29,7 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0):
         cap = np.empty((steps, n))
         for j in range(n):
             dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt)
-        arr = TurbineArray(plant.dfig, n)
-        arr.set_step(dt)
-        arr.init_steady_state(v[0])
-        d = plant.dfig
-        w = np.empty((steps, n))
-        p = np.empty((steps, n))
-        mode = np.full(n, MODE_CENTRAL)
-        zero = np.zeros(n)
-        for k in range(steps):
-            pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, d.omega_rated_pu), cap[k]) + dp[k], d.p_min_pu, d.p_max_pu)
-            w[k], p[k] = arr.omega_r, pr
-            arr.integrate(v[k], mode, pr, zero)
+        w, p = simulate_dispatch(plant.dfig, v, dp, cap, dt)
         out[plant.group_id] = (w, p, v)
     return out
 

@@ -274,7 +274,7 @@ class FarmMpc:
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
             return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
-        n, nb, T, v = self.n, self.nb, self.T, self.v
+        n, nb, v = self.n, self.nb, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
         # free response omega_free (N, T) (eq. 29 lift, then eq. 26) and the objective vector
         Fz, fv, GM, E, alpha, paper = self._stacked()
@@ -309,12 +309,11 @@ class FarmMpc:
         lo[a:b] = blo.T.ravel()
         hi[a:b] = bhi.T.ravel()
         a, b = self.row_rate
-        rl = np.tile(np.concatenate([[0.0], np.full(nb - 1, 0.0)]), n)
-        rl_lo = -np.repeat(self.rate, nb)
-        rl_hi = np.repeat(self.rate, nb)
-        rl[::nb] = pp
-        lo[a:b] = rl + rl_lo
-        hi[a:b] = rl + rl_hi
+        ref = np.zeros(n * nb)       # block 0 moves from the last P_ref, later blocks from the previous block
+        ref[::nb] = pp
+        r = np.repeat(self.rate, nb)
+        lo[a:b] = ref - r
+        hi[a:b] = ref + r
         a, b = self.row_omega
         nc = len(self.check)
         fc = free[:, self.check]                                      # (N, nc)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.identification_node import model_from_msg
 from wfc_ros.mpc import MPC_PARAMS, FarmMpc, MpcResult, droop_allocation
-from wfc_ros.node_util import QOS_COMMAND, QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros.node_util import QOS_COMMAND, QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node
 from wfc_ros.params import Param, spec
 
 NODE_NAME = "mpc"

@@ -95,19 +95,26 @@ def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS
 
 def simulate(sc: Scenarios, params: DfigParams | None = None):
     """All scenarios at once as independent units: (omega_r, P_ref), each (steps, n)."""
-    steps, n = sc.v_mps.shape
-    p = params or DfigParams()
-    arr = TurbineArray(p, n).init_steady_state(sc.v_mps[0])
+    return simulate_dispatch(params or DfigParams(), sc.v_mps, sc.dp_pu, sc.cap_pu)
+
+
+def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
+    """Units under central control with P_ref = min(P_MPPT(omega), cap) + dp, from the MPPT
+    steady state of the first wind sample; returns (omega_r, P_ref), each (steps, units)."""
+    steps, n = v_mps.shape
+    arr = TurbineArray(p, n)
+    arr.set_step(dt_s)
+    arr.init_steady_state(v_mps[0])
     omega = np.empty((steps, n))
     p_ref = np.empty((steps, n))
     mode = np.full(n, MODE_CENTRAL)
     zero = np.zeros(n)
     for k in range(steps):
-        pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, p.omega_rated_pu), sc.cap_pu[k]) + sc.dp_pu[k],
+        pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, p.omega_rated_pu), cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
         omega[k] = arr.omega_r
         p_ref[k] = pr
-        arr.integrate(sc.v_mps[k], mode, pr, zero)
+        arr.integrate(v_mps[k], mode, pr, zero)
     return omega, p_ref
 
 
