@@ -1,0 +1,21 @@
+"""`wfc paper`: Tables II and III and the figure set (in-process; the graph path is the
+same `wfc run` tested in test_mpc_node.py)."""
+import json
+import subprocess
+import sys
+
+
+def test_paper_writes_tables_and_figures(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "paper", "--in-process", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    md = (tmp_path / "results.md").read_text()
+    assert "Table II: K_df = 0.2" in md and "Table III: K_df = 0.3" in md
+    rows = json.loads((tmp_path / "results.json").read_text())
+    assert {(x["policy"], x["kdf_pu_per_hz"]) for x in rows} == {
+        (p, k) for p in ("mppt", "mpc", "droop") for k in (0.2, 0.3)}
+    for x in rows:
+        if x["policy"] == "mpc":
+            assert x["mpc"]["fallbacks"] == 0 and x["mpc"]["max_droop_tracking_error_pu"] < 1e-6
+    pngs = sorted(p.name for p in tmp_path.glob("fig_*.png"))
+    assert len(pngs) == 10 and all((tmp_path / p).stat().st_size > 5000 for p in pngs)
