@@ -28,6 +28,7 @@ setup(
             "turbine_group_node = sim_nodes.turbine_group_node:main",
             "identification_node = wfc_ros.identification_node:main",
             "mpc_node = wfc_ros.mpc_node:main",
+            "recorder_node = wfc_ros.recorder_node:main",
         ],
     },
 )

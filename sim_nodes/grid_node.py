@@ -38,6 +38,7 @@ class GridNode(Node):
         self.k = None  # steps taken; None until started
         self.wait_since = time.monotonic()
         self.t_start_wall = None
+        self.settle_since = None
         self.done = False
         self.finished_wall = None
         self.exit_code = 0
@@ -68,7 +69,12 @@ class GridNode(Node):
         now = time.monotonic()
         if self.k is None:  # start: every group's initial state and enough subscribers
             ready = self.arrived(0)
-            if len(ready) == len(self.groups) and self.pub_state.get_subscription_count() >= v["min_subscribers"]:
+            enough = len(ready) == len(self.groups) and self.pub_state.get_subscription_count() >= v["min_subscribers"]
+            if enough and self.settle_since is None:
+                self.settle_since = now  # matched on our side; give the readers time to match on theirs
+            if not enough:
+                self.settle_since = None
+            if enough and now - self.settle_since >= v["startup_settle_s"]:
                 p0 = sum(self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups)
                 self.grid.initialise(p0)
                 self.power_mw = {g: self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups}

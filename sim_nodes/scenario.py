@@ -26,6 +26,7 @@ GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, (
     Param("step_timeout_s", 2.0, "s", "wall time to wait for a group's state before holding its last power", "our choice", lo=0.01),
     Param("startup_timeout_s", 60.0, "s", "wall time to wait for every group before giving up", "our choice", lo=0.1),
     Param("min_subscribers", 0, "", "start only when this many subscribers see /grid/state", "", lo=0),
+    Param("startup_settle_s", 0.3, "s", "wall time between seeing min_subscribers and the first sample (DDS matching is not symmetric: a reader counted here may not yet receive)", "our choice; a recorder lost step 0 without it", lo=0.0, hi=10.0),
 ))
 
 GROUP_NODE_PARAMS = spec(SIM_PARAMS, (

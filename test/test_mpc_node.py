@@ -126,7 +126,7 @@ def test_mpc_closed_loop_through_the_graph(tmp_path, kdf, nadir):
     assert m["path"] == "ros-graph" and m["policy"] == "mpc"
     assert abs(m["nadir_hz"] - nadir) <= 0.05
     s = m["mpc"]
-    assert s["steps"] == 100 and s["fallbacks"] == 0
+    assert s["steps"] >= 100 and s["fallbacks"] == 0  # every step (the grid's last tick may be served too)
     assert s["max_droop_tracking_error_pu"] < 1e-6
     inproc = tmp_path / "ip"
     r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--in-process", "--out", str(inproc))

@@ -54,6 +54,10 @@ def cmd_run(args) -> int:
     sc = load_scenario(scenario_path, overrides)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    bag_dir = None if (args.no_bag or args.in_process) else out / "bag"
+    if bag_dir is not None and bag_dir.exists():
+        import shutil
+        shutil.rmtree(bag_dir)  # a re-run into the same DIR replaces its bag
     t0 = time.perf_counter()
     mpc_status = None
     kdf = sc.groups[0]["kdf_pu_per_hz"]
@@ -67,7 +71,7 @@ def cmd_run(args) -> int:
             log, mpc_status = run_mpc_in_process(sc, kdf)
             path = "in-process"
         else:
-            log = run_mpc_graph(sc, out, kdf, progress)
+            log = run_mpc_graph(sc, out, kdf, progress, bag_dir=bag_dir)
             mpc_status = log.mpc_status
             path = "ros-graph"
     elif args.in_process:
@@ -76,7 +80,7 @@ def cmd_run(args) -> int:
         path = "in-process"
     else:
         from wfc_ros.graph import collect_run
-        log = collect_run(sc, out, progress=progress)
+        log = collect_run(sc, out, progress=progress, bag_dir=bag_dir)
         path = "ros-graph"
     wall = time.perf_counter() - t0
     m = run_metrics(log)
@@ -116,7 +120,7 @@ def cmd_paper(args) -> int:
             print(f"[paper] {policy} at K_df {kdf} ...", file=sys.stderr, flush=True)
             run_args = argparse.Namespace(policy=policy, kdf=kdf, seed=args.seed, duration=None,
                                           scenario=args.scenario, per_turbine=False,
-                                          in_process=args.in_process, out=str(sub))
+                                          in_process=args.in_process, no_bag=False, out=str(sub))
             cmd_run(run_args)
             m = json.loads((sub / "metrics.json").read_text())
             rows.append({"policy": policy, "kdf_pu_per_hz": kdf, "nadir_hz": m["nadir_hz"],
@@ -209,6 +213,32 @@ def cmd_identify(args) -> int:
     return 0
 
 
+def cmd_bag(args) -> int:
+    """wfc bag info|metrics|plot|export BAG."""
+    from wfc_ros import bag_tools
+    from wfc_ros.bag import BagError, read_bag
+    try:
+        b = read_bag(args.bag)
+    except BagError as exc:
+        raise ParamError(str(exc)) from None
+    for p in b.problems:
+        print(f"wfc bag: warning: {p}", file=sys.stderr)
+    try:
+        if args.bag_command == "info":
+            print(json.dumps(bag_tools.info(b), indent=1))
+        elif args.bag_command == "metrics":
+            print(json.dumps(bag_tools.metrics(b), indent=1))
+        elif args.bag_command == "export":
+            files = bag_tools.export_csv(b, Path(args.out))
+            print(f"wrote {len(files)} CSV files into {args.out}")
+        elif args.bag_command == "plot":
+            files = bag_tools.plot(b, Path(args.out))
+            print(f"wrote {', '.join(files)} into {args.out}")
+    except ValueError as exc:
+        raise ParamError(str(exc)) from None
+    return 0
+
+
 def cmd_params(args) -> int:
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
     from wfc_ros.identification_node import IDENT_NODE_PARAMS
@@ -233,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
     r.add_argument("--per-turbine", action="store_true", help="model each of the 150 DFIGs")
     r.add_argument("--in-process", action="store_true", help="simulate in this process, without DDS")
+    r.add_argument("--no-bag", action="store_true", help="do not record the run into DIR/bag")
     r.add_argument("--out", required=True, help="output directory")
     r.set_defaults(func=cmd_run)
     pp = sub.add_parser("paper", help="the paper's case study: every policy at K_df 0.2 and 0.3")
@@ -259,6 +290,17 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--dt", type=float, default=0.1, help="sample step [s] (0.1)")
     idf.add_argument("--out", default="sdmd_model.json", help="model file to write (JSON)")
     idf.set_defaults(func=cmd_identify)
+    bg = sub.add_parser("bag", help="offline analysis of a recorded bag (no DDS)")
+    bsub = bg.add_subparsers(dest="bag_command", required=True)
+    for name, hlp in (("info", "topics, types, counts, duration, size (JSON)"),
+                      ("metrics", "nadir, gamma, droop tracking, MPC latency and fallbacks (JSON)"),
+                      ("plot", "frequency, farm power, rotor speed per group (PNG)"),
+                      ("export", "one CSV per topic")):
+        b = bsub.add_parser(name, help=hlp)
+        b.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
+        if name in ("plot", "export"):
+            b.add_argument("--out", required=True, help="output directory")
+        b.set_defaults(func=cmd_bag)
     p = sub.add_parser("params", help="list every parameter with its default, unit and source")
     p.set_defaults(func=cmd_params)
     return ap

@@ -34,7 +34,8 @@ def _units(sc: Scenario):
     return [GroupPlant.build(g) for g in sc.groups]
 
 
-def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None) -> RunLog:
+def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,
+                  bag_dir: Path | None = None) -> RunLog:
     from wfc_ros.graph import NODE_MODULES, collect_run, node_command
 
     sc = mpc_scenario(sc, kdf_pu_per_hz)
@@ -51,7 +52,8 @@ def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, 
     write_params_file(pf, sections)
     extra = [("identification", node_command(NODE_MODULES["identification"], str(pf), "identification")),
              ("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))]
-    return collect_run(sc, out, extra_nodes=extra, progress=progress, state_subscribers=2, grid_subscribers=1)
+    return collect_run(sc, out, extra_nodes=extra, progress=progress, state_subscribers=2, grid_subscribers=1,
+                       bag_dir=bag_dir)
 
 
 class InProcessMpc:

@@ -20,6 +20,7 @@ NODE_MODULES = {
     "turbine_group": "sim_nodes.turbine_group_node",
     "identification": "wfc_ros.identification_node",
     "mpc": "wfc_ros.mpc_node",
+    "recorder": "wfc_ros.recorder_node",
 }
 
 
@@ -71,13 +72,23 @@ class Children:
 
 
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
-                progress=None, state_subscribers: int = 0, grid_subscribers: int = 0) -> RunLog:
+                progress=None, state_subscribers: int = 0, grid_subscribers: int = 0,
+                bag_dir: Path | None = None) -> RunLog:
     """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step.
 
     ``state_subscribers`` / ``grid_subscribers``: other nodes (extra or started elsewhere)
     that subscribe every group's state / /grid/state; the run starts only once they are
     connected, so they see every sample. /mpc/status, if published, is collected into
-    ``log.mpc_status`` (one dict per step)."""
+    ``log.mpc_status`` (one dict per step). ``bag_dir``: record every topic there (recorder
+    node, rosbag2 MCAP), from the first sample to the last."""
+    if bag_dir is not None:
+        rec_params = Path(out_dir) / "recorder_params.yaml"
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        write_params_file(rec_params, {"recorder": {"bag_path": str(bag_dir)}})
+        extra_nodes = [("recorder", node_command(NODE_MODULES["recorder"], str(rec_params), "recorder")),
+                       *extra_nodes]
+        state_subscribers += 1
+        grid_subscribers += 1
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -133,6 +144,10 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
                 ex.spin_once(timeout_sec=0.05)
                 if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
                     if not mpc_status or k_end - 1 in mpc_status:
+                        if extra_nodes:  # let the other nodes (a recorder) take the last samples
+                            t_end = time.monotonic() + 0.5
+                            while time.monotonic() < t_end:
+                                ex.spin_once(timeout_sec=0.05)
                         break
                 dead = [(n, rc) for n, rc in ch.dead() if rc != 0]
                 if dead:

@@ -1,0 +1,189 @@
+"""Recording (issue 5): every bag the product writes, read back by two independent readers."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from wfc_ros.bag import BagError, BagWriter, read_bag
+
+
+def run_cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    r = run_cli("run", "--policy", "droop", "--duration", "2", "--out", out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(out / "timeseries.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return out, rows
+
+
+def test_bag_layout_and_metadata(recorded):
+    out, _ = recorded
+    import yaml
+    meta = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap" and meta["version"] == 9
+    names = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert {"/grid/state", "/clock", "/farm/group_1/state"} <= set(names)
+    assert names["/grid/state"]["message_count"] == 21  # steps 0..20, none lost
+    assert meta["message_count"] == sum(t["message_count"] for t in names.values())
+
+
+def test_rosbags_reads_what_was_published(recorded):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    out, rows = recorded
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    grid, omega = {}, {}
+    with Reader(out / "bag") as r:
+        types = {}
+        for c in r.connections:  # the custom types come from the bag's own schemas
+            if c.msgtype.startswith("msg_schemas/"):
+                types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        ts.register(types)
+        for c, _, raw in r.messages():
+            m = ts.deserialize_cdr(raw, c.msgtype)
+            if c.topic == "/grid/state":
+                grid[int(m.step)] = m.frequency_hz
+            elif c.topic == "/farm/group_2/state":
+                omega[round(m.header.stamp.sec * 10 + m.header.stamp.nanosec * 1e-8)] = float(m.omega_r_pu[0])
+    for k, row in enumerate(rows):
+        assert grid[k] == pytest.approx(float(row["frequency_hz"]), rel=1e-8)  # the CSV keeps 9 digits
+        assert omega[k] == pytest.approx(float(row["g2_omega_r_pu"]), rel=1e-8)
+
+
+def test_mcap_ros2_reads_what_was_published(recorded):
+    from mcap_ros2.reader import read_ros2_messages
+    out, rows = recorded
+    mcap = next((out / "bag").glob("*.mcap"))
+    grid = {int(m.ros_msg.step): m.ros_msg.frequency_hz for m in read_ros2_messages(str(mcap))
+            if m.channel.topic == "/grid/state"}
+    assert sorted(grid) == list(range(len(rows)))
+    for k, row in enumerate(rows):
+        assert grid[k] == pytest.approx(float(row["frequency_hz"]), rel=1e-8)  # the CSV keeps 9 digits
+
+
+def test_offline_tools_agree_with_the_run(recorded, tmp_path):
+    out, rows = recorded
+    r = run_cli("bag", "metrics", out / "bag")
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    ref = json.loads((out / "metrics.json").read_text())
+    assert m["nadir_hz"] == pytest.approx(ref["nadir_hz"], abs=1e-12)
+    assert m["rotor_speed_distortion_pu_per_s"] == pytest.approx(ref["rotor_speed_distortion_pu_per_s"], rel=1e-9)
+    info = json.loads(run_cli("bag", "info", out / "bag").stdout)
+    assert info["topics"]["/grid/state"] == {"type": "msg_schemas/msg/GridState", "count": 21}
+    assert info["size_bytes"] > 0 and info["duration_s"] > 0
+    r = run_cli("bag", "export", out / "bag", "--out", tmp_path / "csv")
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "csv" / "grid__state.csv", newline="") as fh:
+        exported = list(csv.DictReader(fh))
+    assert [float(x["frequency_hz"]) for x in exported] == pytest.approx([float(x["frequency_hz"]) for x in rows])
+    r = run_cli("bag", "plot", out / "bag", "--out", tmp_path / "png")
+    assert r.returncode == 0 and (tmp_path / "png" / "frequency_hz.png").stat().st_size > 5000
+
+
+def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case):
+    from sim_nodes.scenario import load_scenario, scenario_sections
+    from wfc_ros.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.params import write_params_file
+    sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 0.0})
+    sec = scenario_sections(sc)
+    sec["grid"].update({"real_time": True, "min_subscribers": 4})  # 3 groups + the recorder
+    for g in (1, 2, 3):
+        sec[f"turbine_group_{g}"]["min_subscribers"] = 2
+    sec["recorder"] = {"bag_path": str(tmp_path / "bag"), "flush_period_s": 1.0}
+    pf = tmp_path / "p.yaml"
+    write_params_file(pf, sec)
+    with Children(tmp_path / "logs") as ch:
+        rec = ch.start("recorder", node_command(NODE_MODULES["recorder"], pf, "recorder"))
+        for g in (1, 2, 3):
+            ch.start(f"g{g}", node_command(NODE_MODULES["turbine_group"], pf, f"turbine_group_{g}"))
+        ch.start("grid", node_command(NODE_MODULES["grid"], pf, "grid"))
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until the recorder has flushed some grid samples
+            time.sleep(0.2)
+            try:
+                if any(m.topic == "/grid/state" for m in read_bag(tmp_path / "bag").messages):
+                    break
+            except BagError:
+                pass
+        time.sleep(2.0)
+        t_kill = time.time_ns()
+        os.killpg(rec.pid, signal.SIGKILL)
+        rec.wait()
+    b = read_bag(tmp_path / "bag")
+    steps = [m for m in b.messages if m.topic == "/grid/state"]
+    assert len(steps) >= 5
+    lost_s = (t_kill - max(m.log_time_ns for m in steps)) * 1e-9
+    assert lost_s < 1.2, f"{lost_s:.2f} s lost"  # at most the 1 s flush period (+ a step)
+    assert any("truncated" in p for p in b.problems)  # no footer: reported, and the rest is read
+
+
+def make_bag(path, n=50):
+    w = BagWriter(path)
+    w.add_topic("/x", "builtin_interfaces/msg/Time")
+    for k in range(n):
+        w.write("/x", 1_000_000_000 + k * 100_000_000, bytes([0, 1, 0, 0]) + int(k).to_bytes(4, "little") + bytes(4))
+        if k % 10 == 9:
+            w.flush()
+    w.close()
+    return path
+
+
+def test_bad_bags_give_clear_messages_and_keep_what_is_readable(tmp_path):
+    good = make_bag(tmp_path / "good")
+    b = read_bag(good)
+    assert len(b.messages) == 50 and b.problems == []
+    f = next(good.glob("*.mcap"))
+    data = f.read_bytes()
+    # truncated in the middle of the data: the complete chunks before the cut are read
+    cut = make_bag(tmp_path / "cut")
+    (next(cut.glob("*.mcap"))).write_bytes(data[: len(data) // 2])
+    b = read_bag(cut)
+    assert 0 < len(b.messages) < 50 and any("truncated or corrupt" in p and "cut_0.mcap" in p for p in b.problems)
+    # corrupt bytes
+    bad = make_bag(tmp_path / "bad")
+    blob = bytearray(data)
+    blob[len(blob) // 4: len(blob) // 2] = b"\xff" * (len(blob) // 2 - len(blob) // 4)
+    (next(bad.glob("*.mcap"))).write_bytes(bytes(blob))
+    b = read_bag(bad)
+    assert len(b.messages) < 50 and b.problems
+    # missing metadata.yaml: read anyway, and said
+    nometa = make_bag(tmp_path / "nometa")
+    (nometa / "metadata.yaml").unlink()
+    b = read_bag(nometa)
+    assert len(b.messages) == 50 and any("no metadata.yaml" in p for p in b.problems)
+    # empty bag (no messages) and an empty directory
+    e = BagWriter(tmp_path / "empty")
+    e.close()
+    assert any("holds no messages" in p for p in read_bag(tmp_path / "empty").problems)
+    (tmp_path / "nothing").mkdir()
+    with pytest.raises(BagError, match="nothing: no .mcap file"):
+        read_bag(tmp_path / "nothing")
+    r = run_cli("bag", "info", tmp_path / "missing")
+    assert r.returncode == 2 and "missing: no such bag" in r.stderr
+
+
+def test_bag_without_schemas_is_reported(tmp_path):
+    from mcap.writer import Writer
+    d = tmp_path / "raw"
+    d.mkdir()
+    with open(d / "raw.mcap", "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        c = w.register_channel(topic="/y", message_encoding="cdr", schema_id=0)
+        w.add_message(channel_id=c, log_time=1, data=b"\x00\x01\x00\x00", publish_time=1)
+        w.finish()
+    b = read_bag(d)
+    assert len(b.messages) == 1 and any("no schema" in p or "no metadata.yaml" in p for p in b.problems)

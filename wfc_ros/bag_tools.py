@@ -1,0 +1,130 @@
+"""Offline analysis of recorded bags (no DDS): info, metrics, plots, CSV export."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from wfc_ros.bag import BagContents, deserialize, read_bag
+
+GRID_TYPE = "msg_schemas/msg/GridState"
+GROUP_TYPE = "msg_schemas/msg/TurbineGroupState"
+STATUS_TYPE = "msg_schemas/msg/MpcStatus"
+
+
+def info(bag: BagContents) -> dict:
+    f = sorted(Path(bag.path).glob("*.mcap")) if Path(bag.path).is_dir() else [Path(bag.path)]
+    topics = bag.topics()
+    t0 = min((t["first_ns"] for t in topics.values()), default=0)
+    t1 = max((t["last_ns"] for t in topics.values()), default=0)
+    return {"path": str(bag.path), "messages": len(bag.messages), "duration_s": (t1 - t0) * 1e-9,
+            "size_bytes": sum(p.stat().st_size for p in f),
+            "topics": {k: {"type": v["type"], "count": v["count"]} for k, v in sorted(topics.items())},
+            "problems": bag.problems}
+
+
+def _decoded(bag: BagContents, type_name: str):
+    out = []
+    for m in bag.messages:
+        if m.type == type_name:
+            out.append((m.topic, deserialize(m)))
+    return out
+
+
+def run_log(bag: BagContents):
+    """The RunLog of a recorded run (grid and group states; repeated stamps kept once)."""
+    from wfc_ros.graph import log_from_messages
+    grid = {int(m.step): m for _, m in _decoded(bag, GRID_TYPE)}
+    if not grid:
+        raise ValueError(f"{bag.path}: no {GRID_TYPE} messages")
+    steps = sorted(grid)
+    dt = (grid[steps[1]].header.stamp.sec + grid[steps[1]].header.stamp.nanosec * 1e-9) / steps[1] if len(steps) > 1 and steps[1] else 0.1
+    groups = {}
+    for _, m in _decoded(bag, GROUP_TYPE):
+        k = round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / dt)
+        groups.setdefault(int(m.group_id), {})[k] = m
+    k_end = max(k for k in steps if all(k in g for g in groups.values()))
+    return log_from_messages(SimpleNamespace(dt_s=dt), grid, groups, k_end)
+
+
+def metrics(bag: BagContents) -> dict:
+    from wfc_ros.closed_loop import mpc_summary
+    from wfc_ros.graph import status_dict
+    from wfc_ros.metrics import run_metrics
+    m = run_metrics(run_log(bag))
+    status = [status_dict(s) for _, s in _decoded(bag, STATUS_TYPE)]
+    if status:
+        m["mpc"] = mpc_summary(status)
+    if bag.problems:
+        m["problems"] = bag.problems
+    return m
+
+
+def export_csv(bag: BagContents, out: Path) -> list:
+    """One CSV per topic: log time, then the message's fields flattened (arrays as JSON)."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    by_topic = {}
+    for m in bag.messages:
+        by_topic.setdefault(m.topic, []).append(m)
+    for topic, msgs in sorted(by_topic.items()):
+        rows = []
+        for m in msgs:
+            try:
+                obj = deserialize(m)
+            except (ImportError, AttributeError, ValueError) as exc:
+                bag.problems.append(f"{topic}: cannot decode {m.type}: {exc}; skipped")
+                break
+            rows.append({"log_time_ns": m.log_time_ns, **_flatten(obj)})
+        if not rows:
+            continue
+        f = out / (topic.strip("/").replace("/", "__") + ".csv")
+        with open(f, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        written.append(f.name)
+    return written
+
+
+def _flatten(obj, prefix=""):
+    out = {}
+    for name in obj.get_fields_and_field_types():
+        v = getattr(obj, name)
+        key = f"{prefix}{name}"
+        if hasattr(v, "get_fields_and_field_types"):
+            out.update(_flatten(v, key + "."))
+        elif isinstance(v, (list, tuple, np.ndarray)) or hasattr(v, "tolist"):
+            out[key] = json.dumps([float(x) if not isinstance(x, str) else x for x in list(v)])
+        else:
+            out[key] = v
+    return out
+
+
+def plot(bag: BagContents, out: Path) -> list:
+    """Frequency, farm power and each group's rotor speed of one recorded run, as PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    log = run_log(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    a = log.arrays()
+    panels = [("frequency_hz", "frequency [Hz]"), ("p_wind_mw", "farm power [MW]")]
+    panels += [(f"g{g}_omega_r_pu", f"group {g} rotor speed [pu]") for g in sorted(log.groups)]
+    written = []
+    for col, label in panels:
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        y = a[col]
+        ax.plot(a["t_s"], y if y.ndim == 1 else y.mean(axis=1))
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        name = f"{col}.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    return written

@@ -1,0 +1,106 @@
+"""Recorder node: the graph's topics, live, into a rosbag2 MCAP bag (wfc_ros.bag).
+
+Records every topic by default, or those listed in ``topics`` and/or matching ``topic_regex``,
+as serialized CDR (no decode/re-encode). Topics are discovered every ``discovery_period_s``;
+a topic whose type has no .msg definition installed is skipped with a warning. Subscriptions
+match the publishers' QoS (transient local when they are, so latched models are recorded).
+The bag is finalised on SIGINT and SIGTERM; after SIGKILL at most ``flush_period_s`` of data
+is lost. Run:
+  ros2 run wfc_ros recorder_node --ros-args -p bag_path:=runs/today
+"""
+from __future__ import annotations
+
+import re
+import signal
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from wfc_ros.bag import BagWriter, message_class, msg_text, qos_profile
+from wfc_ros.node_util import declare_params, run_node
+from wfc_ros.params import Param, ParamError, spec
+
+NODE_NAME = "recorder"
+
+RECORDER_PARAMS = spec((
+    Param("bag_path", "", "", "bag directory to create (must not exist or be empty); '' = bag_<UTC time>", ""),
+    Param("topics", [""], "", "topics to record; [''] = all (see topic_regex)", "ros2 bag record"),
+    Param("topic_regex", "", "", "also record topics matching this regular expression; '' = none (or all if topics is empty)", "ros2 bag record -e"),
+    Param("exclude", ["/parameter_events", "/rosout"], "", "topics never recorded", "ros2 bag record defaults"),
+    Param("flush_period_s", 1.0, "s", "a chunk and metadata.yaml are written at least this often (SIGKILL loses at most this)", "issue 5", lo=0.05, hi=60.0),
+    Param("discovery_period_s", 0.2, "s", "how often new topics are looked for", "our choice", lo=0.01),
+))
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.values = v = declare_params(self, RECORDER_PARAMS, lambda new: "restart the recorder to change it")
+        path = v["bag_path"] or time.strftime("bag_%Y%m%d_%H%M%S", time.gmtime())
+        try:
+            self.writer = BagWriter(path, v["flush_period_s"])
+        except (FileExistsError, OSError) as exc:
+            raise ParamError(f"node '{self.get_name()}': bag_path: {exc}") from None
+        self.listed = {t for t in v["topics"] if t}
+        self.regex = re.compile(v["topic_regex"]) if v["topic_regex"] else None
+        self.subs = {}
+        self.skipped = set()
+        self.lost = 0
+        self.create_timer(v["discovery_period_s"], self.discover)
+        self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
+        signal.signal(signal.SIGTERM, lambda *a: setattr(self, "done", True))
+        self.done = False
+        self.get_logger().info(f"recording into {self.writer.path}")
+
+    def wanted(self, topic: str) -> bool:
+        if topic in self.values["exclude"]:
+            return False
+        if not self.listed and not self.regex:
+            return True
+        return topic in self.listed or bool(self.regex and self.regex.search(topic))
+
+    def discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or topic in self.skipped or not self.wanted(topic):
+                continue
+            type_name = types[0]
+            try:
+                msg_text(type_name)
+                cls = message_class(type_name)
+            except (LookupError, ImportError, AttributeError, ValueError) as exc:
+                self.skipped.add(topic)
+                self.get_logger().warning(f"{topic}: type {type_name} skipped ({exc})")
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue
+            latched = any(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            offered = [qos_profile(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
+                                   p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                                   max(1, p.qos_profile.depth)) for p in pubs]
+            self.writer.add_topic(topic, type_name, offered)
+            self.subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def on_message(self, topic: str, data: bytes):
+        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def destroy_node(self):
+        self.writer.close()
+        self.get_logger().info(f"bag closed: {self.writer.count} messages in {self.writer.path}")
+        return super().destroy_node()
+
+
+def main(argv=None):
+    sys.exit(run_node(lambda a: RecorderNode(), NODE_NAME, RECORDER_PARAMS, argv))
+
+
+if __name__ == "__main__":
+    main()
