@@ -187,3 +187,37 @@ def test_bag_without_schemas_is_reported(tmp_path):
         w.finish()
     b = read_bag(d)
     assert len(b.messages) == 1 and any("no schema" in p or "no metadata.yaml" in p for p in b.problems)
+
+
+def test_identify_from_a_recorded_bag(recorded, tmp_path):
+    out, rows = recorded
+    r = run_cli("identify", out / "bag", "--group", "2", "--alpha", "0.02", "--out", tmp_path / "m.json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    # every recorded step is used once; re-announced initial states are rejected as repeated stamps
+    from wfc_ros.bag import deserialize
+    msgs = [deserialize(m) for m in read_bag(out / "bag").messages if m.topic == "/farm/group_2/state"]
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs]
+    assert rep["n_samples"] + rep["segments"] == len(set(stamps)) >= len(rows)
+    assert rep["rejected_stamp"] == len(stamps) - len(set(stamps))
+    assert rep["rejected_nonfinite"] == rep["rejected_range"] == rep["rejected_wind"] == 0
+    r = run_cli("identify", out / "bag", "--group", "9", "--alpha", "0.02", "--out", tmp_path / "m9.json")
+    assert r.returncode == 2 and "no messages on /farm/group_9/state" in r.stderr
+
+
+@pytest.mark.parametrize("name, nadir, gamma", [("mppt_kdf0.2", 49.274, 2.243e-3), ("droop_kdf0.2", 49.730, 3.615e-3),
+                                                ("mpc_kdf0.2", 49.725, 3.230e-3)])
+def test_reference_bags(name, nadir, gamma):
+    """The committed bags open with both readers and hold the results bags/README.md lists."""
+    from pathlib import Path
+    from mcap_ros2.reader import read_ros2_messages
+    from wfc_ros import bag_tools
+    bag = Path(__file__).resolve().parent.parent / "bags" / name
+    b = read_bag(bag)
+    assert b.problems == []
+    m = bag_tools.metrics(b)
+    assert round(m["nadir_hz"], 3) == nadir and float(f"{m['rotor_speed_distortion_pu_per_s']:.3e}") == gamma
+    n = sum(1 for _ in read_ros2_messages(str(next(bag.glob("*.mcap")))))
+    assert n == len(b.messages)
+    if name.startswith("mpc"):
+        assert m["mpc"]["fallbacks"] == 0 and m["mpc"]["max_droop_tracking_error_pu"] < 1e-6

@@ -127,6 +127,7 @@ class BagWriter:
         self.count = 0
         self._last_flush = time.monotonic()
         self.closed = False
+        self.custom = {"writer": "wfc_ros"}
         self.write_metadata()
 
     def add_topic(self, name: str, type_name: str, qos: list | None = None) -> None:
@@ -173,7 +174,7 @@ class BagWriter:
             "compression_format": "", "compression_mode": "", "relative_file_paths": [self.file_name],
             "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(t0)},
                        "duration": {"nanoseconds": int(dur)}, "message_count": self.count}],
-            "custom_data": {"writer": "wfc_ros"}, "ros_distro": "jazzy"}}
+            "custom_data": dict(self.custom), "ros_distro": "jazzy"}}
         tmp = self.path / "metadata.yaml.tmp"
         tmp.write_text(yaml.safe_dump(info, sort_keys=False))
         os.replace(tmp, self.path / "metadata.yaml")

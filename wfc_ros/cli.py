@@ -184,11 +184,36 @@ def read_identify_csv(path: Path, group=None, unit: int = 0) -> dict:
     return out
 
 
+def read_identify_bag(path: Path, group: int) -> dict:
+    """t_s, omega_r_pu, p_ref_pu, wind_speed_mps of one group from a recorded bag (unit
+    means when the group models every turbine), in recorded order: repeated or
+    out-of-order stamps are left for clean_samples to reject and count."""
+    from wfc_ros.bag import BagError, deserialize, read_bag
+    try:
+        b = read_bag(path)
+    except BagError as exc:
+        raise ParamError(str(exc)) from None
+    for p in b.problems:
+        print(f"wfc identify: warning: {p}", file=sys.stderr)
+    topic = f"/farm/group_{group}/state"
+    rows = [deserialize(m) for m in b.messages if m.topic == topic]
+    if not rows:
+        raise ParamError(f"{path}: no messages on {topic}")
+    return {"t_s": np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in rows]),
+            "omega_r_pu": np.array([np.mean(m.omega_r_pu) for m in rows]),
+            "p_ref_pu": np.array([np.mean(m.p_ref_pu) for m in rows]),
+            "wind_speed_mps": np.array([np.mean(m.wind_speed_mps) for m in rows])}
+
+
 def cmd_identify(args) -> int:
     """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
     from wfc_ros.sdmd import clean_samples, fit
 
-    d = read_identify_csv(Path(args.source), args.group, args.unit)
+    src = Path(args.source)
+    if src.is_dir() or src.suffix == ".mcap":
+        d = read_identify_bag(src, args.group or 1)
+    else:
+        d = read_identify_csv(src, args.group, args.unit)
     rep = clean_samples(d["t_s"], d["omega_r_pu"], d["p_ref_pu"], d["wind_speed_mps"], args.dt)
     rejected = {k: getattr(rep, k) for k in ("rejected_nonfinite", "rejected_range", "rejected_wind",
                                                "rejected_stamp", "gaps")}
@@ -279,10 +304,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
     t1.add_argument("--out", required=True, help="output directory")
     t1.set_defaults(func=cmd_table1)
-    idf = sub.add_parser("identify", help="fit an SDMD model from recorded history (CSV)")
+    idf = sub.add_parser("identify", help="fit an SDMD model from recorded history (CSV or bag)")
     idf.add_argument("source", help="CSV with t_s, omega_r_pu, p_ref_pu, wind_speed_mps "
-                                    "(or a `wfc run` timeseries.csv with --group)")
-    idf.add_argument("--group", type=int, help="group id in a `wfc run` timeseries.csv")
+                                    "(or a `wfc run` timeseries.csv with --group), or a bag directory / .mcap")
+    idf.add_argument("--group", type=int, help="group id in a `wfc run` timeseries.csv or a bag (bag default 1)")
     idf.add_argument("--unit", type=int, default=0, help="unit index within the group (0)")
     idf.add_argument("--observables", choices=("paper", "inverse"), default="paper",
                      help="observable set (eq. 16 as printed, or exp(-alpha v/omega))")

@@ -5,7 +5,9 @@ as serialized CDR (no decode/re-encode). Topics are discovered every ``discovery
 a topic whose type has no .msg definition installed is skipped with a warning. Subscriptions
 match the publishers' QoS (transient local when they are, so latched models are recorded).
 The bag is finalised on SIGINT and SIGTERM; after SIGKILL at most ``flush_period_s`` of data
-is lost. Run:
+is lost. Messages it misses (a gap in a single publisher's sequence numbers, or a DDS
+message-lost event) are counted, logged and written to metadata.yaml (custom_data
+messages_lost). Run:
   ros2 run wfc_ros recorder_node --ros-args -p bag_path:=runs/today
 """
 from __future__ import annotations
@@ -15,6 +17,7 @@ import signal
 import sys
 import time
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -48,6 +51,7 @@ class RecorderNode(Node):
         self.subs = {}
         self.skipped = set()
         self.lost = 0
+        self.n_pubs, self.last_seq = {}, {}
         self.create_timer(v["discovery_period_s"], self.discover)
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         signal.signal(signal.SIGTERM, lambda *a: setattr(self, "done", True))
@@ -85,16 +89,37 @@ class RecorderNode(Node):
                                    p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
                                    max(1, p.qos_profile.depth)) for p in pubs]
             self.writer.add_topic(topic, type_name, offered)
+            events = SubscriptionEventCallbacks(message_lost=lambda st, t=topic: self.on_lost(t, st))
+            self.n_pubs[topic] = len(pubs)
             self.subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
+                cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True,
+                event_callbacks=events)
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
-    def on_message(self, topic: str, data: bytes):
+    def on_lost(self, topic: str, status):
+        """DDS reports samples lost before they reached us: count and say so."""
+        n = int(getattr(status, "total_count_change", 0) or 0)
+        self.lost += n
+        self.get_logger().warning(f"{topic}: {n} message(s) lost before recording ({self.lost} in all)")
+
+    def on_message(self, topic: str, data: bytes, info: dict):
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        # a gap in the publisher's sequence numbers is a message we never got (one publisher)
+        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        if seq is not None and self.n_pubs.get(topic) == 1:
+            last = self.last_seq.get(topic)
+            if last is not None and seq > last + 1:
+                self.lost += seq - last - 1
+                self.get_logger().warning(f"{topic}: {seq - last - 1} message(s) missed "
+                                          f"({self.lost} in all): the recorder fell behind",
+                                          throttle_duration_sec=1.0)
+            self.last_seq[topic] = seq
 
     def destroy_node(self):
+        self.writer.custom["messages_lost"] = str(self.lost)
         self.writer.close()
-        self.get_logger().info(f"bag closed: {self.writer.count} messages in {self.writer.path}")
+        self.get_logger().info(f"bag closed: {self.writer.count} messages in {self.writer.path}"
+                               f"{f', {self.lost} lost before recording' if self.lost else ''}")
         return super().destroy_node()
 
 
