@@ -264,6 +264,21 @@ def cmd_bag(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    """Republish a bag on its original topics with its original timing."""
+    from wfc_ros.bag import BagError
+    from wfc_ros.replay import replay
+    try:
+        n = replay(args.bag, args.rate, args.start, set(args.topics) if args.topics else None, args.loop,
+                   not args.no_clock, log=lambda s: print(s, file=sys.stderr))
+    except (BagError, ValueError) as exc:
+        raise ParamError(str(exc)) from None
+    except KeyboardInterrupt:
+        return 0
+    print(f"replayed {n} messages from {args.bag}")
+    return 0
+
+
 def cmd_params(args) -> int:
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
     from wfc_ros.identification_node import IDENT_NODE_PARAMS
@@ -326,6 +341,14 @@ def build_parser() -> argparse.ArgumentParser:
         if name in ("plot", "export"):
             b.add_argument("--out", required=True, help="output directory")
         b.set_defaults(func=cmd_bag)
+    rp = sub.add_parser("replay", help="republish a bag on its original topics, with its timing")
+    rp.add_argument("bag", help="bag directory or .mcap file")
+    rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
+    rp.add_argument("--start", type=float, default=0.0, help="start offset into the bag [s]")
+    rp.add_argument("--topics", nargs="+", help="only these topics (default: all)")
+    rp.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    rp.add_argument("--no-clock", action="store_true", help="do not publish /clock when the bag has none")
+    rp.set_defaults(func=cmd_replay)
     p = sub.add_parser("params", help="list every parameter with its default, unit and source")
     p.set_defaults(func=cmd_params)
     return ap

@@ -1,0 +1,75 @@
+"""Replay (issue 5): a recorded closed-loop run's plant topics, replayed into fresh
+identification and MPC nodes, give the same models and, open loop, the same P_ref."""
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from wfc_ros.bag import deserialize, read_bag
+
+
+def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from msg_schemas.msg import KoopmanModel, PowerCommand
+    from wfc_ros.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.node_util import QOS_COMMAND, QOS_MODEL
+    from wfc_ros.params import write_params_file
+
+    run = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "mpc", "--duration", "3",
+                        "--out", str(run)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rec = read_bag(run / "bag")
+    rec_p = {}
+    rec_models = {}
+    for m in rec.messages:
+        if m.topic.endswith("/p_ref"):
+            c = deserialize(m)
+            rec_p[(c.group_id, c.header.stamp.sec, c.header.stamp.nanosec)] = np.array(c.p_ref_pu)
+        elif m.topic.endswith("/model"):
+            k = deserialize(m)
+            rec_models[k.group_id] = np.array(k.a_matrix)
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    got_p, got_models = {}, {}
+    try:
+        node = Node("replay_probe", context=ctx)
+        for g in (1, 2, 3):
+            node.create_subscription(PowerCommand, f"/farm/group_{g}/p_ref",
+                                     lambda c: got_p.__setitem__((c.group_id, c.header.stamp.sec, c.header.stamp.nanosec),
+                                                                 np.array(c.p_ref_pu)), QOS_COMMAND)
+            node.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
+                                     lambda k: got_models.__setitem__(k.group_id, np.array(k.a_matrix)), QOS_MODEL)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        pf = run / "controller_params.yaml"  # the same identification and MPC parameters as the run
+        with Children(tmp_path / "logs") as ch:
+            ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
+            ch.start("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))
+            end = time.monotonic() + 30
+            while len(got_models) < 3 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+            time.sleep(1.0)  # the MPC joins the tick once it has every model
+            plant = ["/grid/state"] + [f"/farm/group_{g}/state" for g in (1, 2, 3)]
+            rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "replay", str(run / "bag"),
+                                   "--topics", *plant], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            end = time.monotonic() + 60
+            while rp.poll() is None and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.02)
+            for _ in range(50):
+                ex.spin_once(timeout_sec=0.02)
+            assert rp.returncode == 0, rp.stderr.read()[-2000:]
+    finally:
+        rclpy.shutdown(context=ctx)
+    for g in (1, 2, 3):
+        np.testing.assert_array_equal(got_models[g], rec_models[g])
+    common = sorted(set(rec_p) & set(got_p))
+    assert len(common) >= 0.9 * len(rec_p) and len(rec_p) >= 90  # 31 steps x 3 groups
+    for key in common:
+        np.testing.assert_allclose(got_p[key], rec_p[key], atol=1e-6)
