@@ -51,6 +51,7 @@ bench: setup $(BENCH_STAMP)
 	$(PY) bench/bench_sim.py
 	$(PY) bench/bench_sdmd.py
 	$(PY) bench/bench_mpc.py
+	$(PY) bench/bench_recorder.py
 
 clean:
 	rm -rf build $(VENV)

@@ -221,3 +221,92 @@ def test_reference_bags(name, nadir, gamma):
     assert n == len(b.messages)
     if name.startswith("mpc"):
         assert m["mpc"]["fallbacks"] == 0 and m["mpc"]["max_droop_tracking_error_pu"] < 1e-6
+
+
+def _publisher_node(topic="/chatter", n=30):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("talker", context=ctx)
+    pub = node.create_publisher(String, topic, 10)
+    return ctx, node, pub, String
+
+
+def test_recorder_finalises_on_sigterm(tmp_path):
+    """SIGTERM (what a process manager sends): a complete bag that rosbags opens."""
+    import rclpy
+    from rosbags.rosbag2 import Reader
+    from wfc_ros.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.params import write_params_file
+    pf = tmp_path / "r.yaml"
+    write_params_file(pf, {"recorder": {"bag_path": str(tmp_path / "bag"), "topics": ["/chatter"]}})
+    ctx, node, pub, String = _publisher_node()
+    try:
+        with Children(tmp_path / "logs") as ch:
+            rec = ch.start("recorder", node_command(NODE_MODULES["recorder"], pf, "recorder"))
+            end = time.monotonic() + 30
+            while pub.get_subscription_count() == 0 and time.monotonic() < end:
+                time.sleep(0.05)
+            time.sleep(0.3)
+            for i in range(30):
+                pub.publish(String(data=f"m{i}"))
+                time.sleep(0.01)
+            time.sleep(0.5)
+            os.killpg(rec.pid, signal.SIGTERM)
+            assert rec.wait(timeout=10) == 0
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    with Reader(tmp_path / "bag") as r:  # needs the footer and summary: a finalised bag
+        assert [c.topic for c in r.connections] == ["/chatter"]
+        assert r.message_count == 30
+    assert read_bag(tmp_path / "bag").problems == []
+
+
+def test_recorder_skips_an_unknown_type_with_a_warning(tmp_path, monkeypatch):
+    import rclpy
+    from rclpy.context import Context
+    import wfc_ros.recorder_node as rn
+    real = rn.msg_text
+
+    def fake(type_name):
+        if type_name == "std_msgs/msg/String":
+            raise LookupError("no .msg file for std_msgs/msg/String (test)")
+        return real(type_name)
+    monkeypatch.setattr(rn, "msg_text", fake)
+    ctx2, talker, pub, String = _publisher_node("/unknown_type")
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        from rclpy.parameter import Parameter
+        node = rn.RecorderNode(context=ctx, parameter_overrides=[Parameter("bag_path", value=str(tmp_path / "bag"))])
+        end = time.monotonic() + 10
+        while "/unknown_type" not in node.skipped and time.monotonic() < end:
+            node.discover()
+            time.sleep(0.1)
+        assert "/unknown_type" in node.skipped and "/unknown_type" not in node.subs
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        talker.destroy_node()
+        rclpy.shutdown(context=ctx2)
+
+
+def test_export_skips_a_type_it_cannot_decode(tmp_path):
+    from mcap.writer import Writer
+    d = tmp_path / "foreign"
+    d.mkdir()
+    with open(d / "foreign.mcap", "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        s = w.register_schema(name="foo_msgs/msg/Bar", encoding="ros2msg", data=b"int32 x\n")
+        c = w.register_channel(topic="/bar", message_encoding="cdr", schema_id=s)
+        w.add_message(channel_id=c, log_time=1, data=b"\x00\x01\x00\x00\x05\x00\x00\x00", publish_time=1)
+        w.finish()
+    r = run_cli("bag", "export", d, "--out", tmp_path / "csv")
+    assert r.returncode == 0
+    assert "/bar: cannot decode foo_msgs/msg/Bar" in r.stderr and "skipped" in r.stderr
+    assert not (tmp_path / "csv" / "bar.csv").exists()

@@ -55,7 +55,13 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
             end = time.monotonic() + 30
             while len(got_models) < 3 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
-            time.sleep(1.0)  # the MPC joins the tick once it has every model
+            # the MPC joins the tick once it has every model; start when both nodes listen
+            end = time.monotonic() + 30
+            while time.monotonic() < end and not (
+                    node.count_subscribers("/grid/state") >= 1
+                    and all(node.count_subscribers(f"/farm/group_{g}/state") >= 2 for g in (1, 2, 3))):
+                ex.spin_once(timeout_sec=0.05)
+            time.sleep(0.5)
             plant = ["/grid/state"] + [f"/farm/group_{g}/state" for g in (1, 2, 3)]
             rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "replay", str(run / "bag"),
                                    "--topics", *plant], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -73,3 +79,52 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     assert len(common) >= 0.9 * len(rec_p) and len(rec_p) >= 90  # 31 steps x 3 groups
     for key in common:
         np.testing.assert_allclose(got_p[key], rec_p[key], atol=1e-6)
+
+
+def test_replay_rate_start_topics_and_clock(tmp_path):
+    """A reference bag replayed at 4x from 5 s into the bag, two topics only: the right
+    messages, spaced by a quarter of their recorded spacing, and /clock from the bag."""
+    import rclpy
+    from pathlib import Path
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from msg_schemas.msg import GridState, TurbineGroupState
+    from rosgraph_msgs.msg import Clock
+    from wfc_ros.node_util import QOS_DATA
+
+    bag = Path(__file__).resolve().parent.parent / "bags" / "droop_kdf0.2"
+    # the bag was recorded as fast as the graph ran: its log times (receive times) span well
+    # under a second, so the offset is a fraction of that span
+    sel = [m for m in read_bag(bag).messages if m.topic in ("/grid/state", "/farm/group_1/state")]
+    t0 = min(m.log_time_ns for m in sel)
+    start_s = 0.3 * (max(m.log_time_ns for m in sel) - t0) * 1e-9
+    rec = [m for m in sel if m.topic == "/grid/state" and m.log_time_ns >= t0 + start_s * 1e9]
+    expect = [deserialize(m).step for m in rec]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    grid, other, clock = [], [], []
+    try:
+        node = Node("replay_probe2", context=ctx)
+        node.create_subscription(GridState, "/grid/state", lambda m: grid.append((time.monotonic(), m.step)), QOS_DATA)
+        node.create_subscription(TurbineGroupState, "/farm/group_2/state", other.append, QOS_DATA)
+        node.create_subscription(Clock, "/clock", clock.append, 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "replay", str(bag), "--rate", "4",
+                               "--start", f"{start_s:.6f}", "--topics", "/grid/state", "/farm/group_1/state"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        end = time.monotonic() + 60
+        while rp.poll() is None and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        for _ in range(30):
+            ex.spin_once(timeout_sec=0.02)
+        assert rp.returncode == 0, rp.stderr.read()[-2000:]
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert [s for _, s in grid] == expect and len(expect) > 20
+    assert other == []  # not in the topic list
+    assert clock  # the bag's own /clock is not in the list, so replay publishes one
+    span_rec = (rec[-1].log_time_ns - rec[0].log_time_ns) * 1e-9
+    span = grid[-1][0] - grid[0][0]
+    assert span == pytest.approx(span_rec / 4, rel=0.5, abs=0.02)

@@ -246,8 +246,6 @@ def cmd_bag(args) -> int:
         b = read_bag(args.bag)
     except BagError as exc:
         raise ParamError(str(exc)) from None
-    for p in b.problems:
-        print(f"wfc bag: warning: {p}", file=sys.stderr)
     try:
         if args.bag_command == "info":
             print(json.dumps(bag_tools.info(b), indent=1))
@@ -261,6 +259,9 @@ def cmd_bag(args) -> int:
             print(f"wrote {', '.join(files)} into {args.out}")
     except ValueError as exc:
         raise ParamError(str(exc)) from None
+    finally:
+        for p in b.problems:
+            print(f"wfc bag: warning: {p}", file=sys.stderr)
     return 0
 
 

@@ -47,7 +47,10 @@ def replay(bag_path: str | Path, rate: float = 1.0, start_s: float = 0.0, topics
         raise ValueError(f"{bag_path}: nothing to replay" + (f" on {sorted(topics)}" if topics else ""))
     msgs.sort(key=lambda m: m.log_time_ns)
     t_bag0 = msgs[0].log_time_ns + int(start_s * 1e9)
+    span_s = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9
     msgs = [m for m in msgs if m.log_time_ns >= t_bag0]
+    if not msgs:
+        raise ValueError(f"{bag_path}: --start {start_s} s is past the end of the bag ({span_s:.3f} s long)")
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("wfc_replay", context=ctx)
