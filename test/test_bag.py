@@ -128,6 +128,14 @@ def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case
     lost_s = (t_kill - max(m.log_time_ns for m in steps)) * 1e-9
     assert lost_s < 1.2, f"{lost_s:.2f} s lost"  # at most the 1 s flush period (+ a step)
     assert any("truncated" in p for p in b.problems)  # no footer: reported, and the rest is read
+    # the recovered records decode with mcap-ros2-support's decoder and the bag's own schema
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+    enc, text = b.schemas["msg_schemas/msg/GridState"]
+    dec = DecoderFactory().decoder_for("cdr", Schema(id=1, name="msg_schemas/msg/GridState", encoding=enc,
+                                                     data=text.encode()))
+    decoded = [dec(m.data).step for m in steps]
+    assert decoded == list(range(decoded[0], decoded[0] + len(decoded)))  # consecutive, nothing lost inside
 
 
 def make_bag(path, n=50):
