@@ -29,11 +29,6 @@ def mpc_scenario(sc: Scenario, kdf_pu_per_hz: float | None = None) -> Scenario:
     return sc
 
 
-def _units(sc: Scenario):
-    from sim_nodes.scenario import GroupPlant
-    return [GroupPlant.build(g) for g in sc.groups]
-
-
 def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,
                   bag_dir: Path | None = None) -> RunLog:
     from wfc_ros.graph import NODE_MODULES, collect_run, node_command
@@ -101,10 +96,10 @@ def run_mpc_in_process(sc: Scenario, kdf_pu_per_hz: float, values: dict | None =
 
 def mpc_summary(status: list) -> dict:
     """Tracking, latency and fallback statistics of a run's MPC statuses (dicts or MpcResult)."""
-    get = (lambda s, k: s[k]) if status and isinstance(status[0], dict) else None
+    as_dicts = bool(status) and isinstance(status[0], dict)
     rows = []
     for s in status:
-        if get:
+        if as_dicts:
             rows.append((s["droop_tracking_error_pu"], s["fallback"], s["fallback_reason"],
                          s["step_time_s"], s["solve_time_s"], s["saturated"]))
         else:

@@ -47,7 +47,6 @@ class MpcNode(Node):
         self.ticks: dict[int, GridState] = {}
         self.mpc = None
         self.layout = None        # [(gid, n_units)] the FarmMpc was built for
-        self.p_prev = {}
         self.pubs = {g: self.create_publisher(PowerCommand, f"/farm/group_{g}/p_ref", QOS_COMMAND) for g in self.gids}
         self.status_pub = self.create_publisher(MpcStatus, "/mpc/status", QOS_DATA)
         for g in self.gids:
@@ -58,7 +57,6 @@ class MpcNode(Node):
         self.tick_sub = None
         self.t_created = time.monotonic()
         self.create_timer(0.05, self.maybe_join)
-        self.last_input_wall = {}
 
     # -- parameters -----------------------------------------------------------------------
     def on_param_change(self, new: dict):
