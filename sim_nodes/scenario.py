@@ -12,15 +12,16 @@ from sim_nodes.dfig import DFIG_PARAMS, DfigParams
 from sim_nodes.grid import GRID_PARAMS
 from sim_nodes.local_control import LocalControl
 from sim_nodes.wind import WIND_PARAMS, WindField
-from wfc_ros.params import Param, ParamError, read_params_file, spec, validate, ROS_BUILTIN
+from wfc_ros.params import (DT_S, ROS_BUILTIN, Param, ParamError, group_ids_param, read_params_file, spec,
+                            validate)
 
 SIM_PARAMS = (
-    Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
+    DT_S,
     Param("seed", 1, "", "seed of every random draw (wind); same seed, same run", "", lo=0),
 )
 
 GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, (
-    Param("group_ids", [1, 2, 3], "", "turbine groups the grid waits for each step", "paper IV.A (three groups)", lo=1),
+    group_ids_param("turbine groups the grid waits for each step"),
     Param("duration_s", 10.0, "s", "simulated time to run; 0 runs until stopped", "paper IV.B (10 s)", lo=0.0),
     Param("real_time", False, "", "pace steps by the wall clock instead of as fast as possible", ""),
     Param("step_timeout_s", 2.0, "s", "wall time to wait for a group's state before holding its last power", "our choice", lo=0.01),

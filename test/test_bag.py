@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 from wfc_ros.bag import BagError, BagWriter, read_bag
@@ -138,6 +137,21 @@ def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case
     assert decoded == list(range(decoded[0], decoded[0] + len(decoded)))  # consecutive, nothing lost inside
 
 
+def raw_mcap(d, topic, schema, data):
+    """A one-message bag directory (no metadata.yaml) written with the plain mcap Writer;
+    schema: (name, ros2msg text) or None for a channel without schema."""
+    from mcap.writer import Writer
+    d.mkdir()
+    with open(d / f"{d.name}.mcap", "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(name=schema[0], encoding="ros2msg", data=schema[1]) if schema else 0
+        c = w.register_channel(topic=topic, message_encoding="cdr", schema_id=sid)
+        w.add_message(channel_id=c, log_time=1, data=data, publish_time=1)
+        w.finish()
+    return d
+
+
 def make_bag(path, n=50):
     w = BagWriter(path)
     w.add_topic("/x", "builtin_interfaces/msg/Time")
@@ -184,15 +198,7 @@ def test_bad_bags_give_clear_messages_and_keep_what_is_readable(tmp_path):
 
 
 def test_bag_without_schemas_is_reported(tmp_path):
-    from mcap.writer import Writer
-    d = tmp_path / "raw"
-    d.mkdir()
-    with open(d / "raw.mcap", "wb") as fh:
-        w = Writer(fh)
-        w.start(profile="ros2", library="test")
-        c = w.register_channel(topic="/y", message_encoding="cdr", schema_id=0)
-        w.add_message(channel_id=c, log_time=1, data=b"\x00\x01\x00\x00", publish_time=1)
-        w.finish()
+    d = raw_mcap(tmp_path / "raw", "/y", None, b"\x00\x01\x00\x00")
     b = read_bag(d)
     assert len(b.messages) == 1 and any("no schema" in p or "no metadata.yaml" in p for p in b.problems)
 
@@ -304,16 +310,8 @@ def test_recorder_skips_an_unknown_type_with_a_warning(tmp_path, monkeypatch):
 
 
 def test_export_skips_a_type_it_cannot_decode(tmp_path):
-    from mcap.writer import Writer
-    d = tmp_path / "foreign"
-    d.mkdir()
-    with open(d / "foreign.mcap", "wb") as fh:
-        w = Writer(fh)
-        w.start(profile="ros2", library="test")
-        s = w.register_schema(name="foo_msgs/msg/Bar", encoding="ros2msg", data=b"int32 x\n")
-        c = w.register_channel(topic="/bar", message_encoding="cdr", schema_id=s)
-        w.add_message(channel_id=c, log_time=1, data=b"\x00\x01\x00\x00\x05\x00\x00\x00", publish_time=1)
-        w.finish()
+    d = raw_mcap(tmp_path / "foreign", "/bar", ("foo_msgs/msg/Bar", b"int32 x\n"),
+                 b"\x00\x01\x00\x00\x05\x00\x00\x00")
     r = run_cli("bag", "export", d, "--out", tmp_path / "csv")
     assert r.returncode == 0
     assert "/bar: cannot decode foo_msgs/msg/Bar" in r.stderr and "skipped" in r.stderr

@@ -18,7 +18,6 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     from msg_schemas.msg import KoopmanModel, PowerCommand
     from wfc_ros.graph import NODE_MODULES, Children, node_command
     from wfc_ros.node_util import QOS_COMMAND, QOS_MODEL
-    from wfc_ros.params import write_params_file
 
     run = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "mpc", "--duration", "3",

@@ -219,25 +219,33 @@ class BagContents:
         return out
 
 
-def _mcap_file(bag: Path, problems: list) -> Path:
-    if bag.is_file():
-        return bag
-    meta = bag / "metadata.yaml"
-    if meta.exists():
+def _locate(bag: Path, problems: list) -> tuple[Path, dict | None]:
+    """(.mcap file, parsed metadata.yaml or None) of a bag directory or .mcap file."""
+    d = bag.parent if bag.is_file() else bag
+    meta_file = d / "metadata.yaml"
+    meta = None
+    if meta_file.exists():
         try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            files = info.get("relative_file_paths") or []
+            meta = yaml.safe_load(meta_file.read_text())
+        except yaml.YAMLError as exc:
+            if not bag.is_file():
+                problems.append(f"{meta_file}: malformed ({exc}); using the .mcap file in {bag}")
+    if bag.is_file():
+        return bag, meta
+    if meta_file.exists() and meta is not None:
+        try:
+            files = meta["rosbag2_bagfile_information"].get("relative_file_paths") or []
             if files and (bag / files[0]).exists():
-                return bag / files[0]
-            problems.append(f"{meta}: lists {files}, not found; using the .mcap file in {bag}")
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            problems.append(f"{meta}: malformed ({exc}); using the .mcap file in {bag}")
-    else:
+                return bag / files[0], meta
+            problems.append(f"{meta_file}: lists {files}, not found; using the .mcap file in {bag}")
+        except (KeyError, TypeError, AttributeError) as exc:
+            problems.append(f"{meta_file}: malformed ({exc!r}); using the .mcap file in {bag}")
+    elif not meta_file.exists():
         problems.append(f"{bag}: no metadata.yaml; reading the .mcap file directly")
     found = sorted(bag.glob("*.mcap"))
     if not found:
         raise BagError(f"{bag}: no .mcap file")
-    return found[0]
+    return found[0], meta
 
 
 def read_bag(bag: str | Path) -> BagContents:
@@ -251,13 +259,7 @@ def read_bag(bag: str | Path) -> BagContents:
     if not bag.exists():
         raise BagError(f"{bag}: no such bag")
     problems: list[str] = []
-    f = _mcap_file(bag, problems)
-    meta = None
-    if (f.parent / "metadata.yaml").exists():
-        try:
-            meta = yaml.safe_load((f.parent / "metadata.yaml").read_text())
-        except yaml.YAMLError:
-            meta = None
+    f, meta = _locate(bag, problems)
     schemas, channels, msgs = {}, {}, []
     schema_ids = {}
     with open(f, "rb") as fh:

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from wfc_ros.bag import BagContents, deserialize, read_bag
+from wfc_ros.bag import BagContents, deserialize
 
 GRID_TYPE = "msg_schemas/msg/GridState"
 GROUP_TYPE = "msg_schemas/msg/TurbineGroupState"

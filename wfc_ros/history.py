@@ -8,6 +8,8 @@ response to grid frequency noise). One model per unit is fitted with alpha chose
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
@@ -52,7 +54,6 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
 
 def save_models(models: dict, out_dir) -> dict:
     """Write group_<id>[_unit<j>].json; returns {group_id: [paths]}."""
-    from pathlib import Path
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {}

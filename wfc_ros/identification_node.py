@@ -15,14 +15,14 @@ from rclpy.node import Node
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
 from wfc_ros.node_util import QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node, to_time_msg
-from wfc_ros.params import Param, ParamError, spec
+from wfc_ros.params import DT_S, Param, ParamError, group_ids_param, spec
 from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
 
 NODE_NAME = "identification"
 
 IDENT_NODE_PARAMS = spec((
-    Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
-    Param("group_ids", [1, 2, 3], "", "turbine groups to identify", "paper IV.A (three groups)", lo=1),
+    DT_S,
+    group_ids_param("turbine groups to identify"),
     Param("initial_model_files", [""], "", "model JSON per group (group_ids order), published at start; [''] = none", "e.g. fitted on recorded history by `wfc identify`"),
 ), IDENT_PARAMS)
 

@@ -40,14 +40,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
 from wfc_ros.params import Param
-from wfc_ros.sdmd import SdmdModel
+from wfc_ros.sdmd import SdmdModel, lift
 
 MPC_PARAMS = (
     Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),
@@ -82,15 +82,21 @@ class MpcResult:
     tracking_error_pu: float    # sum_i (w_i/W)(P_i - P_MPPT,i) + K_df delta_f, at the first step
     fallback: str               # "" when the QP solution is used
     saturated: bool
-    predicted_omega_pu: np.ndarray | None = None  # (N, T) when solved
     polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
+    _prediction: tuple | None = field(default=None, repr=False)  # (free, GM, P) when solved
+
+    @property
+    def predicted_omega_pu(self) -> np.ndarray | None:
+        """(N, T) predicted rotor speeds when solved; computed on demand, off the control step."""
+        if self._prediction is None:
+            return None
+        free, GM, P = self._prediction
+        return free + np.einsum("itb,ib->it", GM, P)
 
 
 def _lift_units(omega, v, alpha, paper):
     """lift() of one sample per unit, each unit with its own alpha and observable set."""
-    e = np.where(paper, np.exp(-alpha * omega * v), np.exp(-alpha * v / omega))
-    z = np.column_stack([omega, 1.0 / v, omega / v, e, omega * omega])
-    return z
+    return np.where(np.asarray(paper)[:, None], lift(omega, v, "paper", alpha), lift(omega, v, "inverse", alpha))
 
 
 class _Pattern:
@@ -138,6 +144,7 @@ class FarmMpc:
         self._unit_mats = [None] * n   # (Fz (T,5), fv (T,), GM (T,nb), E (T,nb))
         self._prob = None
         self._dirty = True
+        self._stacks = None
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
@@ -267,13 +274,12 @@ class FarmMpc:
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz) -> MpcResult:
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
         t0 = time.perf_counter()
-        fb = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, self.p_max)
         if not self.ready:
             missing = [i for i, m in enumerate(self.models) if m is None]
-            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0)
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
-            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
         n, nb, v = self.n, self.nb, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
         # free response omega_free (N, T) (eq. 29 lift, then eq. 26) and the objective vector
@@ -326,34 +332,27 @@ class FarmMpc:
         hi[a:b] = om[..., 1].ravel()
         lo[b:] = 0.0
         hi[b:] = np.inf
-        if self._prob is None:
-            self.prepare()
-        if self._dirty:  # a model changed: new matrix values on the same pattern
-            pv, av = self._matrix_values()
-            self._prob.update(q=q, l=lo, u=hi, Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
-            self._dirty = False
-        else:
-            self._prob.update(q=q, l=lo, u=hi)
+        self.refresh()  # set up, or new model matrices, if needed
+        self._prob.update(q=q, l=lo, u=hi)
         res = self._prob.solve(raise_error=False)
         info = res.info
         status = str(info.status)
         if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
-            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, info.iter)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, info.iter)
         x = res.x
         P = x[:n * nb].reshape(n, nb)
         p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp)
         elapsed = time.perf_counter() - t0
         if elapsed > v["time_budget_s"]:
-            return self._fallback(fb, pm, delta_f_hz, kdf_pu_per_hz,
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz,
                                   f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, info.iter)
-        pred = free + np.einsum("itb,ib->it", GM, P)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
-        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated, pred,
-                         polished=int(getattr(info, "status_polish", 0)) == 1)
+        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated,
+                         polished=int(getattr(info, "status_polish", 0)) == 1, _prediction=(free, GM, P.copy()))
 
     def _stacked(self):
         """Per-unit matrices stacked over units (rebuilt when a model changes)."""
-        if getattr(self, "_stacks", None) is None:
+        if self._stacks is None:
             um = self._unit_mats
             self._stacks = (np.stack([u[0] for u in um]), np.stack([u[1] for u in um]),
                             np.stack([u[2] for u in um]), np.stack([u[3] for u in um]),
@@ -378,7 +377,31 @@ class FarmMpc:
             p0 = np.clip(p0, lo, hi)
         return p0
 
-    def _fallback(self, p, pm, df, kdf, reason, t0, status="not solved", iters=0):
+    def _fallback(self, pm, df, kdf, reason, t0, status="not solved", iters=0):
+        p = droop_allocation(pm, df, kdf, self.p_min, self.p_max)
         err = float(self.wn @ (p - pm) + kdf * df)
         return MpcResult(p, status, int(iters), time.perf_counter() - t0, float("nan"), err, reason,
                          bool(abs(err) > 1e-12))
+
+    # -- the operator's non-QP policies and the last safety net ---------------------------
+    def allocate_baseline(self, policy: str, p_mppt_pu, delta_f_hz, kdf_pu_per_hz, reason: str = "") -> MpcResult:
+        """'mppt': P_ref = P_MPPT (clipped); 'droop': droop_allocation. Same status fields as step()."""
+        pm = np.asarray(p_mppt_pu, float)
+        if policy == "mppt":
+            p = np.clip(pm, self.p_min, self.p_max)
+        elif policy == "droop":
+            p = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, self.p_max)
+        else:
+            raise ValueError(f"not a baseline policy: {policy!r}")
+        return MpcResult(p, "not solved", 0, 0.0, float("nan"), float(self.wn @ (p - pm) + kdf_pu_per_hz * delta_f_hz),
+                         reason, False)
+
+    def make_safe(self, res: MpcResult, p_mppt_pu) -> MpcResult:
+        """Whatever happened, a finite P_ref within bounds: a non-finite one becomes P_MPPT
+        (0 where that is not finite either), clipped, and is flagged."""
+        if not np.all(np.isfinite(res.p_ref_pu)):
+            res.p_ref_pu = droop_allocation(np.nan_to_num(np.asarray(p_mppt_pu, float), nan=0.0), 0.0, 0.0,
+                                            self.p_min, self.p_max)
+            res.fallback = res.fallback or "non-finite P_ref"
+        res.p_ref_pu = np.clip(res.p_ref_pu, self.p_min, self.p_max)
+        return res

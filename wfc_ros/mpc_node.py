@@ -20,15 +20,15 @@ from rclpy.node import Node
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.identification_node import model_from_msg
-from wfc_ros.mpc import MPC_PARAMS, FarmMpc, MpcResult, droop_allocation
+from wfc_ros.mpc import MPC_PARAMS, FarmMpc
 from wfc_ros.node_util import QOS_COMMAND, QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node
-from wfc_ros.params import Param, spec
+from wfc_ros.params import DT_S, Param, group_ids_param, spec
 
 NODE_NAME = "mpc"
 
 MPC_NODE_PARAMS = spec((
-    Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0),
-    Param("group_ids", [1, 2, 3], "", "turbine groups to allocate", "paper IV.A (three groups)", lo=1),
+    DT_S,
+    group_ids_param("turbine groups to allocate"),
     Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
@@ -162,19 +162,13 @@ class MpcNode(Node):
         policy = v["policy"]
         mpc = self.mpc
         if policy == "mppt":
-            p = np.clip(pm, mpc.p_min, mpc.p_max)
-            res = MpcResult(p, "not solved", 0, 0.0, float("nan"), float(mpc.wn @ (p - pm) + kdf * df), "", False)
+            res = mpc.allocate_baseline("mppt", pm, df, kdf)
         elif policy == "droop" or stale:
-            p = droop_allocation(pm, df, kdf, mpc.p_min, mpc.p_max)
-            res = MpcResult(p, "not solved", 0, 0.0, float("nan"), float(mpc.wn @ (p - pm) + kdf * df),
-                            stale, False)
+            res = mpc.allocate_baseline("droop", pm, df, kdf, stale)
         else:
             res = mpc.step(omega, wind, pm, pref, df, kdf)
+        res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
         p = res.p_ref_pu
-        if not np.all(np.isfinite(p)):  # never command a non-finite value
-            p = droop_allocation(np.nan_to_num(pm, nan=0.0), 0.0, 0.0, mpc.p_min, mpc.p_max)
-            res.fallback = res.fallback or "non-finite P_ref"
-        p = np.clip(p, mpc.p_min, mpc.p_max)
         stamp = tick.header.stamp
         for g in self.gids:
             cmd = PowerCommand()

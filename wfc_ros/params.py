@@ -184,3 +184,11 @@ class _NoAliasDumper(yaml.SafeDumper):
 
     def ignore_aliases(self, data):
         return True
+
+
+# Parameters every node of the graph shares (one definition, one documentation).
+DT_S = Param("dt_s", 0.1, "s", "control step (the paper's simulation and MPC step)", "paper IV.A", lo=0.001, hi=1.0)
+
+
+def group_ids_param(doc: str) -> Param:
+    return Param("group_ids", [1, 2, 3], "", doc, "paper IV.A (three groups)", lo=1)
