@@ -2,7 +2,9 @@
 
 Publishes /grid/state (msg_schemas/GridState) and /clock. Step k is taken when every
 group's state for t_k+1 has arrived (or, after ``step_timeout_s`` of wall time, with the
-missing groups' last power held and listed in ``groups_missing``).
+missing groups' last power held and listed in ``groups_missing``). /diagnostics at 1 Hz:
+WARN while waiting for the groups or when a group's state was missing, ERROR when the
+start-up timed out.
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ from rosgraph_msgs.msg import Clock
 from msg_schemas.msg import GridState, TurbineGroupState
 from sim_nodes.grid import Grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
-from wfc_ros.node_util import QOS_DATA, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros import diagnostics as dg
+from wfc_ros.node_util import QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node, to_time_msg
 
 NODE_NAME = "grid"
 
@@ -43,6 +46,8 @@ class GridNode(Node):
         self.finished_wall = None
         self.exit_code = 0
         self.create_timer(0.005, self.poll)
+        self.missing_steps = dg.PeriodCounter()
+        Diagnostics(self, self.diagnostics, hardware_id="grid")
         self.get_logger().info(f"waiting for groups {self.groups}")
 
     def on_state(self, gid: int, msg: TurbineGroupState):
@@ -98,6 +103,7 @@ class GridNode(Node):
         for g in ready:
             self.power_mw[g] = self.group_power_mw(self.latest[g])
         if missing:
+            self.missing_steps.add(1, f"groups {missing}")
             self.get_logger().warning(f"step {self.k}: no state from groups {missing}; holding their power")
         self.grid.integrate(v["dt_s"], sum(self.power_mw.values()))
         self.k += 1
@@ -124,6 +130,26 @@ class GridNode(Node):
         if self.k_end is not None and self.k >= self.k_end:
             self.get_logger().info(f"reached {self.values['duration_s']} s of simulated time")
             self.finished_wall = time.monotonic()
+
+    def diagnostics(self) -> list:
+        g, v = self.grid, self.values
+        if self.k is None:
+            ready = self.arrived(0)
+            values = {"groups_ready": str(ready), "subscribers": self.pub_state.get_subscription_count()}
+            if self.exit_code:
+                return [("frequency", dg.Status(dg.ERROR, "start-up timed out: no initial state from groups "
+                                                          f"{sorted(set(self.groups) - set(ready))}", values))]
+            return [("frequency", dg.Status(dg.WARN, f"waiting for groups {sorted(set(self.groups) - set(ready))} "
+                                                     f"and {v['min_subscribers']} subscribers", values))]
+        values = {"sim_time_s": f"{self.k * v['dt_s']:.1f}", "step": self.k,
+                  "frequency_hz": f"{g.frequency_hz:.4f}", "delta_f_hz": f"{g.delta_f_hz:.4f}",
+                  "p_wind_mw": f"{g.p_wind_mw:.2f}"}
+        n = self.missing_steps.take()
+        if n:
+            return [("frequency", dg.Status(dg.WARN, f"{n} step(s) without every group's state "
+                                                     f"({self.missing_steps.last_reason}): their power was held", values))]
+        done = self.finished_wall is not None
+        return [("frequency", dg.Status(dg.OK, "finished" if done else "running", values))]
 
     def linger(self):
         """After the last step, stay up briefly so reliable readers get the final samples."""

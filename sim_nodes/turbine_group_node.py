@@ -1,7 +1,8 @@
 """Turbine group node: one DFIG group (aggregated, or one unit per turbine).
 
 Subscribes /grid/state (the lock-step tick) and /farm/group_<id>/p_ref; publishes
-/farm/group_<id>/state. Run one per group, e.g.
+/farm/group_<id>/state, and /diagnostics at 1 Hz (commands: following the central P_ref,
+or fallen back to the local mode; grid tick: STALE when it stops). Run one per group, e.g.
   ros2 run wfc_ros turbine_group_node --ros-args --params-file paper_case.yaml -r __node:=turbine_group_2
 """
 from __future__ import annotations
@@ -10,14 +11,18 @@ import sys
 import time
 
 import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
 from sim_nodes.dfig import TurbineArray
 from sim_nodes.farm import group_sample
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
-from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, declare_params, from_time_msg, run_node,
+from wfc_ros import diagnostics as dg
+from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
                                to_time_msg)
+
+TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
 NODE_NAME = "turbine_group"
 ALL = slice(None)
@@ -38,10 +43,45 @@ class TurbineGroupNode(Node):
         self.last_sample = None
         self.pub = self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", QOS_DATA)
         self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
-        self.create_subscription(PowerCommand, f"/farm/group_{self.gid}/p_ref", self.on_command, QOS_COMMAND)
+        self.deadline_misses = dg.PeriodCounter()
+        self.create_subscription(PowerCommand, f"/farm/group_{self.gid}/p_ref", self.on_command, QOS_COMMAND,
+                                 event_callbacks=SubscriptionEventCallbacks(deadline=self.on_deadline))
         self.create_timer(0.2, self.announce)
         self.create_timer(0.01, self.check_wait)
         self.done = False
+        self.seen = {"stale": 0, "rejected": 0, "clamped": 0, "wrong_shape": 0}
+        self.last_mode = None
+        Diagnostics(self, self.diagnostics, hardware_id=f"turbine_group_{self.gid}")
+
+    def on_deadline(self, status):
+        """DDS: no P_ref within the command deadline (wall time)."""
+        self.deadline_misses.add(int(getattr(status, "total_count_change", 1) or 1))
+
+    def diagnostics(self) -> list:
+        c = self.plant.control.counters
+        new = {k: getattr(c, k) - self.seen[k] for k in self.seen}
+        self.seen = {k: getattr(c, k) for k in self.seen}
+        local = self.plant.control.local_mode
+        values = {"mode": {None: "-", 0: "mppt", 1: "droop", 2: "central"}.get(self.last_mode, "-"),
+                  "local_mode": local, "step": self.k if self.k is not None else "-",
+                  "commands_rejected": c.rejected, "commands_clamped": c.clamped,
+                  "commands_stale": c.stale, "commands_wrong_shape": c.wrong_shape,
+                  "deadline_missed_in_period": self.deadline_misses.take()}
+        if new["rejected"] or new["wrong_shape"]:
+            cmd = dg.Status(dg.WARN, f"{new['rejected'] + new['wrong_shape']} P_ref value(s) or command(s) "
+                                     "rejected in the last period: those units use the local mode", values)
+        elif new["stale"]:
+            cmd = dg.Status(dg.WARN, f"no fresh central P_ref: local {local} in {new['stale']} step(s) "
+                                     "of the last period", values)
+        elif new["clamped"]:
+            cmd = dg.Status(dg.WARN, f"{new['clamped']} P_ref value(s) clamped to the unit limits", values)
+        elif self.plant.control.ever_commanded:
+            cmd = dg.Status(dg.OK, "following the central P_ref", values)
+        else:
+            cmd = dg.Status(dg.OK, f"local {local} (no central command)", values)
+        age = None if not self.tick_wall else time.monotonic() - self.tick_wall
+        tick = dg.input_status("grid tick", age, TICK_TIMEOUT_S)
+        return [("commands", cmd), ("grid tick", tick)]
 
     # -- parameters that may change at run time ------------------------------------------
     def on_param_change(self, new: dict):
@@ -106,6 +146,7 @@ class TurbineGroupNode(Node):
         mode, p_cmd, dp = self.plant.control.orders(t, self.tick.delta_f_hz)
         v = self.plant.wind.at_step(self.k)
         pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
+        self.last_mode = int(np.max(mode))
         self.k += 1
         self.tick = None
         self.last_sample = group_sample(self.arr, ALL, v, pe_mean, p_ord, mode)

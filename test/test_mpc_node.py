@@ -38,6 +38,8 @@ def node():
     ctx = Context()
     rclpy.init(context=ctx)
     n = MpcNode(context=ctx)
+    n.trigger_configure()
+    n.trigger_activate()
     out = {"status": [], "cmd": {}}
     n.status_pub.publish = out["status"].append
     for g, pub in n.pubs.items():
@@ -133,3 +135,94 @@ def test_mpc_closed_loop_through_the_graph(tmp_path, kdf, nadir):
     assert r.returncode == 0, r.stderr[-3000:]
     mi = json.loads((inproc / "metrics.json").read_text())
     assert abs(mi["nadir_hz"] - m["nadir_hz"]) < 1e-6  # the node is the same core as in-process
+
+
+def test_duplicated_out_of_order_and_bad_frequency_samples_are_rejected_and_counted(node):
+    """A gateway that repeats, reorders or garbles frequency samples: each is refused with a
+    reason, no step is taken twice, and the next good sample is served."""
+    n, out = node
+    feed_step(n, 0, -0.1)
+    feed_step(n, 1, -0.1)
+    assert [s.step for s in out["status"]] == [0, 1]
+    n.on_tick(tick(1, -0.2))            # duplicate of a step already taken
+    n.on_tick(tick(0, -0.2))            # out of order
+    nan = tick(2, float("nan"))
+    n.on_tick(nan)                      # non-finite
+    wrong = tick(2, -0.1)
+    wrong.frequency_hz, wrong.f_ref_hz = 49.5, 50.0   # delta_f says -0.1, frequency says -0.5
+    n.on_tick(wrong)
+    n.on_tick(tick(2, -9.0))            # out of range
+    assert [s.step for s in out["status"]] == [0, 1]
+    assert n.rejected_ticks.total == 5
+    assert "> 5 Hz" in n.rejected_ticks.last_reason  # the last one: the bound is named
+    diag = dict(n.diagnostics())
+    assert diag["frequency input"].level_name == "WARN" and "5 frequency sample(s) rejected" in diag["frequency input"].message
+    feed_step(n, 2, -0.1)
+    assert [s.step for s in out["status"]] == [0, 1, 2]
+    ok = tick(3, -0.1)
+    ok.frequency_hz, ok.f_ref_hz = 49.9, 50.0   # consistent full sample is accepted
+    for g in (1, 2, 3):
+        n.on_state(g, state(g, 3))
+    n.on_tick(ok)
+    assert out["status"][-1].step == 3
+    assert dict(n.diagnostics())["frequency input"].level_name == "OK"
+
+
+def test_lifecycle_inactive_publishes_nothing_and_diagnostics_say_why(node):
+    n, out = node
+    feed_step(n, 0, -0.1)
+    assert len(out["status"]) == 1
+    n.trigger_deactivate()
+    assert n.state_label == "inactive"
+    feed_step(n, 1, -0.1)
+    assert len(out["status"]) == 1          # nothing commanded while inactive
+    d = dict(n.diagnostics())
+    assert d["controller"].level_name == "WARN" and "not commanding" in d["controller"].message
+    n.trigger_activate()
+    feed_step(n, 2, -0.1)
+    assert [s.step for s in out["status"]] == [0, 2]
+    # no model for any group: droop in every step is an ERROR; the model status says so
+    d = dict(n.diagnostics())
+    assert d["controller"].level_name == "ERROR" and "no model" in d["controller"].message
+    assert d["group_1"].level_name == "ERROR"
+    n.trigger_deactivate()
+    n.trigger_cleanup()
+    assert n.state_label == "unconfigured" and not n.pubs
+
+
+def test_invalid_lifecycle_transition_is_refused_not_fatal(node):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    n, _ = node
+    req = ChangeState.Request()
+    req.transition.id = Transition.TRANSITION_CONFIGURE   # already active: not available
+    resp = n._LifecycleNodeMixin__on_change_state(req, ChangeState.Response())
+    assert not resp.success and n.state_label == "active"
+    req.transition.id = Transition.TRANSITION_DEACTIVATE
+    assert n._LifecycleNodeMixin__on_change_state(req, ChangeState.Response()).success
+    assert n.state_label == "inactive"
+
+
+def test_model_age_and_frequency_silence_in_diagnostics(node, group_models):
+    from rclpy.parameter import Parameter
+    from wfc_ros.identification import GroupIdentifier, IDENT_PARAMS
+    from wfc_ros.params import spec, validate
+    n, out = node
+    ident = GroupIdentifier(validate({}, spec(IDENT_PARAMS), "t"))
+    for g in (1, 2, 3):
+        n.on_model(g, model_msg(g, group_models[g][0], ident, 0))
+    assert n.set_parameters([Parameter("model_max_age_s", value=0.15)])[0].successful
+    feed_step(n, 1, -0.1)
+    d = dict(n.diagnostics())
+    assert d["group_1"].level_name == "OK"      # 0.1 s old
+    feed_step(n, 2, -0.1)
+    d = dict(n.diagnostics())
+    assert d["group_1"].level_name == "WARN" and "old" in d["group_1"].message
+    assert d["controller"].level_name == "OK"
+    n.last_tick_wall -= 5.0                       # no frequency sample for 5 s
+    n.watch_frequency()
+    d = dict(n.diagnostics())
+    assert d["frequency input"].level_name == "STALE"
+    assert n.frequency_silent
+    feed_step(n, 3, -0.1)                        # samples resume: served, silence cleared
+    assert out["status"][-1].step == 3 and not n.frequency_silent

@@ -41,7 +41,8 @@ def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, 
     shared = {"dt_s": sc.dt_s, "group_ids": gids}
     sections = {
         "identification": {**shared, "initial_model_files": [paths[g][0] for g in gids]},
-        "mpc": {**shared, "policy": "mpc", "kdf_pu_per_hz": kdf_pu_per_hz, **(mpc_overrides or {})},
+        "mpc": {**shared, "autostart": True, "policy": "mpc", "kdf_pu_per_hz": kdf_pu_per_hz,
+                **(mpc_overrides or {})},
     }
     pf = out / "controller_params.yaml"
     write_params_file(pf, sections)

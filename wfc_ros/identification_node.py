@@ -2,19 +2,26 @@
 
 Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
 group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
-transient local) whenever GroupIdentifier accepts a new model. Run:
+transient local) whenever GroupIdentifier accepts a new model. /diagnostics at 1 Hz, one
+status per group: WARN while collecting the first window or when samples or a candidate
+were refused, STALE when the group's measurements stop. Run:
   ros2 run wfc_ros identification_node --ros-args --params-file ident.yaml
 """
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
-from wfc_ros.node_util import QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros import diagnostics as dg
+from wfc_ros.node_util import (QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg, run_node,
+                               to_time_msg)
+
+SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 from wfc_ros.params import DT_S, Param, ParamError, group_ids_param, spec
 from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
 
@@ -74,6 +81,10 @@ class IdentificationNode(Node):
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                      lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
         self.reasons = {}
+        self.last_wall = {g: None for g in v["group_ids"]}
+        self.seen_rejected = {g: 0 for g in v["group_ids"]}
+        self.seen_kept = {g: 0 for g in v["group_ids"]}
+        Diagnostics(self, self.diagnostics, hardware_id="identification")
         files = [f for f in v["initial_model_files"] if f]
         if files and len(files) != len(v["group_ids"]):
             raise ParamError(f"node '{self.get_name()}': initial_model_files has {len(files)} entries, "
@@ -92,6 +103,7 @@ class IdentificationNode(Node):
         if msg.group_id != gid or not len(msg.omega_r_pu):
             return
         ident = self.idents[gid]
+        self.last_wall[gid] = time.monotonic()
         stamp_ns = from_time_msg(msg.header.stamp)
         t = stamp_ns * 1e-9
         ident.add(t, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
@@ -105,6 +117,32 @@ class IdentificationNode(Node):
                 self.get_logger().info(f"group {gid}: {reason}")
             else:
                 self.get_logger().warning(f"group {gid}: {reason}")
+
+
+    def diagnostics(self) -> list:
+        out = []
+        for g, ident in self.idents.items():
+            c = ident.counts
+            rejected = c.rejected_nonfinite + c.rejected_range + c.rejected_wind + c.rejected_stamp
+            new_rej, new_kept = rejected - self.seen_rejected[g], c.models_kept - self.seen_kept[g]
+            self.seen_rejected[g], self.seen_kept[g] = rejected, c.models_kept
+            values = {"samples_accepted": c.accepted, "samples_rejected": rejected, "gaps": c.gaps,
+                      "models_published": c.models_published, "models_kept": c.models_kept,
+                      "last_reason": self.reasons.get(g, "")}
+            age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]
+            if age is not None and age > SAMPLE_TIMEOUT_S:
+                st = dg.Status(dg.STALE, f"no state for {age:.1f} s", values)
+            elif new_rej:
+                st = dg.Status(dg.WARN, f"{new_rej} sample(s) rejected in the last period", values)
+            elif ident.model is None:
+                st = dg.Status(dg.WARN, f"collecting the first window ({c.accepted} of "
+                                        f"{self.values['min_samples']} samples)", values)
+            elif new_kept:
+                st = dg.Status(dg.WARN, f"candidate refused, previous model kept: {self.reasons.get(g, '')}", values)
+            else:
+                st = dg.Status(dg.OK, "model published", values)
+            out.append((f"group_{g}", st))
+        return out
 
 
 def main(argv=None):

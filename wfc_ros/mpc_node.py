@@ -1,66 +1,174 @@
 """Central MPC node: every step, one P_ref per group from the SDMD models (wfc_ros.mpc).
 
+A managed (lifecycle) node. Unconfigured it only declares its parameters; `configure`
+creates its topics, `activate` starts commanding, `deactivate` stops it (the turbines fall
+back to their local mode after their P_ref timeout), `cleanup` drops the topics again.
+`autostart: true` configures and activates it at start-up.
+
 Subscribes /grid/state (frequency; the step tick), /farm/group_<id>/state and
-/farm/group_<id>/model (transient local). For step k it waits for the tick and every
-group's state of step k, then publishes /farm/group_<id>/p_ref (stamped t_k) and
-/mpc/status. The units of a group (one, or one per turbine) share the group's model.
-Run:
+/farm/group_<id>/model (transient local). For step k (from the tick's stamp) it waits for
+the tick and every group's state of step k, then publishes /farm/group_<id>/p_ref (stamped
+t_k) and /mpc/status. A tick that repeats or precedes a step already taken, or whose
+frequency is non-finite, inconsistent or out of range, is rejected and counted. The units of
+a group (one, or one per turbine) share the group's model. Run:
   ros2 run wfc_ros mpc_node --ros-args --params-file mpc.yaml
+  wfc lifecycle mpc configure && wfc lifecycle mpc activate      (or autostart: true)
 Operators set `policy` (mpc | droop | mppt) and `kdf_pu_per_hz` at run time; the change
 takes effect at the next step. Fallback to the droop allocation, flagged in the status: a
 missing model, a stale measurement, a solver failure or an exceeded time budget.
+/diagnostics (1 Hz): the controller, the frequency input, and each group's model and state.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
 import numpy as np
-from rclpy.node import Node
+from lifecycle_msgs.msg import State
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
+from wfc_ros import diagnostics as dg
 from wfc_ros.identification_node import model_from_msg
 from wfc_ros.mpc import MPC_PARAMS, FarmMpc
-from wfc_ros.node_util import QOS_COMMAND, QOS_DATA, QOS_MODEL, declare_params, from_time_msg, run_node
+from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg,
+                               run_node)
 from wfc_ros.params import DT_S, Param, group_ids_param, spec
 
 NODE_NAME = "mpc"
+RUNTIME_PARAMS = {"policy", "kdf_pu_per_hz", "stale_after_s", "time_budget_s", "frequency_timeout_s",
+                  "model_max_age_s"}
 
 MPC_NODE_PARAMS = spec((
     DT_S,
     group_ids_param("turbine groups to allocate"),
+    Param("autostart", False, "", "configure and activate at start-up (false: wait for a lifecycle manager)", "ROS 2 managed nodes"),
     Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("model_wait_s", 10.0, "s", "wall time to wait for every model before joining the grid's tick", "our choice", lo=0.0),
+    Param("frequency_timeout_s", 1.0, "s", "wall time without a frequency sample before the input is reported STALE", "our choice (10 steps)", lo=0.0, lo_open=True),
+    Param("model_max_age_s", 300.0, "s", "a model older than this (sim time since its newest sample) is reported WARN", "our choice (half the 10 min window)", lo=0.0, lo_open=True),
+    Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
 ), MPC_PARAMS)
 
 
-class MpcNode(Node):
+def check_tick(msg: GridState, k: int, last_k: int | None, pending, max_abs_df: float) -> str:
+    """Why a frequency sample for step k must not be used ('' = usable)."""
+    df = msg.delta_f_hz
+    if not all(math.isfinite(x) for x in (df, msg.frequency_hz, msg.f_ref_hz)):
+        return "non-finite frequency"
+    if abs(df) > max_abs_df:
+        return f"|delta_f| {abs(df):.3g} Hz > {max_abs_df:g} Hz"
+    if msg.f_ref_hz > 0 and abs(msg.frequency_hz - msg.f_ref_hz - df) > 1e-6:
+        return (f"inconsistent: frequency_hz - f_ref_hz = {msg.frequency_hz - msg.f_ref_hz:.6g} Hz "
+                f"but delta_f_hz = {df:.6g} Hz")
+    if last_k is not None and k <= last_k:
+        return f"step {k} is not after the last step taken ({last_k}): duplicated or out of order"
+    if k in pending:
+        return f"step {k} received twice: duplicated"
+    return ""
+
+
+class MpcNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, MPC_NODE_PARAMS, self.on_param_change)
         self.gids = list(v["group_ids"])
-        self.models = {}
+        self.active = False
+        self.pubs, self.status_pub, self.tick_sub = {}, None, None
+        self._reset()
+        self.rejected_ticks = dg.PeriodCounter()
+        self.rejected_models = {g: dg.PeriodCounter() for g in self.gids}
+        self.period = {"steps": 0, "fallbacks": 0, "saturated": 0, "reasons": set(), "step_s": []}
+        self.last_tick_wall = None
+        self.frequency_silent = False
+        self.diag = Diagnostics(self, self.diagnostics, hardware_id="wind_farm_controller")
+        self.create_timer(0.25, self.watch_frequency)
+        if v["autostart"]:
+            self.trigger_configure()
+            self.trigger_activate()
+        else:
+            self.get_logger().info("unconfigured: waiting for configure and activate "
+                                   "(wfc lifecycle mpc configure|activate, or autostart: true)")
+
+    def _reset(self):
+        self.models, self.model_stamp_ns = {}, {}
         self.states: dict[int, dict[int, TurbineGroupState]] = {g: {} for g in self.gids}
         self.ticks: dict[int, GridState] = {}
         self.mpc = None
         self.layout = None        # [(gid, n_units)] the FarmMpc was built for
-        self.pubs = {g: self.create_publisher(PowerCommand, f"/farm/group_{g}/p_ref", QOS_COMMAND) for g in self.gids}
-        self.status_pub = self.create_publisher(MpcStatus, "/mpc/status", QOS_DATA)
+        self.last_k = None        # last step taken
+        self.stale_groups: list = []
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        self.pubs = {g: self.create_lifecycle_publisher(PowerCommand, f"/farm/group_{g}/p_ref", QOS_COMMAND)
+                     for g in self.gids}
+        self.status_pub = self.create_lifecycle_publisher(MpcStatus, "/mpc/status", QOS_DATA)
+        self.subs = []
         for g in self.gids:
-            self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
-                                     lambda m, g=g: self.on_state(g, m), QOS_DATA)
-            self.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
-                                     lambda m, g=g: self.on_model(g, m), QOS_MODEL)
-        self.tick_sub = None
-        self.t_created = time.monotonic()
-        self.create_timer(0.05, self.maybe_join)
+            self.subs.append(self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
+                                                      lambda m, g=g: self.on_state(g, m), QOS_DATA))
+            self.subs.append(self.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
+                                                      lambda m, g=g: self.on_model(g, m), QOS_MODEL))
+        self.t_configured = time.monotonic()
+        self.join_timer = self.create_timer(0.05, self.maybe_join)
+        self.get_logger().info("configured")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        self.get_logger().info("active: commanding P_ref")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().warning("inactive: no P_ref is published; the turbines fall back to their "
+                                  "local mode after their command timeout")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._drop_entities()
+        self.get_logger().info("cleaned up")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self._drop_entities()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _drop_entities(self):
+        for pub in list(self.pubs.values()) + ([self.status_pub] if self.status_pub else []):
+            self.destroy_lifecycle_publisher(pub)
+        for sub in getattr(self, "subs", []) + ([self.tick_sub] if self.tick_sub else []):
+            self.destroy_subscription(sub)
+        if getattr(self, "join_timer", None) is not None:
+            self.destroy_timer(self.join_timer)
+            self.join_timer = None
+        self.pubs, self.status_pub, self.subs, self.tick_sub = {}, None, [], None
+        self._reset()
+
+    def _LifecycleNodeMixin__on_change_state(self, req, resp):
+        # rclpy raises inside the service (and stops the executor) on a transition id that is
+        # not available from the current state: refuse it instead.
+        tid = req.transition.id
+        if not req.transition.label and tid not in [t[0] for t in self._state_machine.available_transitions]:
+            self.get_logger().warning(f"lifecycle transition {tid} is not available from "
+                                      f"'{self._state_machine.current_state[1]}': refused")
+            resp.success = False
+            return resp
+        return super()._LifecycleNodeMixin__on_change_state(req, resp)
+
+    @property
+    def state_label(self) -> str:
+        return self._state_machine.current_state[1]
 
     # -- parameters -----------------------------------------------------------------------
     def on_param_change(self, new: dict):
-        fixed = set(new) - {"policy", "kdf_pu_per_hz", "stale_after_s", "time_budget_s"}
+        fixed = set(new) - RUNTIME_PARAMS
         if fixed:
             return f"{', '.join(sorted(fixed))}: fixed at start-up (restart the node to change)"
         if "time_budget_s" in new and self.mpc is not None:
@@ -76,7 +184,7 @@ class MpcNode(Node):
         """Subscribe to the tick once every model is in (or after model_wait_s)."""
         if self.tick_sub is not None:
             return
-        if len(self.models) == len(self.gids) or time.monotonic() - self.t_created > self.values["model_wait_s"]:
+        if len(self.models) == len(self.gids) or time.monotonic() - self.t_configured > self.values["model_wait_s"]:
             if len(self.models) < len(self.gids):
                 self.get_logger().warning(f"no model yet for groups {sorted(set(self.gids) - set(self.models))}: "
                                           "droop allocation until they arrive")
@@ -86,9 +194,11 @@ class MpcNode(Node):
         try:
             m = model_from_msg(msg)
         except ValueError as exc:
+            self.rejected_models[gid].add(1, str(exc))
             self.get_logger().warning(f"rejected model: {exc}")
             return
         self.models[gid] = m
+        self.model_stamp_ns[gid] = from_time_msg(msg.header.stamp)
         if self.mpc is not None:
             for i in self.unit_index[gid]:
                 self.mpc.set_model(i, m)
@@ -105,16 +215,71 @@ class MpcNode(Node):
         self.try_step()
 
     def on_tick(self, msg: GridState):
-        self.ticks[int(msg.step)] = msg
-        for old in [j for j in self.ticks if j < int(msg.step) - 50]:
+        now = time.monotonic()
+        if self.frequency_silent:
+            self.get_logger().info(f"frequency samples resumed after {now - self.last_tick_wall:.1f} s")
+            self.frequency_silent = False
+        self.last_tick_wall = now
+        k = round(from_time_msg(msg.header.stamp) / (self.values["dt_s"] * 1e9))
+        why = check_tick(msg, k, self.last_k, self.ticks, self.values["max_abs_delta_f_hz"])
+        if why:
+            self.rejected_ticks.add(1, why)
+            self.get_logger().warning(f"frequency sample rejected: {why}", throttle_duration_sec=1.0)
+            return
+        if not self.active:
+            return
+        self.ticks[k] = msg
+        for old in [j for j in self.ticks if j < k - 50]:
             del self.ticks[old]
         self.try_step()
 
+    def watch_frequency(self):
+        """Say once when the frequency input goes silent (no P_ref is computed without it)."""
+        t = self.last_tick_wall
+        if t is not None and not self.frequency_silent and time.monotonic() - t > self.values["frequency_timeout_s"]:
+            self.frequency_silent = True
+            self.get_logger().warning(f"no frequency sample for {self.values['frequency_timeout_s']:g} s: "
+                                      "no P_ref is published; the turbines fall back to their local mode "
+                                      "after their command timeout")
+
+    # -- diagnostics ----------------------------------------------------------------------
+    def diagnostics(self) -> list:
+        p, v = self.period, self.values
+        step_ms = np.array(p["step_s"]) * 1e3
+        out = [("controller", dg.controller_status(
+            self.active, self.state_label, p["steps"], p["fallbacks"], p["reasons"], p["saturated"],
+            policy=v["policy"], kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
+            step_time_median_ms=f"{np.median(step_ms):.2f}" if step_ms.size else "-",
+            step_time_max_ms=f"{step_ms.max():.2f}" if step_ms.size else "-"))]
+        self.period = {"steps": 0, "fallbacks": 0, "saturated": 0, "reasons": set(), "step_s": []}
+        age = None if self.last_tick_wall is None else time.monotonic() - self.last_tick_wall
+        freq = dg.input_status("frequency", age, v["frequency_timeout_s"], self.rejected_ticks.take(),
+                               self.rejected_ticks.last_reason, rejected_total=self.rejected_ticks.total)
+        if self.state_label == "unconfigured":
+            freq = dg.Status(dg.OK, "not subscribed (unconfigured)", freq.values)
+        out.append(("frequency input", freq))
+        now_k = self.last_k
+        for g in self.gids:
+            age_s = None
+            if g in self.models and now_k is not None:
+                age_s = now_k * v["dt_s"] - self.model_stamp_ns[g] * 1e-9
+            st = dg.model_status(g in self.models, age_s, v["model_max_age_s"], self.rejected_models[g].take(),
+                                 self.rejected_models[g].last_reason,
+                                 alpha=f"{self.models[g].alpha:.4g}" if g in self.models else "-")
+            if g in self.stale_groups and st.level < dg.ERROR:
+                st = dg.Status(dg.STALE, f"state stale (older than stale_after_s {v['stale_after_s']:g} s): "
+                                         "droop allocation", st.values)
+            out.append((f"group_{g}", st))
+        return out
+
     # -- one step -------------------------------------------------------------------------
     def try_step(self):
+        if not self.active:
+            return
         for k in sorted(self.ticks):
             if all(k in self.states[g] for g in self.gids):
                 tick = self.ticks.pop(k)
+                self.stale_groups = []
                 self.step(k, tick, {g: self.states[g][k] for g in self.gids}, stale="")
             else:
                 # give up on a step whose state is older than the staleness limit
@@ -124,6 +289,7 @@ class MpcNode(Node):
                         latest[g] >= k or (k - latest[g]) * dt > self.values["stale_after_s"] for g in self.gids):
                     tick = self.ticks.pop(k)
                     missing = [g for g in self.gids if k not in self.states[g]]
+                    self.stale_groups = missing
                     self.step(k, tick, {g: self.states[g][latest[g]] for g in self.gids},
                               stale=f"stale measurement from groups {missing}")
 
@@ -194,6 +360,14 @@ class MpcNode(Node):
         st.saturated = res.saturated
         st.units = len(p)
         self.status_pub.publish(st)
+        self.last_k = k
+        per = self.period
+        per["steps"] += 1
+        per["fallbacks"] += bool(res.fallback)
+        per["saturated"] += bool(res.saturated)
+        per["step_s"].append(st.step_time_s)
+        if res.fallback:
+            per["reasons"].add(res.fallback.split(":")[0])
         if res.fallback:
             self.get_logger().warning(f"step {k}: fallback to droop allocation: {res.fallback}",
                                       throttle_duration_sec=1.0)

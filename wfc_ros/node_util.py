@@ -9,20 +9,55 @@ import rclpy.executors
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from wfc_ros.diagnostics import Status
 from wfc_ros.params import Param, ParamError, load_node_params
 
 # Lock-step data (states, grid samples): reliable, deep enough that a slow recorder or
 # collector loses nothing while the simulation runs ahead.
 QOS_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-# Commands: reliable, keep-last 1 (only the newest P_ref matters).
+# Commands: reliable, keep-last 1 (only the newest P_ref matters), with a deadline: a
+# publisher offers a P_ref at least every COMMAND_DEADLINE_S of wall time, and a subscriber
+# is told (a DDS deadline-missed event) when none came. The fallback itself is decided by
+# each turbine group's command_timeout_s.
+COMMAND_DEADLINE_S = 0.5
 QOS_COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                         deadline=Duration(seconds=COMMAND_DEADLINE_S))
 # Models: reliable, transient local, keep-last 1 (a late joiner gets the latest model at once).
 QOS_MODEL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+# /diagnostics: reliable, keep-last 10, volatile (what diagnostic_updater publishes with).
+QOS_DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+class Diagnostics:
+    """Publish ``tasks()`` (a list of (component, Status)) as a DiagnosticArray on
+    /diagnostics every ``period_s`` (1 Hz), like diagnostic_updater.Updater."""
+
+    def __init__(self, node: Node, tasks: Callable[[], list], hardware_id: str = "", period_s: float = 1.0):
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.node, self.tasks, self.hardware_id = node, tasks, hardware_id or node.get_name()
+        self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", QOS_DIAGNOSTICS)
+        self.timer = node.create_timer(period_s, self.publish)
+
+    def publish(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        arr = DiagnosticArray()
+        arr.header.stamp = self.node.get_clock().now().to_msg()
+        for component, st in self.tasks():
+            assert isinstance(st, Status)
+            d = DiagnosticStatus(level=bytes([st.level]), name=f"{self.node.get_name()}: {component}",
+                                 message=st.message, hardware_id=self.hardware_id)
+            d.values = [KeyValue(key=str(k), value=str(v)) for k, v in st.values.items()]
+            arr.status.append(d)
+        self.pub.publish(arr)
 
 
 def params_files_from_argv(argv) -> list[str]:

@@ -7,7 +7,8 @@ match the publishers' QoS (transient local when they are, so latched models are 
 The bag is finalised on SIGINT and SIGTERM; after SIGKILL at most ``flush_period_s`` of data
 is lost. Messages it misses (a gap in a single publisher's sequence numbers, or a DDS
 message-lost event) are counted, logged and written to metadata.yaml (custom_data
-messages_lost). Run:
+messages_lost). /diagnostics at 1 Hz: OK while recording, WARN when messages were lost
+or a topic was skipped. Run:
   ros2 run wfc_ros recorder_node --ros-args -p bag_path:=runs/today
 """
 from __future__ import annotations
@@ -22,7 +23,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from wfc_ros.bag import BagWriter, message_class, msg_text, qos_profile
-from wfc_ros.node_util import declare_params, run_node
+from wfc_ros import diagnostics as dg
+from wfc_ros.node_util import Diagnostics, declare_params, run_node
 from wfc_ros.params import Param, ParamError, spec
 
 NODE_NAME = "recorder"
@@ -56,7 +58,19 @@ class RecorderNode(Node):
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         signal.signal(signal.SIGTERM, lambda *a: setattr(self, "done", True))
         self.done = False
+        self.lost_seen = 0
+        Diagnostics(self, self.diagnostics, hardware_id="recorder")
         self.get_logger().info(f"recording into {self.writer.path}")
+
+    def diagnostics(self) -> list:
+        values = {"path": str(self.writer.path), "messages": self.writer.count, "topics": len(self.subs),
+                  "messages_lost": self.lost, "topics_skipped": ", ".join(sorted(self.skipped)) or "-"}
+        new, self.lost_seen = self.lost - self.lost_seen, self.lost
+        if new:
+            return [("bag", dg.Status(dg.WARN, f"{new} message(s) lost in the last period", values))]
+        if self.skipped:
+            return [("bag", dg.Status(dg.WARN, f"recording; {len(self.skipped)} topic(s) skipped (no type)", values))]
+        return [("bag", dg.Status(dg.OK, f"recording {len(self.subs)} topics", values))]
 
     def wanted(self, topic: str) -> bool:
         if topic in self.values["exclude"]:

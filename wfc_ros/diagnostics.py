@@ -1,0 +1,95 @@
+"""Node health as ROS users read it (diagnostic_msgs/DiagnosticStatus levels), without rclpy.
+
+Each node reports one status per component every second on /diagnostics
+(diagnostic_msgs/DiagnosticArray), named ``<node>: <component>`` as diagnostic_updater does.
+The level rules used throughout the graph:
+
+- OK:    the component does its job.
+- WARN:  it works, degraded, or something was refused in the last period: rejected inputs,
+         fallbacks, a model older than its limit, an inactive controller.
+- ERROR: it cannot do its job: no model at all, a fallback in every step of the period,
+         a start-up that timed out.
+- STALE: its input stopped arriving (no sample for longer than the node's timeout).
+
+The rules are pure functions of counters and ages, so they are tested without DDS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+@dataclass
+class Status:
+    level: int
+    message: str
+    values: dict = field(default_factory=dict)
+
+    @property
+    def level_name(self) -> str:
+        return LEVEL_NAMES[self.level]
+
+
+class PeriodCounter:
+    """A cumulative count and how much it grew since the last diagnostics period."""
+
+    def __init__(self):
+        self.total = 0
+        self._seen = 0
+        self.last_reason = ""
+
+    def add(self, n: int = 1, reason: str = "") -> None:
+        self.total += n
+        if reason:
+            self.last_reason = reason
+
+    def take(self) -> int:
+        new, self._seen = self.total - self._seen, self.total
+        return new
+
+
+def input_status(what: str, age_s: float | None, timeout_s: float, rejected: int = 0,
+                 last_reason: str = "", **values) -> Status:
+    """A stream input: STALE after ``timeout_s`` without a sample, WARN if samples were refused."""
+    values = {"age_s": "never" if age_s is None else f"{age_s:.2f}", "rejected_in_period": rejected, **values}
+    if age_s is None:
+        return Status(STALE, f"no {what} received yet", values)
+    if age_s > timeout_s:
+        return Status(STALE, f"no {what} for {age_s:.1f} s (timeout {timeout_s:g} s)", values)
+    if rejected:
+        return Status(WARN, f"{rejected} {what} sample(s) rejected in the last period: {last_reason}", values)
+    return Status(OK, f"{what} arriving", values)
+
+
+def controller_status(active: bool, state_label: str, steps: int, fallbacks: int, reasons: set,
+                      saturated: int, **values) -> Status:
+    """The central MPC over one diagnostics period."""
+    values = {"lifecycle_state": state_label, "steps_in_period": steps, "fallbacks_in_period": fallbacks,
+              "saturated_in_period": saturated, **values}
+    if not active:
+        return Status(WARN, f"{state_label}: not commanding; the turbines use their local mode "
+                            "after the P_ref timeout", values)
+    if steps and fallbacks == steps:
+        return Status(ERROR, f"droop fallback in every step: {', '.join(sorted(reasons))}", values)
+    if fallbacks:
+        return Status(WARN, f"droop fallback in {fallbacks} of {steps} steps: {', '.join(sorted(reasons))}", values)
+    if saturated:
+        return Status(WARN, f"P bounds could not deliver the droop requirement in {saturated} steps", values)
+    if not steps:
+        return Status(OK, "active, waiting for frequency samples", values)
+    return Status(OK, f"active, {steps} steps solved", values)
+
+
+def model_status(has_model: bool, age_s: float | None, max_age_s: float, rejected: int = 0,
+                 last_reason: str = "", **values) -> Status:
+    """A group's model as the MPC sees it."""
+    values = {"model_age_s": "none" if age_s is None else f"{age_s:.1f}", **values}
+    if not has_model:
+        return Status(ERROR, "no model: droop allocation for this group", values)
+    if rejected:
+        return Status(WARN, f"{rejected} model message(s) rejected: {last_reason}", values)
+    if age_s is not None and age_s > max_age_s:
+        return Status(WARN, f"model is {age_s:.0f} s old (limit {max_age_s:g} s)", values)
+    return Status(OK, "model in use", values)
