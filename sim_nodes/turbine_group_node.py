@@ -116,6 +116,10 @@ class TurbineGroupNode(Node):
             self.get_logger().info(f"joined at step {k}")
         if k < self.k:
             return  # old or duplicated tick
+        if k == self.k + 1 and self.tick is not None:
+            # the next tick came before this step's command: take the step now (local mode
+            # unless the command is in), so that no state is skipped
+            self.try_step(force=True)
         if k > self.k:
             self.get_logger().warning(f"missed ticks {self.k}..{k - 1}; re-synchronising")
             self.k = k

@@ -98,10 +98,24 @@ def _flatten(obj, prefix=""):
         if hasattr(v, "get_fields_and_field_types"):
             out.update(_flatten(v, key + "."))
         elif isinstance(v, (list, tuple, np.ndarray)) or hasattr(v, "tolist"):
-            out[key] = json.dumps([float(x) if not isinstance(x, str) else x for x in list(v)])
+            out[key] = json.dumps([_plain(x) for x in list(v)])
+        elif isinstance(v, bytes):  # byte fields (DiagnosticStatus.level)
+            out[key] = int.from_bytes(v, "little")
         else:
             out[key] = v
     return out
+
+
+def _plain(x):
+    """A sequence element as JSON: numbers, strings, or nested messages as objects."""
+    if isinstance(x, str):
+        return x
+    if hasattr(x, "get_fields_and_field_types"):
+        return {k: (_plain(v) if not isinstance(v, (list, tuple)) else [_plain(e) for e in v])
+                for k, v in ((n, getattr(x, n)) for n in x.get_fields_and_field_types())}
+    if isinstance(x, bytes):
+        return int.from_bytes(x, "little")
+    return float(x)
 
 
 def plot(bag: BagContents, out: Path) -> list:

@@ -280,11 +280,55 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def cmd_up(args) -> int:
+    """The whole graph from one scenario file, as separate processes, until it finishes or Ctrl-C."""
+    from wfc_ros.launcher import plan_graph, up
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("up_%Y%m%d_%H%M%S", time.gmtime())
+    log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    plan = plan_graph(Path(args.scenario), out, args.policy, bag=not args.no_bag,
+                      history=not args.no_history, log=log)
+    log(f"wfc up: {args.scenario} -> {out} (policy {plan.policy}, "
+        f"{'until Ctrl-C' if not plan.duration_s else f'{plan.duration_s:g} s of sim time'})")
+    return up(plan, log=log)
+
+
+def cmd_lifecycle(args) -> int:
+    from wfc_ros.operator import OperatorError, lifecycle_state, lifecycle_transition
+    try:
+        if args.transition == "get":
+            print(lifecycle_state(args.node, args.timeout))
+        else:
+            print(lifecycle_transition(args.node, args.transition, args.timeout))
+    except OperatorError as exc:
+        print(f"wfc lifecycle: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_param(args) -> int:
+    from wfc_ros.operator import OperatorError, param_get, param_set
+    try:
+        if args.action == "get":
+            print(json.dumps(param_get(args.node, args.name, args.timeout)))
+        else:
+            if args.value is None:
+                raise OperatorError("param set needs a VALUE")
+            param_set(args.node, args.name, args.value, args.timeout)
+            print(f"{args.node}: {args.name} = {args.value}")
+    except OperatorError as exc:
+        print(f"wfc param: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_params(args) -> int:
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
     from wfc_ros.identification_node import IDENT_NODE_PARAMS
+    from wfc_ros.mpc_node import MPC_NODE_PARAMS
+    from wfc_ros.recorder_node import RECORDER_PARAMS
     for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS),
-                          ("identification", IDENT_NODE_PARAMS)):
+                          ("identification", IDENT_NODE_PARAMS), ("mpc", MPC_NODE_PARAMS),
+                          ("recorder", RECORDER_PARAMS)):
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():
             print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
@@ -350,6 +394,30 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     rp.add_argument("--no-clock", action="store_true", help="do not publish /clock when the bag has none")
     rp.set_defaults(func=cmd_replay)
+    u = sub.add_parser("up", help="start the whole graph from a scenario file (separate processes) until "
+                                  "it finishes or Ctrl-C")
+    u.add_argument("scenario", help="scenario params file (sections grid, turbine_group_<id>, and optionally "
+                                    "identification, mpc, recorder)")
+    u.add_argument("--out", help="output folder: params.yaml, logs/, bag/, up_summary.json (default runs/up_<UTC>)")
+    u.add_argument("--policy", choices=("mppt", "droop", "mpc"), help="the MPC node's policy (default: the "
+                                                                    "scenario's mpc section, else mpc)")
+    u.add_argument("--no-bag", action="store_true", help="do not start the recorder")
+    u.add_argument("--no-history", action="store_true",
+                   help="no initial models from pre-run history: the identification node fits them online "
+                        "(the MPC uses the droop allocation until they arrive)")
+    u.set_defaults(func=cmd_up)
+    lc = sub.add_parser("lifecycle", help="get or change a managed node's lifecycle state (as ros2 lifecycle)")
+    lc.add_argument("node", help="node name, e.g. mpc")
+    lc.add_argument("transition", choices=("get", "configure", "activate", "deactivate", "cleanup", "shutdown"))
+    lc.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (5)")
+    lc.set_defaults(func=cmd_lifecycle)
+    pa = sub.add_parser("param", help="get or set a running node's parameter (as ros2 param)")
+    pa.add_argument("action", choices=("get", "set"))
+    pa.add_argument("node", help="node name, e.g. mpc")
+    pa.add_argument("name", help="parameter name, e.g. kdf_pu_per_hz")
+    pa.add_argument("value", nargs="?", help="new value (YAML: 0.3, mpc, true)")
+    pa.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (5)")
+    pa.set_defaults(func=cmd_param)
     p = sub.add_parser("params", help="list every parameter with its default, unit and source")
     p.set_defaults(func=cmd_params)
     return ap

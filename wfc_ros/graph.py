@@ -48,21 +48,34 @@ class Children:
     def dead(self) -> list[tuple[str, int]]:
         return [(n, p.returncode) for n, p in self.procs if p.poll() is not None]
 
-    def stop(self, timeout_s: float = 5.0):
+    def stop(self, timeout_s: float = 5.0, names=None) -> list[str]:
+        """Stop the children (or those named); returns the names that ignored SIGINT."""
+        unclean = []
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            alive = [p for _, p in self.procs if p.poll() is None]
+            alive = [(n, p) for n, p in self.procs if p.poll() is None and (names is None or n in names)]
             if not alive:
                 break
-            for p in alive:
+            if sig != signal.SIGINT:
+                unclean += [n for n, _ in alive if n not in unclean]
+            for _, p in alive:
                 try:
                     os.killpg(p.pid, sig)
                 except ProcessLookupError:
                     pass
             t0 = time.monotonic()
-            while time.monotonic() - t0 < timeout_s and any(p.poll() is None for p in alive):
+            while time.monotonic() - t0 < timeout_s and any(p.poll() is None for _, p in alive):
                 time.sleep(0.02)
-        for _, p in self.procs:
-            p.wait()
+        for n, p in self.procs:
+            if names is None or n in names:
+                p.wait()
+        return unclean
+
+    def stop_in_order(self, groups, timeout_s: float = 5.0) -> list[str]:
+        """Stop the named groups one after the other (e.g. the grid, ..., the recorder last)."""
+        unclean = []
+        for names in groups:
+            unclean += self.stop(timeout_s, set(names))
+        return unclean + self.stop(timeout_s)
 
     def __enter__(self):
         return self

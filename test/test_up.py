@@ -1,0 +1,234 @@
+"""`wfc up`: the whole graph from one scenario file; Ctrl-C, a dying child, bad scenarios;
+the managed MPC node driven by `wfc lifecycle` and `wfc param` (operator commands)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import PAPER_CASE
+
+
+def scenario(tmp_path, name="sc.yaml", **sections):
+    """The paper case with extra or replaced sections/parameters."""
+    doc = yaml.safe_load(PAPER_CASE.read_text())
+    for node, params in sections.items():
+        key = "/**" if node == "shared" else node
+        doc.setdefault(key, {"ros__parameters": {}})["ros__parameters"].update(params)
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def wfc(*args, timeout=240, **kw):
+    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, **kw)
+
+
+def start_up(*args):
+    return subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "up", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def children_alive(out):
+    """Processes still running with this run's params file on their command line."""
+    r = subprocess.run(["pgrep", "-f", str(out / "params.yaml")], capture_output=True, text=True)
+    return [int(x) for x in r.stdout.split()]
+
+
+def wait_for(pred, timeout_s, what):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_up_runs_the_case_study_and_records_everything(tmp_path):
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, grid={"duration_s": 2.0})
+    r = wfc("up", str(sc), "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "the grid finished its duration" in r.stderr
+    s = json.loads((out / "up_summary.json").read_text())
+    assert s["exit_code"] == 0 and s["grid_samples_seen"] == 21 and s["mpc_steps_seen"] == 21
+    assert s["mpc_fallbacks_seen"] == 0
+    assert s["bag_topics"]["/grid/state"]["count"] == 21
+    assert s["bag_topics"]["/farm/group_1/p_ref"]["count"] == 21
+    assert s["bag_topics"]["/diagnostics"]["count"] >= 7  # every node, at least once
+    assert set(s["health"]) == {"grid", "turbine_group_1", "turbine_group_2", "turbine_group_3",
+                                "identification", "mpc", "recorder"}
+    # each node got its parameters from the one params file
+    pf = yaml.safe_load((out / "params.yaml").read_text())
+    assert pf["mpc"]["ros__parameters"]["autostart"] is True
+    assert not children_alive(out)
+
+
+def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
+    from wfc_ros.bag import read_bag
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
+    p = start_up(str(sc), "--out", str(out))
+    try:
+        wait_for(lambda: (out / "logs" / "grid.log").exists() and "start:" in (out / "logs" / "grid.log").read_text(),
+                 120, "the grid to start")
+        time.sleep(2.0)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 0, err[-3000:]
+    assert "interrupted: stopping the graph" in err
+    assert not children_alive(out)
+    s = json.loads((out / "up_summary.json").read_text())
+    b = read_bag(out / "bag")
+    assert not b.problems
+    n_grid = sum(m.topic == "/grid/state" for m in b.messages)
+    assert n_grid >= 15 and n_grid == s["grid_samples_seen"]  # nothing the graph published is missing
+    # every P_ref the MPC published (one per grid step) is in the bag
+    n_status = sum(m.topic == "/mpc/status" for m in b.messages)
+    assert sum(m.topic == "/farm/group_2/p_ref" for m in b.messages) == n_status >= n_grid - 1
+
+
+def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
+    p = start_up(str(sc), "--out", str(out), "--no-history", "--policy", "droop")
+    try:
+        wait_for(lambda: (out / "logs" / "grid.log").exists() and "start:" in (out / "logs" / "grid.log").read_text(),
+                 120, "the grid to start")
+        pid = next(int(x) for x in subprocess.run(["pgrep", "-f", "__node:=turbine_group_2"],
+                                                   capture_output=True, text=True).stdout.split()
+                   if int(x) in children_alive(out))
+        os.kill(pid, signal.SIGKILL)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 1
+    assert "node 'turbine_group_2' exited with code -9" in err
+    assert not children_alive(out)
+    assert (out / "bag" / "metadata.yaml").exists()
+
+
+def test_a_node_that_fails_to_start_is_reported_with_its_reason(tmp_path):
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, identification={"initial_model_files": ["/nonexistent/g1.json", "/x/g2.json",
+                                                                    "/x/g3.json"]})
+    r = wfc("up", str(sc), "--out", str(out), timeout=120)
+    assert r.returncode == 1
+    assert "node 'identification' exited with code 2" in r.stderr
+    assert "/nonexistent/g1.json" in r.stderr  # the node's own message, from its log
+    assert not children_alive(out)
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("grid: {ros__parameters: {duration_s: [1, 2}", "not valid YAML at line 1"),
+    ("mpc: {ros__parameters: {policy: pid}}", "mpc: parameter 'policy': must be one of"),
+    ("mpc: {ros__parameters: {horizon: 10}}", "mpc: unknown parameter 'horizon'"),
+    ("turbine_group_7: {ros__parameters: {n_turbines: 5}}", "section 'turbine_group_7' is not a node"),
+    ("grid: {ros__parameters: {group_ids: [1, 2]}}\nmpc: {ros__parameters: {group_ids: [1, 2, 3]}}",
+     "group_ids and dt_s must be the grid's"),
+])
+def test_malformed_scenario_is_refused_before_anything_starts(tmp_path, text, expect):
+    sc = tmp_path / "bad.yaml"
+    sc.write_text(text)
+    out = tmp_path / "run"
+    r = wfc("up", str(sc), "--out", str(out), "--no-history", timeout=60)
+    assert r.returncode == 2
+    assert expect in r.stderr and str(sc) in r.stderr
+    assert not (out / "logs").exists()
+
+
+def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path):
+    """The managed MPC node: `wfc lifecycle mpc deactivate` stops its P_ref, and the groups
+    fall back to local droop after command_timeout_s; activate brings central control back.
+    A frozen MPC process (SIGSTOP: silent, not dead) has the same effect. `wfc param` changes
+    K_df at run time and reports a refused value with the node's reason."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from msg_schemas.msg import TurbineGroupState
+    from wfc_ros.node_util import QOS_DATA
+
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True},
+                  shared={"command_wait_s": 0.2})
+    p = start_up(str(sc), "--out", str(out), "--no-bag")
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("fallback_probe", context=ctx)
+    modes = []   # (wall, step, mode of group 1)
+    node.create_subscription(TurbineGroupState, "/farm/group_1/state",
+                             lambda m: modes.append((time.monotonic(), round(m.header.stamp.sec * 10 + m.header.stamp.nanosec / 1e8), int(m.mode[0]))),
+                             QOS_DATA)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+
+    def spin_for(s):
+        end = time.monotonic() + s
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+
+    def spin_until(pred, s, what):
+        end = time.monotonic() + s
+        while time.monotonic() < end and not pred():
+            ex.spin_once(timeout_sec=0.05)
+        assert pred(), what
+
+    try:
+        spin_until(lambda: any(m == 2 for _, _, m in modes), 120, "central control")
+        r = wfc("lifecycle", "mpc", "get", timeout=30)
+        assert r.stdout.strip() == "active", r.stderr
+        r = wfc("lifecycle", "mpc", "deactivate", timeout=30)
+        assert r.returncode == 0 and r.stdout.strip() == "inactive", r.stderr
+        t_off = time.monotonic()
+        spin_until(lambda: modes[-1][2] == 1 and modes[-1][0] > t_off, 30, "local droop after deactivate")
+        # the fallback comes after the timeout: some steps still used the last fresh command
+        after = [(k, m) for w, k, m in modes if w > t_off]
+        first_local = next(k for k, m in after if m == 1)
+        assert all(m == 2 for k, m in after if k < first_local)
+        r = wfc("lifecycle", "mpc", "configure", timeout=30)   # not available when inactive
+        assert r.returncode == 1 and "refused" in r.stderr
+        r = wfc("lifecycle", "mpc", "activate", timeout=30)
+        assert r.returncode == 0 and r.stdout.strip() == "active"
+        t_on = time.monotonic()
+        spin_until(lambda: modes[-1][2] == 2 and modes[-1][0] > t_on, 30, "central control again")
+        # silent: the MPC process frozen
+        mpc_pid = next(int(x) for x in subprocess.run(["pgrep", "-f", "__node:=mpc"], capture_output=True,
+                                                       text=True).stdout.split() if int(x) in children_alive(out))
+        os.kill(mpc_pid, signal.SIGSTOP)
+        t_stop = time.monotonic()
+        try:
+            spin_until(lambda: modes[-1][2] == 1 and modes[-1][0] > t_stop, 30, "local droop while the MPC is silent")
+        finally:
+            os.kill(mpc_pid, signal.SIGCONT)
+        spin_until(lambda: modes[-1][2] == 2 and modes[-1][0] > time.monotonic() - 0.5, 30, "central after SIGCONT")
+        # operator parameters
+        r = wfc("param", "set", "mpc", "kdf_pu_per_hz", "0.3", timeout=30)
+        assert r.returncode == 0, r.stderr
+        assert json.loads(wfc("param", "get", "mpc", "kdf_pu_per_hz", timeout=30).stdout) == 0.3
+        r = wfc("param", "set", "mpc", "policy", "pid", timeout=30)
+        assert r.returncode == 1 and "must be one of" in r.stderr
+        spin_for(0.5)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            p.communicate(timeout=60)
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 0
+    assert not children_alive(out)
+    assert np.isfinite([k for _, k, _ in modes]).all()
