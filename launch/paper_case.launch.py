@@ -1,21 +1,43 @@
-"""The plant of the paper's case study on a ROS install: grid + three turbine groups.
+"""The whole graph of the paper's case study on a ROS install: the grid, the turbine groups,
+the identification node, the managed MPC node and the recorder, all reading one params file.
 
-    ros2 launch wfc_ros paper_case.launch.py [params_file:=...]
+    ros2 launch wfc_ros paper_case.launch.py [params_file:=...] [bag_path:=...] [record:=true]
+
+This is what `wfc up` does here (where launch is not available), minus the initial models
+from pre-run history: give `initial_model_files` in the params file's identification section
+(e.g. fitted by `wfc identify` on a recorded bag), or the identification node fits them
+online and the MPC uses the droop allocation until they arrive. The MPC node is a lifecycle
+node started with autostart; `ros2 lifecycle set /mpc deactivate` hands the turbines back to
+their local mode after their P_ref timeout.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
+
+GROUP_IDS = (1, 2, 3)  # the paper's three groups; keep equal to the params file's group_ids
 
 
 def generate_launch_description():
     default = os.path.join(get_package_share_directory("wfc_ros"), "config", "paper_case.yaml")
     params = LaunchConfiguration("params_file")
-    nodes = [Node(package="wfc_ros", executable="grid_node", name="grid", parameters=[params])]
-    for gid in (1, 2, 3):
-        nodes.append(Node(package="wfc_ros", executable="turbine_group_node",
-                          name=f"turbine_group_{gid}", parameters=[params]))
-    return LaunchDescription([DeclareLaunchArgument("params_file", default_value=default)] + nodes)
+    args = [DeclareLaunchArgument("params_file", default_value=default, description="scenario params file"),
+            DeclareLaunchArgument("bag_path", default_value="", description="bag directory ('' = bag_<UTC time>)"),
+            DeclareLaunchArgument("record", default_value="true", description="start the recorder")]
+    nodes = [Node(package="wfc_ros", executable="turbine_group_node", name=f"turbine_group_{g}",
+                  parameters=[params], output="screen") for g in GROUP_IDS]
+    nodes += [
+        Node(package="wfc_ros", executable="identification_node", name="identification",
+             parameters=[params], output="screen"),
+        LifecycleNode(package="wfc_ros", executable="mpc_node", name="mpc", namespace="",
+                      parameters=[params, {"autostart": True}], output="screen"),
+        Node(package="wfc_ros", executable="recorder_node", name="recorder",
+             parameters=[params, {"bag_path": LaunchConfiguration("bag_path")}], output="screen",
+             condition=IfCondition(LaunchConfiguration("record"))),
+        Node(package="wfc_ros", executable="grid_node", name="grid", parameters=[params], output="screen"),
+    ]
+    return LaunchDescription(args + nodes)

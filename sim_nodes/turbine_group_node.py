@@ -22,6 +22,7 @@ from wfc_ros import diagnostics as dg
 from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
                                to_time_msg)
 
+RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
 NODE_NAME = "turbine_group"
@@ -85,6 +86,9 @@ class TurbineGroupNode(Node):
 
     # -- parameters that may change at run time ------------------------------------------
     def on_param_change(self, new: dict):
+        fixed = set(new) - RUNTIME_PARAMS
+        if fixed:
+            return f"{', '.join(sorted(fixed))}: fixed at start-up (restart the node to change)"
         c = self.plant.control
         if "control_mode" in new:
             c.local_mode = new["control_mode"]

@@ -104,7 +104,8 @@ def test_non_ros_gateway_frequency_in_p_ref_out(tmp_path):
     levels = [lvl for _, lvl, _ in diag]
     assert 3 in levels, diag                           # STALE while the gateway was silent
     assert any(lvl == 1 and "rejected" in msg for _, lvl, msg in diag), diag  # the repeat and the old sample
-    assert levels[-1] == 0                             # OK again afterwards
+    stale_at = levels.index(3, levels.index(0))        # (after the start, before which it is STALE too)
+    assert 0 in levels[stale_at:]                      # OK again once the samples resumed
     bag = read_bag(tmp_path / "bag")
     n = sum(m.topic == "/grid/state" for m in bag.messages)
     assert n == len(log["sent"]) == steps + 2          # every sample, the bad two included

@@ -19,3 +19,9 @@ def test_paper_writes_tables_and_figures(tmp_path):
             assert x["mpc"]["fallbacks"] == 0 and x["mpc"]["max_droop_tracking_error_pu"] < 1e-6
     pngs = sorted(p.name for p in tmp_path.glob("fig_*.png"))
     assert len(pngs) == 10 and all((tmp_path / p).stat().st_size > 5000 for p in pngs)
+    assert all(f"![{p}]({p})" in md for p in pngs)  # one report, figures embedded
+    # the targets, each stated met or missed from the measured rows (not a fixed text)
+    assert "## Targets" in md
+    mpc02 = next(x for x in rows if x["policy"] == "mpc" and x["kdf_pu_per_hz"] == 0.2)
+    met = "yes" if abs(mpc02["nadir_hz"] - 49.7) <= 0.05 else "no"
+    assert f"| MPC nadir at K_df 0.2: 49.7 +/- 0.05 Hz | {mpc02['nadir_hz']:.3f} Hz | {met} |" in md

@@ -293,12 +293,13 @@ def cmd_up(args) -> int:
 
 
 def cmd_lifecycle(args) -> int:
-    from wfc_ros.operator import OperatorError, lifecycle_state, lifecycle_transition
+    from wfc_ros.operator import OperatorError, Session
     try:
-        if args.transition == "get":
-            print(lifecycle_state(args.node, args.timeout))
-        else:
-            print(lifecycle_transition(args.node, args.transition, args.timeout))
+        with Session(args.timeout) as ses:
+            if args.transition == "get":
+                print(ses.lifecycle_state(args.node))
+            else:
+                print(ses.lifecycle_transition(args.node, args.transition))
     except OperatorError as exc:
         print(f"wfc lifecycle: error: {exc}", file=sys.stderr)
         return 1
@@ -306,15 +307,16 @@ def cmd_lifecycle(args) -> int:
 
 
 def cmd_param(args) -> int:
-    from wfc_ros.operator import OperatorError, param_get, param_set
+    from wfc_ros.operator import OperatorError, Session
     try:
-        if args.action == "get":
-            print(json.dumps(param_get(args.node, args.name, args.timeout)))
-        else:
-            if args.value is None:
-                raise OperatorError("param set needs a VALUE")
-            param_set(args.node, args.name, args.value, args.timeout)
-            print(f"{args.node}: {args.name} = {args.value}")
+        if args.action == "set" and args.value is None:
+            raise OperatorError("param set needs a VALUE")
+        with Session(args.timeout) as ses:
+            if args.action == "get":
+                print(json.dumps(ses.param_get(args.node, args.name)))
+            else:
+                ses.param_set(args.node, args.name, args.value)
+                print(f"{args.node}: {args.name} = {args.value}")
     except OperatorError as exc:
         print(f"wfc param: error: {exc}", file=sys.stderr)
         return 1
@@ -409,14 +411,14 @@ def build_parser() -> argparse.ArgumentParser:
     lc = sub.add_parser("lifecycle", help="get or change a managed node's lifecycle state (as ros2 lifecycle)")
     lc.add_argument("node", help="node name, e.g. mpc")
     lc.add_argument("transition", choices=("get", "configure", "activate", "deactivate", "cleanup", "shutdown"))
-    lc.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (5)")
+    lc.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node (10)")
     lc.set_defaults(func=cmd_lifecycle)
     pa = sub.add_parser("param", help="get or set a running node's parameter (as ros2 param)")
     pa.add_argument("action", choices=("get", "set"))
     pa.add_argument("node", help="node name, e.g. mpc")
     pa.add_argument("name", help="parameter name, e.g. kdf_pu_per_hz")
     pa.add_argument("value", nargs="?", help="new value (YAML: 0.3, mpc, true)")
-    pa.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node (5)")
+    pa.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node (10)")
     pa.set_defaults(func=cmd_param)
     p = sub.add_parser("params", help="list every parameter with its default, unit and source")
     p.set_defaults(func=cmd_params)

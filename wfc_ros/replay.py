@@ -14,6 +14,9 @@ from pathlib import Path
 from wfc_ros.bag import BagContents, message_class, read_bag
 
 
+SETTLE_S = 0.3
+
+
 def _qos(bag: BagContents, topic: str):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     latched, reliable = False, True
@@ -71,6 +74,9 @@ def replay(bag_path: str | Path, rate: float = 1.0, start_s: float = 0.0, topics
     t_end = time.monotonic() + wait_subscribers_s
     while time.monotonic() < t_end and not all(p.get_subscription_count() for p in pubs.values() if p):
         time.sleep(0.05)
+    # matching is not symmetric: a subscriber counted here may not yet receive (as the grid's
+    # startup_settle_s); a short bag would otherwise be over before it does
+    time.sleep(SETTLE_S)
     n = 0
     try:
         while True:

@@ -82,10 +82,40 @@ def figures(runs: dict, out: Path) -> list:
     return written
 
 
+def targets(rows: list) -> str:
+    """The paper's closed-loop targets (issue 4), each met or missed as measured."""
+    def get(pol, kdf):
+        return next((r for r in rows if r["policy"] == pol and r["kdf_pu_per_hz"] == kdf), None)
+    out = ["| target | measured | met |", "|---|---|---|"]
+    base = get("mppt", 0.2)
+    for kdf, paper_nadir in ((0.2, 49.7), (0.3, 49.75)):
+        r = get("mpc", kdf)
+        if r is None or base is None:
+            continue
+        d = r["nadir_hz"] - paper_nadir
+        out.append(f"| MPC nadir at K_df {kdf}: {paper_nadir} +/- 0.05 Hz | {r['nadir_hz']:.3f} Hz | "
+                   f"{'yes' if abs(d) <= 0.05 else 'no'} |")
+        rel = r["rotor_speed_distortion_pu_per_s"] / base["rotor_speed_distortion_pu_per_s"] - 1
+        want = -0.04 if kdf == 0.2 else 0.0
+        label = "at least 4 % below MPPT" if kdf == 0.2 else "below MPPT"
+        out.append(f"| MPC gamma at K_df {kdf}: {label} | {100 * rel:+.1f} % vs MPPT | "
+                   f"{'yes' if rel <= want else 'no'} |")
+        err = (r.get("mpc") or {}).get("max_droop_tracking_error_pu")
+        if err is not None:
+            out.append(f"| droop tracking error at K_df {kdf} < 1e-6 pu, no fallback | {err:.1e} pu, "
+                       f"{r['mpc'].get('fallbacks')} fallbacks | {'yes' if err < 1e-6 and not r['mpc'].get('fallbacks') else 'no'} |")
+    return "\n".join(out) + "\n"
+
+
 def write_report(rows: list, runs: dict, out: Path) -> str:
-    md = ["# Paper case study: MPPT, MPC and local droop at K_df 0.2 and 0.3", "", tables(rows)]
+    md = ["# Paper case study: MPPT, MPC and local droop at K_df 0.2 and 0.3", "",
+          "Every run went through the ROS graph unless its path says in-process "
+          f"({', '.join(sorted({r.get('path', '?') for r in rows}))}). Seed, scenario and parameters: "
+          "each run's folder (params.yaml, metrics.json, bag/).", "", tables(rows),
+          "## Targets", "", targets(rows)]
     figs = figures(runs, out)
-    md += ["Figures: " + ", ".join(f"[{f}]({f})" for f in figs), ""]
+    md += ["## Figures (the set of the paper's Figs. 11-20)", ""]
+    md += [f"![{f}]({f})" + "\n" for f in figs]
     text = "\n".join(md)
     (out / "results.md").write_text(text)
     (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
