@@ -52,6 +52,7 @@ bench: setup $(BENCH_STAMP)
 	$(PY) bench/bench_sdmd.py
 	$(PY) bench/bench_mpc.py
 	$(PY) bench/bench_recorder.py
+	$(PY) bench/bench_e2e.py
 
 clean:
 	rm -rf build $(VENV)

@@ -1,14 +1,17 @@
 """End-to-end latency: a frequency sample published by one process to the resulting P_ref
 received by another, through the identification and MPC nodes.
 
-    .venv/bin/python bench/bench_e2e.py [--steps 300]
+    .venv/bin/python bench/bench_e2e.py [--seeds 3] [--steps 100] [--farms 3 150]
 
-Three processes besides the nodes: bench/e2e_source.py publishes the group states of step k
-and then the frequency sample of step k (10 Hz of wall time, a recorded closed-loop run
-played back); this process receives every group's P_ref for step k. Latency = arrival of
+Besides the identification and MPC nodes: bench/e2e_source.py is the plant (farm and grid
+simulated in real time, 10 Hz of wall time); it publishes the group states of step k, then
+the frequency sample of step k, and applies the P_ref it gets back (closed loop). This
+process, another one, receives every group's P_ref for step k. Latency = arrival of
 the last group's P_ref - publication of the frequency sample (CLOCK_MONOTONIC, one host).
 The peer, measured in the same run: the same graph with the MPC node's policy `mppt` (no QP:
 topics, node and executor only), so the ratio is what the QP step adds to the transport.
+The first sample of each run (connection set-up, about 0.1 s with either policy) is printed
+apart; the statistics are over the other samples. Each row: `--seeds` runs of the paper's 10 s case (seeds 1..N, fresh models and nodes per run).
 Goal (issue 6): p99 < 20 ms with 150 turbines.
 """
 import argparse
@@ -28,41 +31,31 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from sim_nodes.scenario import load_scenario  # noqa: E402
-from wfc_ros.closed_loop import mpc_scenario, run_mpc_in_process  # noqa: E402
+from wfc_ros.closed_loop import mpc_scenario  # noqa: E402
 from wfc_ros.graph import NODE_MODULES, Children, node_command  # noqa: E402
 from wfc_ros.history import history_models, save_models  # noqa: E402
 from wfc_ros.params import write_params_file  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
+FIRST: list = []  # latency of each run's first sample [s]
 
 
-def playback(per_turbine: bool, steps: int, out: Path):
-    """A closed-loop MPC run (in-process) of `steps` steps, and the group models, to play back."""
-    sc = mpc_scenario(load_scenario(SCENARIO, {"per_turbine": per_turbine, "duration_s": steps * 0.1}), 0.2)
-    log, _ = run_mpc_in_process(sc, 0.2)
-    models = history_models(sc, per_unit=False)
-    paths = save_models(models, out / "models")
-    d = {"group_ids": np.array([g["group_id"] for g in sc.groups]), "frequency_hz": np.array(log.frequency_hz),
-         "limits": np.array([0.1, 1.12, 0.7, 1.3])}
-    for g in sc.groups:
-        gid = g["group_id"]
-        d[f"g{gid}_rating_mw"] = np.array(log.unit_rating_mw[gid])
-        d[f"g{gid}_turbines_per_unit"] = np.array(log.turbines_per_unit[gid])
-        for f in ("omega_r_pu", "omega_g_pu", "wind_speed_mps", "pitch_deg", "p_mech_pu", "p_e_pu",
-                  "p_e_mean_pu", "p_mppt_pu", "p_ref_pu"):
-            d[f"g{gid}_{f}"] = log.group_array(gid, f)
-    np.savez(out / "playback.npz", **d)
-    return out / "playback.npz", [paths[g["group_id"]][0] for g in sc.groups], [g["group_id"] for g in sc.groups]
+def models(per_turbine: bool, seed: int, out: Path):
+    """The group models the identification node starts from (10 min of pre-run history)."""
+    sc = mpc_scenario(load_scenario(SCENARIO, {"per_turbine": per_turbine, "seed": seed}), 0.2)
+    paths = save_models(history_models(sc, per_unit=False), out / "models")
+    gids = [g["group_id"] for g in sc.groups]
+    return [paths[g][0] for g in gids], gids
 
 
-def measure(pb: Path, model_files, gids, policy: str, work: Path):
+def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy: str, work: Path):
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from msg_schemas.msg import PowerCommand
-    from wfc_ros.node_util import QOS_COMMAND
+    from msg_schemas.msg import MpcStatus, PowerCommand
+    from wfc_ros.node_util import QOS_COMMAND, QOS_DATA
 
     pf = work / f"params_{policy}.yaml"
     write_params_file(pf, {"identification": {"group_ids": gids, "initial_model_files": model_files},
@@ -77,6 +70,9 @@ def measure(pb: Path, model_files, gids, policy: str, work: Path):
         got.setdefault(k, {})[g] = time.monotonic_ns()
     for g in gids:
         node.create_subscription(PowerCommand, f"/farm/group_{g}/p_ref", lambda m, g=g: on_cmd(g, m), QOS_COMMAND)
+    status = []
+    node.create_subscription(MpcStatus, "/mpc/status", lambda m: status.append(
+        (m.solve_time_s, m.step_time_s, m.iterations, m.fallback, m.step)), QOS_DATA)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     sent_file = work / f"sent_{policy}.json"
@@ -87,7 +83,9 @@ def measure(pb: Path, model_files, gids, policy: str, work: Path):
             end = time.monotonic() + 60
             while node.count_publishers(f"/farm/group_{gids[0]}/p_ref") < 1 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
-            src = ch.start("source", [sys.executable, str(ROOT / "bench" / "e2e_source.py"), str(pb), str(sent_file)])
+            src = ch.start("source", [sys.executable, str(ROOT / "bench" / "e2e_source.py"), str(sent_file),
+                                      "--steps", str(steps), "--seed", str(seed)]
+                             + (["--per-turbine"] if per_turbine else []))
             while src.poll() is None:
                 ex.spin_once(timeout_sec=0.01)
             t_end = time.monotonic() + 0.5
@@ -99,38 +97,68 @@ def measure(pb: Path, model_files, gids, policy: str, work: Path):
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-    sent = {int(k): v for k, v in json.loads(sent_file.read_text()).items()}
-    lat = [(max(got[k].values()) - sent[k]) * 1e-9 for k in sorted(sent) if k in got and len(got[k]) == len(gids)]
+    src_out = json.loads(sent_file.read_text())
+    sent = {int(k): v for k, v in src_out["sent"].items()}
+    # the first sample of a run opens the connections (about 0.1 s in every policy): reported
+    # apart, the statistics are over samples 1..N
+    lat = [(max(got[k].values()) - sent[k]) * 1e-9 for k in sorted(sent) if k > 0 and k in got and len(got[k]) == len(gids)]
+    first = (max(got[0].values()) - sent[0]) * 1e-9 if 0 in got and len(got[0]) == len(gids) else float("nan")
     missing = sum(1 for k in sent if k not in got or len(got[k]) < len(gids))
-    return np.array(lat), missing
+    FIRST.append(first)
+    return np.array(lat), missing, np.array(status, float).reshape(-1, 5), src_out["late"]
+
+
+def name_key(name: str) -> str:
+    return name.split()[0]
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=300, help="frequency samples per row (10 Hz)")
+    ap.add_argument("--steps", type=int, default=100, help="frequency samples per run (10 Hz; 100 = the paper's 10 s)")
+    ap.add_argument("--seeds", type=int, default=3, help="runs per row, seeds 1..N")
+    ap.add_argument("--farms", nargs="+", default=["3", "150"], help="which farms: 3 (groups) and/or 150 (turbines)")
     a = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        for per, name in ((False, "3 groups"), (True, "150 turbines")):
+        for per, name in [x for x in ((False, "3 groups"), (True, "150 turbines")) if name_key(x[1]) in a.farms]:
             work = Path(d) / name.replace(" ", "_")
             work.mkdir()
-            print(f"[e2e] {name}: preparing the playback ...", file=sys.stderr, flush=True)
-            pb, files, gids = playback(per, a.steps, work)
             res = {}
-            for policy in ("mpc", "mppt"):
-                print(f"[e2e] {name}: policy {policy}, {a.steps} samples at 10 Hz ...", file=sys.stderr, flush=True)
-                res[policy] = measure(pb, files, gids, policy, work)
+            for seed in range(1, a.seeds + 1):
+                print(f"[e2e] {name}, seed {seed}: fitting the initial models ...", file=sys.stderr, flush=True)
+                (work / f"seed{seed}").mkdir()
+                files, gids = models(per, seed, work / f"seed{seed}")
+                for policy in ("mpc", "mppt"):
+                    print(f"[e2e] {name}, seed {seed}: policy {policy}, {a.steps} samples at 10 Hz ...",
+                          file=sys.stderr, flush=True)
+                    lat, lost, st, late = measure(per, a.steps, seed, files, gids, policy, work / f"seed{seed}")
+                    if policy in res:
+                        p_lat, p_lost, p_st, p_late = res[policy]
+                        lat, lost, st, late = (np.concatenate([p_lat, lat]), p_lost + lost,
+                                               np.vstack([p_st, st]), p_late + late)
+                    res[policy] = (lat, lost, st, late)
             rows.append((name, res))
     ms = lambda x: f"{x * 1e3:.2f}"  # noqa: E731
-    print("| farm | MPC policy | samples | lost | median (ms) | p99 (ms) | max (ms) | p99 ratio vs mppt peer | goal p99 (ms) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("first sample of each run (ms): " + ", ".join(f"{x * 1e3:.1f}" for x in FIRST) + "\n")
+    print("| farm | MPC policy | samples | lost | median (ms) | p99 (ms) | max (ms) | p99 ratio vs mppt peer | "
+          "node step median / p99 (ms) | QP solve median (ms) | OSQP iterations median | fallbacks | "
+          "plant steps without P_ref in 90 ms | goal p99 (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, res in rows:
         peer99 = np.percentile(res["mppt"][0], 99)
         for policy in ("mpc", "mppt"):
-            lat, lost = res[policy]
+            lat, lost, st, late = res[policy]
             goal = "20" if name == "150 turbines" and policy == "mpc" else "-"
             print(f"| {name} | {policy} | {len(lat)} | {lost} | {ms(np.median(lat))} | {ms(np.percentile(lat, 99))} | "
-                  f"{ms(lat.max())} | {np.percentile(lat, 99) / peer99:.2f} | {goal} |")
+                  f"{ms(lat.max())} | {np.percentile(lat, 99) / peer99:.2f} | "
+                  f"{ms(np.median(st[:, 1]))} / {ms(np.percentile(st[:, 1], 99))} | {ms(np.median(st[:, 0]))} | "
+                  f"{np.median(st[:, 2]):.0f} | {int(st[:, 3].sum())} | {late} | {goal} |")
+    for name, res in rows:
+        st = res["mpc"][2]
+        fb = st[st[:, 3] > 0]
+        if len(fb):
+            print(f"\n{name}, policy mpc: fallbacks at steps {fb[:, 4].astype(int).tolist()} "
+                  f"(OSQP iterations {fb[:, 2].astype(int).tolist()})")
 
 
 if __name__ == "__main__":

@@ -142,7 +142,7 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
         m = model_from_msg(msg)
         assert m.A.shape == (5, 5) and msg.observables == "paper" and msg.alpha > 0
         # every step 0..k of the run is in the window (nothing lost); the initial state is
-        # re-announced until subscribers connect, and those repeated stamps are rejected
+        # re-announced until subscribers connect, and those exact repeats are ignored
         k = round(msg.header.stamp.sec / 0.1 + msg.header.stamp.nanosec * 1e-8)
         assert k >= 1000 and msg.window_samples == k and msg.gaps == 0
         assert np.isfinite(msg.condition) and msg.recent_rmse_pu < 1.0

@@ -156,8 +156,9 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from diagnostic_msgs.msg import DiagnosticArray
     from msg_schemas.msg import TurbineGroupState
-    from wfc_ros.node_util import QOS_DATA
+    from wfc_ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
 
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True},
@@ -170,6 +171,10 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
     node.create_subscription(TurbineGroupState, "/farm/group_1/state",
                              lambda m: modes.append((time.monotonic(), round(m.header.stamp.sec * 10 + m.header.stamp.nanosec / 1e8), int(m.mode[0]))),
                              QOS_DATA)
+    diag = []    # (wall, name, level, message)
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda a: diag.extend((time.monotonic(), s.name, s.level[0], s.message) for s in a.status),
+                             QOS_DIAGNOSTICS)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
 
@@ -196,6 +201,11 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
         after = [(k, m) for w, k, m in modes if w > t_off]
         first_local = next(k for k, m in after if m == 1)
         assert all(m == 2 for k, m in after if k < first_local)
+        spin_for(2.5)   # two diagnostics periods: operators see why
+        seen = [(n, lvl, msg) for w, n, lvl, msg in diag if w > t_off]
+        assert any(n == "mpc: controller" and lvl == 1 and "inactive" in msg for n, lvl, msg in seen), seen
+        assert any(n == "turbine_group_1: commands" and lvl == 1 and "no fresh central P_ref" in msg
+                   for n, lvl, msg in seen), seen
         r = wfc("lifecycle", "mpc", "configure", timeout=30)   # not available when inactive
         assert r.returncode == 1 and "refused" in r.stderr
         r = wfc("lifecycle", "mpc", "activate", timeout=30)

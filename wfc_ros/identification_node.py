@@ -82,6 +82,7 @@ class IdentificationNode(Node):
                                      lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
         self.reasons = {}
         self.last_wall = {g: None for g in v["group_ids"]}
+        self.last_sample, self.repeats = {}, {g: 0 for g in v["group_ids"]}
         self.seen_rejected = {g: 0 for g in v["group_ids"]}
         self.seen_kept = {g: 0 for g in v["group_ids"]}
         Diagnostics(self, self.diagnostics, hardware_id="identification")
@@ -106,8 +107,13 @@ class IdentificationNode(Node):
         self.last_wall[gid] = time.monotonic()
         stamp_ns = from_time_msg(msg.header.stamp)
         t = stamp_ns * 1e-9
-        ident.add(t, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
+        sample = (stamp_ns, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
                   float(np.mean(msg.wind_speed_mps)))
+        if sample == self.last_sample.get(gid):
+            self.repeats[gid] += 1  # an exact re-send (a group re-announces its initial state): no news
+            return
+        self.last_sample[gid] = sample
+        ident.add(t, *sample[1:])
         model, reason = ident.update(t)
         if model is not None:
             self.pubs[gid].publish(model_msg(gid, model, ident, stamp_ns))
@@ -127,6 +133,7 @@ class IdentificationNode(Node):
             new_rej, new_kept = rejected - self.seen_rejected[g], c.models_kept - self.seen_kept[g]
             self.seen_rejected[g], self.seen_kept[g] = rejected, c.models_kept
             values = {"samples_accepted": c.accepted, "samples_rejected": rejected, "gaps": c.gaps,
+                      "exact_repeats_ignored": self.repeats[g],
                       "models_published": c.models_published, "models_kept": c.models_kept,
                       "last_reason": self.reasons.get(g, "")}
             age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]

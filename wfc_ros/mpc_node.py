@@ -101,6 +101,7 @@ class MpcNode(LifecycleNode):
         self.mpc = None
         self.layout = None        # [(gid, n_units)] the FarmMpc was built for
         self.last_k = None        # last step taken
+        self.warmed = False       # one warm-up solve done
         self.stale_groups: list = []
 
     # -- lifecycle ------------------------------------------------------------------------
@@ -203,6 +204,8 @@ class MpcNode(LifecycleNode):
             for i in self.unit_index[gid]:
                 self.mpc.set_model(i, m)
             self.mpc.refresh()
+            if not self.warmed and all(self.states[g] for g in self.gids):
+                self._warm_up({g: self.states[g][max(self.states[g])] for g in self.gids})
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         k = round(from_time_msg(msg.header.stamp) / (self.values["dt_s"] * 1e9))
@@ -210,7 +213,9 @@ class MpcNode(LifecycleNode):
         if self.mpc is None and all(self.states[g] for g in self.gids):
             self._ensure_mpc({g: self.states[g][max(self.states[g])] for g in self.gids})
             self.mpc.prepare()  # factorise before the first tick, if every model is in
-        for old in [j for j in self.states[gid] if j < k - 50]:
+            self._warm_up({g: self.states[g][max(self.states[g])] for g in self.gids})
+        keep = self.keep_steps()
+        for old in [j for j in self.states[gid] if j < k - keep]:
             del self.states[gid][old]
         self.try_step()
 
@@ -229,9 +234,15 @@ class MpcNode(LifecycleNode):
         if not self.active:
             return
         self.ticks[k] = msg
-        for old in [j for j in self.ticks if j < k - 50]:
+        keep = self.keep_steps()
+        for old in [j for j in self.ticks if j < k - keep]:
             del self.ticks[old]
         self.try_step()
+
+    def keep_steps(self) -> int:
+        """Steps of states and ticks kept: the staleness window and a margin (a smaller heap
+        keeps Python's garbage collection pauses short with 150 turbines)."""
+        return int(self.values["stale_after_s"] / self.values["dt_s"]) + 5
 
     def watch_frequency(self):
         """Say once when the frequency input goes silent (no P_ref is computed without it)."""
@@ -317,12 +328,25 @@ class MpcNode(LifecycleNode):
                 self.mpc.set_model(j, m)
         self.mpc.prepare()
 
+    def _stacked(self, states):
+        """omega, wind, P_MPPT and applied P_ref of every unit, groups in group_ids order."""
+        return tuple(np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])
+                     for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu"))
+
+    def _warm_up(self, states):
+        """One solve on the first measurements (delta_f = 0, not published): the first real
+        step then starts warm instead of from zero (a cold start of 150 units took > 50 ms)."""
+        if self.mpc is None or not self.mpc.ready or self.values["policy"] != "mpc":
+            return
+        self.warmed = True
+        r = self.mpc.step(*self._stacked(states), 0.0, self.values["kdf_pu_per_hz"])
+        self.get_logger().info(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")
+
     def step(self, k: int, tick: GridState, states: dict, stale: str):
         t0 = time.perf_counter()
         self._ensure_mpc(states)
         v = self.values
-        cat = lambda f: np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])  # noqa: E731
-        omega, wind, pm, pref = cat("omega_r_pu"), cat("wind_speed_mps"), cat("p_mppt_pu"), cat("p_ref_pu")
+        omega, wind, pm, pref = self._stacked(states)
         df = float(tick.delta_f_hz)
         kdf = v["kdf_pu_per_hz"]
         policy = v["policy"]

@@ -71,8 +71,12 @@ def replay(bag_path: str | Path, rate: float = 1.0, start_s: float = 0.0, topics
         from rosgraph_msgs.msg import Clock
         clock_pub = node.create_publisher(Clock, "/clock", 10)
     # give subscribers that are already running a moment to match
-    t_end = time.monotonic() + wait_subscribers_s
-    while time.monotonic() < t_end and not all(p.get_subscription_count() for p in pubs.values() if p):
+    # (every subscriber the graph knows of matched to our publisher, after a first moment of
+    # discovery; a topic with several subscribers is not started when only one has matched)
+    t0 = time.monotonic()
+    t_end = t0 + wait_subscribers_s
+    while time.monotonic() < t_end and not (time.monotonic() - t0 > 0.5 and all(
+            p.get_subscription_count() >= max(1, node.count_subscribers(t)) for t, p in pubs.items() if p)):
         time.sleep(0.05)
     # matching is not symmetric: a subscriber counted here may not yet receive (as the grid's
     # startup_settle_s); a short bag would otherwise be over before it does
