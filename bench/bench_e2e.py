@@ -17,7 +17,6 @@ Goal (issue 6): p99 < 20 ms with 150 turbines.
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time

@@ -25,6 +25,7 @@ def main():
 
     from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
     from sim_nodes.farm import FarmSim
+    from sim_nodes.turbine_group_node import state_msg
     from sim_nodes.scenario import load_scenario
     from wfc_ros.closed_loop import mpc_scenario
     from wfc_ros.node_util import QOS_COMMAND, QOS_DATA, from_time_msg, to_time_msg
@@ -55,20 +56,10 @@ def main():
     while grid.get_subscription_count() < 1 and time.monotonic() < end:  # the MPC joined the tick
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(1.0)
-    d = sim.plants[0].dfig
 
     def state(p, k):
-        m = TurbineGroupState()
-        m.header.stamp = to_time_msg(int(round(k * 1e8)))
-        m.group_id = p.group_id
-        m.rated_power_mw, m.turbines_per_unit = p.unit_rating_mw, p.turbines_per_unit
-        m.p_min_pu, m.p_max_pu, m.omega_min_pu, m.omega_max_pu = d.p_min_pu, d.p_max_pu, d.omega_min_pu, d.omega_max_pu
         g = sim.log.groups[p.group_id]
-        for f in ("omega_r_pu", "omega_g_pu", "wind_speed_mps", "pitch_deg", "p_mech_pu", "p_e_pu",
-                  "p_e_mean_pu", "p_mppt_pu", "p_ref_pu"):
-            setattr(m, f, np.asarray(g[f][-1], float).tolist())
-        m.mode = [int(x) for x in g["mode"][-1]]
-        return m
+        return state_msg(p, {f: g[f][-1] for f in g}, int(round(k * 1e8)))
 
     sent, late = {}, 0
     t_next = time.monotonic()

@@ -135,12 +135,13 @@ class GridNode(Node):
         g, v = self.grid, self.values
         if self.k is None:
             ready = self.arrived(0)
+            waiting = sorted(set(self.groups) - set(ready))
             values = {"groups_ready": str(ready), "subscribers": self.pub_state.get_subscription_count()}
             if self.exit_code:
-                return [("frequency", dg.Status(dg.ERROR, "start-up timed out: no initial state from groups "
-                                                          f"{sorted(set(self.groups) - set(ready))}", values))]
-            return [("frequency", dg.Status(dg.WARN, f"waiting for groups {sorted(set(self.groups) - set(ready))} "
-                                                     f"and {v['min_subscribers']} subscribers", values))]
+                return [("frequency", dg.Status(dg.ERROR, f"start-up timed out: no initial state from groups {waiting}",
+                                                values))]
+            return [("frequency", dg.Status(dg.WARN, f"waiting for groups {waiting} and {v['min_subscribers']} "
+                                                     "subscribers", values))]
         values = {"sim_time_s": f"{self.k * v['dt_s']:.1f}", "step": self.k,
                   "frequency_hz": f"{g.frequency_hz:.4f}", "delta_f_hz": f"{g.delta_f_hz:.4f}",
                   "p_wind_mw": f"{g.p_wind_mw:.2f}"}

@@ -16,7 +16,7 @@ from rclpy.node import Node
 
 from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
 from sim_nodes.dfig import TurbineArray
-from sim_nodes.farm import group_sample
+from sim_nodes.farm import GROUP_FIELDS, group_sample
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
 from wfc_ros import diagnostics as dg
 from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
@@ -50,8 +50,7 @@ class TurbineGroupNode(Node):
         self.create_timer(0.2, self.announce)
         self.create_timer(0.01, self.check_wait)
         self.done = False
-        self.seen = {"stale": 0, "rejected": 0, "clamped": 0, "wrong_shape": 0}
-        self.last_mode = None
+        self.increase = dg.Increase()
         Diagnostics(self, self.diagnostics, hardware_id=f"turbine_group_{self.gid}")
 
     def on_deadline(self, status):
@@ -60,10 +59,10 @@ class TurbineGroupNode(Node):
 
     def diagnostics(self) -> list:
         c = self.plant.control.counters
-        new = {k: getattr(c, k) - self.seen[k] for k in self.seen}
-        self.seen = {k: getattr(c, k) for k in self.seen}
+        new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape)
         local = self.plant.control.local_mode
-        values = {"mode": {None: "-", 0: "mppt", 1: "droop", 2: "central"}.get(self.last_mode, "-"),
+        mode = int(self.last_sample["mode"].max()) if self.last_sample is not None else None
+        values = {"mode": {0: "mppt", 1: "droop", 2: "central"}.get(mode, "-"),
                   "local_mode": local, "step": self.k if self.k is not None else "-",
                   "commands_rejected": c.rejected, "commands_clamped": c.clamped,
                   "commands_stale": c.stale, "commands_wrong_shape": c.wrong_shape,
@@ -154,30 +153,31 @@ class TurbineGroupNode(Node):
         mode, p_cmd, dp = self.plant.control.orders(t, self.tick.delta_f_hz)
         v = self.plant.wind.at_step(self.k)
         pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
-        self.last_mode = int(np.max(mode))
         self.k += 1
         self.tick = None
         self.last_sample = group_sample(self.arr, ALL, v, pe_mean, p_ord, mode)
         self.publish(self.k)
 
     def publish(self, k: int):
-        s, p, c = self.last_sample, self.plant, self.plant.control
-        m = TurbineGroupState()
-        m.header.stamp = to_time_msg(k * self.dt_ns)
-        m.group_id = self.gid
-        m.rated_power_mw = p.unit_rating_mw
-        m.turbines_per_unit = p.turbines_per_unit
-        d = p.dfig
-        m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
-        m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
-        for f in ("omega_r_pu", "omega_g_pu", "wind_speed_mps", "pitch_deg", "p_mech_pu", "p_e_pu",
-                  "p_e_mean_pu", "p_mppt_pu", "p_ref_pu"):
-            setattr(m, f, s[f].tolist())
-        m.mode = [int(x) for x in s["mode"]]
-        m.commands_rejected = c.counters.rejected
-        m.commands_clamped = c.counters.clamped
-        m.commands_stale = c.counters.stale
-        self.pub.publish(m)
+        self.pub.publish(state_msg(self.plant, self.last_sample, k * self.dt_ns))
+
+
+def state_msg(plant: GroupPlant, sample: dict, stamp_ns: int) -> TurbineGroupState:
+    """A group's TurbineGroupState from one sample (sim_nodes.farm.group_sample fields)."""
+    c, d = plant.control.counters, plant.dfig
+    m = TurbineGroupState()
+    m.header.stamp = to_time_msg(stamp_ns)
+    m.group_id = plant.group_id
+    m.rated_power_mw = plant.unit_rating_mw
+    m.turbines_per_unit = plant.turbines_per_unit
+    m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
+    m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
+    for f in GROUP_FIELDS:
+        if f != "mode":
+            setattr(m, f, np.asarray(sample[f], float).tolist())
+    m.mode = [int(x) for x in sample["mode"]]
+    m.commands_rejected, m.commands_clamped, m.commands_stale = c.rejected, c.clamped, c.stale
+    return m
 
 
 def main(argv=None):

@@ -14,13 +14,8 @@ def section(title):
 
 
 def test_every_parameter_is_documented_in_its_node_section():
-    from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
-    from wfc_ros.identification_node import IDENT_NODE_PARAMS
-    from wfc_ros.mpc_node import MPC_NODE_PARAMS
-    from wfc_ros.recorder_node import RECORDER_PARAMS
-    for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS),
-                          ("identification", IDENT_NODE_PARAMS), ("mpc", MPC_NODE_PARAMS),
-                          ("recorder", RECORDER_PARAMS)):
+    from wfc_ros.launcher import node_schemas
+    for title, schema in node_schemas().items():
         body = section(title)
         for p in schema.values():
             row = next((ln for ln in body.splitlines() if ln.startswith(f"| `{p.name}` |")), None)

@@ -4,7 +4,6 @@ frequency. It also repeats a sample, sends an old one and goes silent for 2 s: e
 rejected or reported (diagnostics), nothing is stepped twice, nothing is lost from the bag."""
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path

@@ -98,23 +98,23 @@ def _flatten(obj, prefix=""):
         if hasattr(v, "get_fields_and_field_types"):
             out.update(_flatten(v, key + "."))
         elif isinstance(v, (list, tuple, np.ndarray)) or hasattr(v, "tolist"):
-            out[key] = json.dumps([_plain(x) for x in list(v)])
-        elif isinstance(v, bytes):  # byte fields (DiagnosticStatus.level)
-            out[key] = int.from_bytes(v, "little")
+            out[key] = json.dumps(_plain(v))
         else:
-            out[key] = v
+            out[key] = _plain(v) if isinstance(v, bytes) else v
     return out
 
 
 def _plain(x):
-    """A sequence element as JSON: numbers, strings, or nested messages as objects."""
+    """A field as JSON: strings, numbers, byte fields (DiagnosticStatus.level) as integers,
+    sequences as lists, nested messages as objects."""
     if isinstance(x, str):
         return x
-    if hasattr(x, "get_fields_and_field_types"):
-        return {k: (_plain(v) if not isinstance(v, (list, tuple)) else [_plain(e) for e in v])
-                for k, v in ((n, getattr(x, n)) for n in x.get_fields_and_field_types())}
     if isinstance(x, bytes):
         return int.from_bytes(x, "little")
+    if hasattr(x, "get_fields_and_field_types"):
+        return {n: _plain(getattr(x, n)) for n in x.get_fields_and_field_types()}
+    if isinstance(x, (list, tuple, np.ndarray)) or hasattr(x, "tolist"):
+        return [_plain(e) for e in list(x)]
     return float(x)
 
 

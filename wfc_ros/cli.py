@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wfc_ros.operator import TRANSITIONS
 from wfc_ros.params import ParamError
 
 
@@ -324,13 +325,8 @@ def cmd_param(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
-    from wfc_ros.identification_node import IDENT_NODE_PARAMS
-    from wfc_ros.mpc_node import MPC_NODE_PARAMS
-    from wfc_ros.recorder_node import RECORDER_PARAMS
-    for title, schema in (("grid", GRID_NODE_PARAMS), ("turbine_group_<id>", GROUP_NODE_PARAMS),
-                          ("identification", IDENT_NODE_PARAMS), ("mpc", MPC_NODE_PARAMS),
-                          ("recorder", RECORDER_PARAMS)):
+    from wfc_ros.launcher import node_schemas
+    for title, schema in node_schemas().items():
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():
             print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
@@ -410,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     u.set_defaults(func=cmd_up)
     lc = sub.add_parser("lifecycle", help="get or change a managed node's lifecycle state (as ros2 lifecycle)")
     lc.add_argument("node", help="node name, e.g. mpc")
-    lc.add_argument("transition", choices=("get", "configure", "activate", "deactivate", "cleanup", "shutdown"))
+    lc.add_argument("transition", choices=("get", *TRANSITIONS))
     lc.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node (10)")
     lc.set_defaults(func=cmd_lifecycle)
     pa = sub.add_parser("param", help="get or set a running node's parameter (as ros2 param)")

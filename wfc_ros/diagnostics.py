@@ -50,6 +50,18 @@ class PeriodCounter:
         return new
 
 
+class Increase:
+    """How much counts kept elsewhere (the core's counters) grew since the last call."""
+
+    def __init__(self):
+        self._seen: dict = {}
+
+    def take(self, **counts) -> dict:
+        new = {k: v - self._seen.get(k, 0) for k, v in counts.items()}
+        self._seen.update(counts)
+        return new
+
+
 def input_status(what: str, age_s: float | None, timeout_s: float, rejected: int = 0,
                  last_reason: str = "", **values) -> Status:
     """A stream input: STALE after ``timeout_s`` without a sample, WARN if samples were refused."""

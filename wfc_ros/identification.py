@@ -51,6 +51,10 @@ class Counts:
     models_published: int = 0
     models_kept: int = 0
 
+    @property
+    def rejected(self) -> int:
+        return self.rejected_nonfinite + self.rejected_range + self.rejected_wind + self.rejected_stamp
+
 
 @dataclass
 class GroupIdentifier:

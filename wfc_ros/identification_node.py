@@ -16,14 +16,14 @@ import numpy as np
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
-from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
 from wfc_ros import diagnostics as dg
+from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
 from wfc_ros.node_util import (QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg, run_node,
                                to_time_msg)
-
-SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 from wfc_ros.params import DT_S, Param, ParamError, group_ids_param, spec
 from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
+
+SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 
 NODE_NAME = "identification"
 
@@ -51,7 +51,7 @@ def model_msg(gid: int, m: SdmdModel, ident: GroupIdentifier, stamp_ns: int) -> 
     msg.condition = float(m.condition)
     msg.spectral_radius = m.spectral_radius
     c = ident.counts
-    msg.samples_rejected = c.rejected_nonfinite + c.rejected_range + c.rejected_wind + c.rejected_stamp
+    msg.samples_rejected = c.rejected
     msg.gaps = c.gaps
     return msg
 
@@ -83,8 +83,7 @@ class IdentificationNode(Node):
         self.reasons = {}
         self.last_wall = {g: None for g in v["group_ids"]}
         self.last_sample, self.repeats = {}, {g: 0 for g in v["group_ids"]}
-        self.seen_rejected = {g: 0 for g in v["group_ids"]}
-        self.seen_kept = {g: 0 for g in v["group_ids"]}
+        self.increase = {g: dg.Increase() for g in v["group_ids"]}
         Diagnostics(self, self.diagnostics, hardware_id="identification")
         files = [f for f in v["initial_model_files"] if f]
         if files and len(files) != len(v["group_ids"]):
@@ -124,27 +123,24 @@ class IdentificationNode(Node):
             else:
                 self.get_logger().warning(f"group {gid}: {reason}")
 
-
     def diagnostics(self) -> list:
         out = []
         for g, ident in self.idents.items():
             c = ident.counts
-            rejected = c.rejected_nonfinite + c.rejected_range + c.rejected_wind + c.rejected_stamp
-            new_rej, new_kept = rejected - self.seen_rejected[g], c.models_kept - self.seen_kept[g]
-            self.seen_rejected[g], self.seen_kept[g] = rejected, c.models_kept
-            values = {"samples_accepted": c.accepted, "samples_rejected": rejected, "gaps": c.gaps,
+            new = self.increase[g].take(rejected=c.rejected, kept=c.models_kept)
+            values = {"samples_accepted": c.accepted, "samples_rejected": c.rejected, "gaps": c.gaps,
                       "exact_repeats_ignored": self.repeats[g],
                       "models_published": c.models_published, "models_kept": c.models_kept,
                       "last_reason": self.reasons.get(g, "")}
             age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]
             if age is not None and age > SAMPLE_TIMEOUT_S:
                 st = dg.Status(dg.STALE, f"no state for {age:.1f} s", values)
-            elif new_rej:
-                st = dg.Status(dg.WARN, f"{new_rej} sample(s) rejected in the last period", values)
+            elif new["rejected"]:
+                st = dg.Status(dg.WARN, f"{new['rejected']} sample(s) rejected in the last period", values)
             elif ident.model is None:
                 st = dg.Status(dg.WARN, f"collecting the first window ({c.accepted} of "
                                         f"{self.values['min_samples']} samples)", values)
-            elif new_kept:
+            elif new["kept"]:
                 st = dg.Status(dg.WARN, f"candidate refused, previous model kept: {self.reasons.get(g, '')}", values)
             else:
                 st = dg.Status(dg.OK, "model published", values)

@@ -14,23 +14,27 @@ from __future__ import annotations
 
 import json
 import signal
+from collections import deque
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim_nodes.scenario import group_node_name, scenario_from_sections, scenario_sections
-from wfc_ros.params import ROS_BUILTIN, ParamError, read_params_file, validate, write_params_file
+from wfc_ros.params import ParamError, read_params_file, section_values, write_params_file
 
 CONTROLLER_NODES = ("identification", "mpc", "recorder")
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
-def controller_schemas() -> dict:
+def node_schemas() -> dict:
+    """Every node's parameter schema, by params-file section (the groups share one)."""
+    from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
     from wfc_ros.identification_node import IDENT_NODE_PARAMS
     from wfc_ros.mpc_node import MPC_NODE_PARAMS
     from wfc_ros.recorder_node import RECORDER_PARAMS
-    return {"identification": IDENT_NODE_PARAMS, "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
+    return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
+            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
 
 
 @dataclass
@@ -41,7 +45,6 @@ class Plan:
     nodes: dict = field(default_factory=dict)      # name -> module, in start order (grid last)
     policy: str = "mpc"
     duration_s: float = 0.0
-    dt_s: float = 0.1
     bag_dir: Path | None = None
 
 
@@ -60,14 +63,12 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
             raise ParamError(f"{scenario_path}: section '{name}' is not a node of this graph "
                              f"(nodes: grid, {', '.join(group_node_name(g) for g in gids)}, "
                              f"{', '.join(CONTROLLER_NODES)})")
-    shared = sections.get("**", {})
     ctrl = {}
-    for name, schema in controller_schemas().items():
-        vals = {**{k: v for k, v in shared.items() if k in schema}, **sections.get(name, {})}
-        if name in ("identification", "mpc"):
-            vals.setdefault("group_ids", gids)
-            vals.setdefault("dt_s", sc.dt_s)
-        ctrl[name] = validate(vals, schema, f"{scenario_path}: {name}", allow_unknown=ROS_BUILTIN)
+    schemas = node_schemas()
+    for name in CONTROLLER_NODES:
+        schema = schemas[name]
+        shared = {"group_ids": gids, "dt_s": sc.dt_s} if name in ("identification", "mpc") else None
+        ctrl[name] = section_values(sections, name, schema, str(scenario_path), shared)
         if name in ("identification", "mpc") and (ctrl[name]["group_ids"] != gids or ctrl[name]["dt_s"] != sc.dt_s):
             raise ParamError(f"{scenario_path}: {name}: group_ids and dt_s must be the grid's ({gids}, {sc.dt_s} s)")
     mpc = ctrl["mpc"]
@@ -106,7 +107,7 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
             out_sections[name] = ctrl[name]
     pf = out / "params.yaml"
     write_params_file(pf, out_sections)
-    return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], sc.dt_s, bag_dir)
+    return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], bag_dir)
 
 
 class Monitor:
@@ -123,7 +124,8 @@ class Monitor:
         self.grid = None
         self.grid_count = 0
         self.status = None
-        self.step_ms: list = []
+        self.steps = 0
+        self.step_ms = deque(maxlen=100)   # the last 100 steps, for the progress line
         self.fallbacks = 0
         self.health: dict = {}   # node -> worst level name of its last DiagnosticArray
         self.node.create_subscription(GridState, "/grid/state", self.on_grid, QOS_DATA)
@@ -136,6 +138,7 @@ class Monitor:
 
     def on_status(self, m):
         self.status = m
+        self.steps += 1
         self.step_ms.append(m.step_time_s * 1e3)
         self.fallbacks += bool(m.fallback)
 
@@ -148,7 +151,7 @@ class Monitor:
         for node, lvl in worst.items():
             self.health[node] = LEVELS.get(lvl, str(lvl))
 
-    def line(self, dt_s: float) -> str:
+    def line(self) -> str:
         import numpy as np
         if self.grid is None:
             return "waiting for the grid's first sample ..."
@@ -156,7 +159,7 @@ class Monitor:
         t = (g.header.stamp.sec + g.header.stamp.nanosec * 1e-9)
         s = f"t {t:7.1f} s  f {g.frequency_hz:7.3f} Hz"
         if self.status is not None:
-            recent = np.array(self.step_ms[-100:])
+            recent = np.array(self.step_ms)
             s += (f"  policy {self.status.policy}  MPC step {np.median(recent):.1f} ms"
                   f" (p99 {np.percentile(recent, 99):.1f})  fallbacks {self.fallbacks}")
         if self.health:
@@ -164,7 +167,7 @@ class Monitor:
         return s
 
 
-def up(plan: Plan, stop_after_s: float | None = None, log=None) -> int:
+def up(plan: Plan, log=None) -> int:
     """Start the plan's nodes, show progress, stop them all. Returns the exit code."""
     import rclpy
     from rclpy.context import Context
@@ -175,6 +178,9 @@ def up(plan: Plan, stop_after_s: float | None = None, log=None) -> int:
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     tty = sys.stderr.isatty()
+
+    def say(text):  # below the progress line, which a terminal redraws in place
+        log(("\n" if tty else "") + text)
     interrupted = []
     old = {s: signal.signal(s, lambda *a: interrupted.append(a[0])) for s in (signal.SIGINT, signal.SIGTERM)}
     ctx = Context()
@@ -189,39 +195,34 @@ def up(plan: Plan, stop_after_s: float | None = None, log=None) -> int:
         for name, module in plan.nodes.items():
             ch.start(name, node_command(module, plan.params_file, name))
         log(f"started {', '.join(plan.nodes)} (logs in {plan.out / 'logs'}); Ctrl-C stops the graph")
-        t0 = last = time.monotonic()
+        last = time.monotonic()
         while True:
             ex.spin_once(timeout_sec=0.05)
             if interrupted:
-                log(("\n" if tty else "") + "interrupted: stopping the graph")
+                say("interrupted: stopping the graph")
                 break
             dead = ch.dead()
-            failed = [(n, rc) for n, rc in dead if rc != 0]
-            reported = failed
-            if failed:
-                for n, rc in failed:
-                    log(("\n" if tty else "") + f"node '{n}' exited with code {rc}; end of its log:\n"
-                        + tail(plan.out / "logs" / f"{n}.log"))
+            reported = [(n, rc) for n, rc in dead if rc != 0]
+            if reported:
+                for n, rc in reported:
+                    say(f"node '{n}' exited with code {rc}; end of its log:\n" + tail(plan.out / "logs" / f"{n}.log"))
                 log("stopping the other nodes")
                 code = 1
                 break
             if ("grid", 0) in dead:
-                log(("\n" if tty else "") + "the grid finished its duration: stopping the graph")
-                break
-            if stop_after_s is not None and time.monotonic() - t0 > stop_after_s:
+                say("the grid finished its duration: stopping the graph")
                 break
             if time.monotonic() - last >= 1.0:
                 last = time.monotonic()
-                line = mon.line(plan.dt_s)
+                line = mon.line()
                 if tty:
                     sys.stderr.write("\r" + line[:200] + "\x1b[K")
                     sys.stderr.flush()
                 else:
                     log(line)
     finally:
-        first = [n for n in plan.nodes if n == "grid"]
         middle = [n for n in plan.nodes if n not in ("grid", "recorder")]
-        unclean = ch.stop_in_order([first, middle, ["recorder"]])
+        unclean = ch.stop_in_order([["grid"], middle, ["recorder"]])
         ex.shutdown()
         mon.node.destroy_node()
         rclpy.shutdown(context=ctx)
@@ -234,13 +235,13 @@ def up(plan: Plan, stop_after_s: float | None = None, log=None) -> int:
     if unclean:
         log(f"node(s) {unclean} did not stop on SIGINT and were terminated")
         code = code or 1
-    summary = {"exit_code": code, "grid_samples_seen": mon.grid_count, "mpc_steps_seen": len(mon.step_ms),
+    summary = {"exit_code": code, "grid_samples_seen": mon.grid_count, "mpc_steps_seen": mon.steps,
                "mpc_fallbacks_seen": mon.fallbacks, "health": mon.health,
                "bag": str(plan.bag_dir) if plan.bag_dir else None}
     if plan.bag_dir is not None and (plan.bag_dir / "metadata.yaml").exists():
         summary.update(bag_summary(plan.bag_dir))
     (plan.out / "up_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    log(f"done (exit code {code}): {mon.grid_count} grid samples, {len(mon.step_ms)} MPC steps"
+    log(f"done (exit code {code}): {mon.grid_count} grid samples, {mon.steps} MPC steps"
         + (f"; bag {plan.bag_dir} ({summary.get('bag_messages', 0)} messages)" if plan.bag_dir else ""))
     return code
 
@@ -253,7 +254,7 @@ def bag_summary(bag_dir: Path) -> dict:
     except BagError as exc:
         return {"bag_problems": [str(exc)]}
     out = {"bag_messages": len(b.messages),
-           "bag_topics": {t: c for t, c in sorted(bag_tools.info(b)["topics"].items())} if b.messages else {},
+           "bag_topics": bag_tools.info(b)["topics"],
            "bag_problems": b.problems}
     try:
         m = bag_tools.metrics(b)

@@ -25,7 +25,6 @@ import sys
 import time
 
 import numpy as np
-from lifecycle_msgs.msg import State
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
@@ -77,12 +76,11 @@ class MpcNode(LifecycleNode):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, MPC_NODE_PARAMS, self.on_param_change)
         self.gids = list(v["group_ids"])
-        self.active = False
         self.pubs, self.status_pub, self.tick_sub = {}, None, None
         self._reset()
         self.rejected_ticks = dg.PeriodCounter()
         self.rejected_models = {g: dg.PeriodCounter() for g in self.gids}
-        self.period = {"steps": 0, "fallbacks": 0, "saturated": 0, "reasons": set(), "step_s": []}
+        self.period = self._new_period()
         self.last_tick_wall = None
         self.frequency_silent = False
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="wind_farm_controller")
@@ -121,12 +119,10 @@ class MpcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
-        self.active = True
         self.get_logger().info("active: commanding P_ref")
         return super().on_activate(state)
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
-        self.active = False
         self.get_logger().warning("inactive: no P_ref is published; the turbines fall back to their "
                                   "local mode after their command timeout")
         return super().on_deactivate(state)
@@ -137,7 +133,6 @@ class MpcNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state) -> TransitionCallbackReturn:
-        self.active = False
         self._drop_entities()
         return TransitionCallbackReturn.SUCCESS
 
@@ -166,6 +161,10 @@ class MpcNode(LifecycleNode):
     @property
     def state_label(self) -> str:
         return self._state_machine.current_state[1]
+
+    @property
+    def active(self) -> bool:
+        return self.state_label == "active"
 
     # -- parameters -----------------------------------------------------------------------
     def on_param_change(self, new: dict):
@@ -205,15 +204,16 @@ class MpcNode(LifecycleNode):
                 self.mpc.set_model(i, m)
             self.mpc.refresh()
             if not self.warmed and all(self.states[g] for g in self.gids):
-                self._warm_up({g: self.states[g][max(self.states[g])] for g in self.gids})
+                self._warm_up(self._latest_states())
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         k = round(from_time_msg(msg.header.stamp) / (self.values["dt_s"] * 1e9))
         self.states[gid][k] = msg
         if self.mpc is None and all(self.states[g] for g in self.gids):
-            self._ensure_mpc({g: self.states[g][max(self.states[g])] for g in self.gids})
+            latest = self._latest_states()
+            self._ensure_mpc(latest)
             self.mpc.prepare()  # factorise before the first tick, if every model is in
-            self._warm_up({g: self.states[g][max(self.states[g])] for g in self.gids})
+            self._warm_up(latest)
         keep = self.keep_steps()
         for old in [j for j in self.states[gid] if j < k - keep]:
             del self.states[gid][old]
@@ -262,7 +262,7 @@ class MpcNode(LifecycleNode):
             policy=v["policy"], kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
             step_time_median_ms=f"{np.median(step_ms):.2f}" if step_ms.size else "-",
             step_time_max_ms=f"{step_ms.max():.2f}" if step_ms.size else "-"))]
-        self.period = {"steps": 0, "fallbacks": 0, "saturated": 0, "reasons": set(), "step_s": []}
+        self.period = self._new_period()
         age = None if self.last_tick_wall is None else time.monotonic() - self.last_tick_wall
         freq = dg.input_status("frequency", age, v["frequency_timeout_s"], self.rejected_ticks.take(),
                                self.rejected_ticks.last_reason, rejected_total=self.rejected_ticks.total)
@@ -328,6 +328,14 @@ class MpcNode(LifecycleNode):
                 self.mpc.set_model(j, m)
         self.mpc.prepare()
 
+    @staticmethod
+    def _new_period() -> dict:
+        """Step counts of one diagnostics period."""
+        return {"steps": 0, "fallbacks": 0, "saturated": 0, "reasons": set(), "step_s": []}
+
+    def _latest_states(self) -> dict:
+        return {g: self.states[g][max(self.states[g])] for g in self.gids}
+
     def _stacked(self, states):
         """omega, wind, P_MPPT and applied P_ref of every unit, groups in group_ids order."""
         return tuple(np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])
@@ -392,7 +400,6 @@ class MpcNode(LifecycleNode):
         per["step_s"].append(st.step_time_s)
         if res.fallback:
             per["reasons"].add(res.fallback.split(":")[0])
-        if res.fallback:
             self.get_logger().warning(f"step {k}: fallback to droop allocation: {res.fallback}",
                                       throttle_duration_sec=1.0)
 

@@ -6,13 +6,13 @@ from typing import Callable, Mapping
 
 import rclpy
 import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.duration import Duration
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from wfc_ros.diagnostics import Status
 from wfc_ros.params import Param, ParamError, load_node_params
 
 # Lock-step data (states, grid samples): reliable, deep enough that a slow recorder or
@@ -38,21 +38,18 @@ QOS_DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 
 class Diagnostics:
-    """Publish ``tasks()`` (a list of (component, Status)) as a DiagnosticArray on
+    """Publish ``tasks()`` (a list of (component, wfc_ros.diagnostics.Status)) as a DiagnosticArray on
     /diagnostics every ``period_s`` (1 Hz), like diagnostic_updater.Updater."""
 
     def __init__(self, node: Node, tasks: Callable[[], list], hardware_id: str = "", period_s: float = 1.0):
-        from diagnostic_msgs.msg import DiagnosticArray
         self.node, self.tasks, self.hardware_id = node, tasks, hardware_id or node.get_name()
         self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", QOS_DIAGNOSTICS)
         self.timer = node.create_timer(period_s, self.publish)
 
     def publish(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
         arr.header.stamp = self.node.get_clock().now().to_msg()
         for component, st in self.tasks():
-            assert isinstance(st, Status)
             d = DiagnosticStatus(level=bytes([st.level]), name=f"{self.node.get_name()}: {component}",
                                  message=st.message, hardware_id=self.hardware_id)
             d.values = [KeyValue(key=str(k), value=str(v)) for k, v in st.values.items()]

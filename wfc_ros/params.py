@@ -152,25 +152,22 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def node_params(file_params: Mapping[str, Mapping[str, Any]], node_name: str) -> dict[str, Any]:
-    """Parameters that a node named ``node_name`` receives: '/**' first, then its own section."""
-    merged: dict[str, Any] = {}
-    merged.update(file_params.get("**", {}))
-    merged.update(file_params.get(node_name, {}))
-    return merged
-
-
 def load_node_params(path: str | Path, node_name: str, schema: Mapping[str, Param]) -> dict[str, Any]:
     """Validated parameters of one node from a params file.
 
     Wildcard ('/**') entries that the node does not know are ignored, as rclpy ignores
     undeclared overrides; an unknown name in the node's own section is an error.
     """
-    fp = read_params_file(path)
-    shared = {k: v for k, v in fp.get("**", {}).items() if k in schema}
-    own = dict(fp.get(node_name, {}))
-    values = {**shared, **own}
-    return validate(values, schema, f"{path}: {node_name}", allow_unknown=ROS_BUILTIN)
+    return section_values(read_params_file(path), node_name, schema, str(path))
+
+
+def section_values(file_params: Mapping[str, Mapping[str, Any]], node_name: str, schema: Mapping[str, Param],
+                   where: str, defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Validated parameters of one node from read_params_file sections: ``defaults``, then
+    the '/**' entries the schema knows, then the node's own section."""
+    shared = {k: v for k, v in file_params.get("**", {}).items() if k in schema}
+    values = {**(defaults or {}), **shared, **file_params.get(node_name, {})}
+    return validate(values, schema, f"{where}: {node_name}", allow_unknown=ROS_BUILTIN)
 
 
 def write_params_file(path: str | Path, sections: Mapping[str, Mapping[str, Any]]) -> None:

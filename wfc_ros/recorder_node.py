@@ -58,14 +58,14 @@ class RecorderNode(Node):
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         signal.signal(signal.SIGTERM, lambda *a: setattr(self, "done", True))
         self.done = False
-        self.lost_seen = 0
+        self.increase = dg.Increase()
         Diagnostics(self, self.diagnostics, hardware_id="recorder")
         self.get_logger().info(f"recording into {self.writer.path}")
 
     def diagnostics(self) -> list:
         values = {"path": str(self.writer.path), "messages": self.writer.count, "topics": len(self.subs),
                   "messages_lost": self.lost, "topics_skipped": ", ".join(sorted(self.skipped)) or "-"}
-        new, self.lost_seen = self.lost - self.lost_seen, self.lost
+        new = self.increase.take(lost=self.lost)["lost"]
         if new:
             return [("bag", dg.Status(dg.WARN, f"{new} message(s) lost in the last period", values))]
         if self.skipped:

@@ -88,7 +88,8 @@ def targets(rows: list) -> str:
         return next((r for r in rows if r["policy"] == pol and r["kdf_pu_per_hz"] == kdf), None)
     out = ["| target | measured | met |", "|---|---|---|"]
     base = get("mppt", 0.2)
-    for kdf, paper_nadir in ((0.2, 49.7), (0.3, 49.75)):
+    for kdf in TABLE_OF_KDF:
+        paper_nadir = PAPER_NADIR_HZ[("mpc", kdf)]
         r = get("mpc", kdf)
         if r is None or base is None:
             continue
