@@ -36,6 +36,9 @@ from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, de
 from wfc_ros.params import DT_S, Param, group_ids_param, spec
 
 NODE_NAME = "mpc"
+# States and ticks kept behind the newest: a replayed bag arrives in bursts in which ticks
+# run ahead of states by tens of steps (a window of 8 lost the first steps of a replay).
+KEEP_STEPS = 50
 RUNTIME_PARAMS = {"policy", "kdf_pu_per_hz", "stale_after_s", "time_budget_s", "frequency_timeout_s",
                   "model_max_age_s"}
 
@@ -214,8 +217,7 @@ class MpcNode(LifecycleNode):
             self._ensure_mpc(latest)
             self.mpc.prepare()  # factorise before the first tick, if every model is in
             self._warm_up(latest)
-        keep = self.keep_steps()
-        for old in [j for j in self.states[gid] if j < k - keep]:
+        for old in [j for j in self.states[gid] if j < k - KEEP_STEPS]:
             del self.states[gid][old]
         self.try_step()
 
@@ -234,15 +236,9 @@ class MpcNode(LifecycleNode):
         if not self.active:
             return
         self.ticks[k] = msg
-        keep = self.keep_steps()
-        for old in [j for j in self.ticks if j < k - keep]:
+        for old in [j for j in self.ticks if j < k - KEEP_STEPS]:
             del self.ticks[old]
         self.try_step()
-
-    def keep_steps(self) -> int:
-        """Steps of states and ticks kept: the staleness window and a margin (a smaller heap
-        keeps Python's garbage collection pauses short with 150 turbines)."""
-        return int(self.values["stale_after_s"] / self.values["dt_s"]) + 5
 
     def watch_frequency(self):
         """Say once when the frequency input goes silent (no P_ref is computed without it)."""
