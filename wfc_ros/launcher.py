@@ -25,6 +25,7 @@ from wfc_ros.params import ParamError, read_params_file, section_values, write_p
 
 CONTROLLER_NODES = ("identification", "mpc", "recorder")
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+DRAIN_S = 0.5  # after the grid stops, the monitor still takes what is in flight (its counts = the bag's)
 
 
 def node_schemas() -> dict:
@@ -222,7 +223,11 @@ def up(plan: Plan, log=None) -> int:
                     log(line)
     finally:
         middle = [n for n in plan.nodes if n not in ("grid", "recorder")]
-        unclean = ch.stop_in_order([["grid"], middle, ["recorder"]])
+        unclean = ch.stop(5.0, {"grid"})
+        drain_until = time.monotonic() + DRAIN_S  # count what the grid sent before it stopped
+        while time.monotonic() < drain_until:
+            ex.spin_once(timeout_sec=0.02)
+        unclean += ch.stop_in_order([middle, ["recorder"]])
         ex.shutdown()
         mon.node.destroy_node()
         rclpy.shutdown(context=ctx)
