@@ -137,3 +137,36 @@ def test_vectorised_lift_matches_the_library():
     z = _lift_units(w, v, alpha, paper)
     for i in range(3):
         np.testing.assert_allclose(z[i], lift([w[i]], [v[i]], "paper" if paper[i] else "inverse", alpha[i])[0])
+
+
+def test_units_sharing_a_model_get_the_same_matrices(models):
+    ms, meas = models
+    a = make(ms, n=6)
+    b = make(ms, n=6)
+    b.set_model([0, 3], ms[0])   # what each unit got one by one
+    b.set_model(range(1, 6, 3), ms[1])
+    w, v, pm, pp = measurement(meas, 6)
+    ra, rb = a.step(w, v, pm, pp, -0.1, 0.2), b.step(w, v, pm, pp, -0.1, 0.2)
+    np.testing.assert_allclose(ra.p_ref_pu, rb.p_ref_pu, atol=1e-12)
+
+
+def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
+    """The graph's case (150 turbines, 3 group models) over 30 s of the paper's load step.
+    With unscaled droop rows (entries w_i/W = 1/150) OSQP needed up to 415 iterations here
+    once rate limits became active (> 50 ms); the limit below is the iteration count of the
+    easy steps (25 per termination check) times 4."""
+    from sim_nodes.farm import FarmSim
+    from sim_nodes.scenario import load_scenario
+    from wfc_ros.closed_loop import InProcessMpc, mpc_scenario
+    from wfc_ros.history import history_models
+    from pathlib import Path
+    sc = mpc_scenario(load_scenario(Path(__file__).parent.parent / "config" / "paper_case.yaml",
+                                    {"per_turbine": True, "seed": 1, "duration_s": 30.0}), 0.2)
+    sim = FarmSim(sc)
+    ctrl = InProcessMpc(sim, history_models(sc, per_unit=False), 0.2, {"time_budget_s": 1.0})
+    sim.run(30.0, ctrl)
+    res = ctrl.results
+    assert len(res) == 300 and not any(r.fallback for r in res)
+    assert max(r.iterations for r in res) <= 100
+    assert np.mean([r.polished for r in res]) > 0.95
+    assert max(abs(r.tracking_error_pu) for r in res) < 1e-9

@@ -65,9 +65,12 @@ class InProcessMpc:
         i = 0
         for p in sim.plants:
             ms = models[p.group_id]
-            for j in range(p.n_units):
-                self.mpc.set_model(i, ms[j] if len(ms) == p.n_units else ms[0])
-                i += 1
+            if len(ms) == p.n_units:
+                for j in range(p.n_units):
+                    self.mpc.set_model(i + j, ms[j])
+            else:
+                self.mpc.set_model(range(i, i + p.n_units), ms[0])
+            i += p.n_units
         self.mpc.prepare()
         self.kdf = kdf_pu_per_hz
         self.results = []

@@ -31,6 +31,11 @@ iterations bounded: with 150 turbines sharing their group models, max iterations
 (rho_dev 0.01), 4000 (0.1), 50 (1, the default). The slack has a quadratic and a linear penalty, so the soft bounds are exact
 whenever they can be met.
 
+Row scaling: the droop rows enter OSQP as DROOP_ROW_SCALE * w_i / mean(w), not w_i / W (the
+same equality). With entries 1/150 their multipliers were ~1e2-1e3 and OSQP needed up to 415
+iterations (> 50 ms) on the 150-turbine case once rate limits were active; at 30 it needs at most
+50, every step polished, the same solutions (bench/bench_mpc.py, test_mpc.py). 3 groups: no change.
+
 When the P bounds (with rate limits) cannot deliver the requirement, the requirement is
 saturated at the nearest achievable total for that block and ``saturated`` is set. The
 equality then holds for the saturated total, and the droop tracking error reports the
@@ -58,12 +63,13 @@ MPC_PARAMS = (
     Param("rho_dev", 1.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "smallest of 0.01, 0.1, 1 that bounds OSQP iterations with 150 turbines (README)", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
-    Param("solver_eps", 1e-4, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice; bench/bench_mpc.py", lo=1e-12, hi=1e-2),
+    Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (README)", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
 )
 
 OK_STATUSES = ("solved", "solved inaccurate")
+DROOP_ROW_SCALE = 30.0  # droop rows (23)-(25) enter OSQP as DROOP_ROW_SCALE * w_i / mean(w)
 
 
 def droop_allocation(p_mppt, delta_f_hz, kdf_pu_per_hz, p_min, p_max):
@@ -122,6 +128,7 @@ class FarmMpc:
         self.w = np.asarray(weights_mw, float)
         self.n = n = len(self.w)
         self.wn = self.w / self.w.sum()
+        self.eq_scale = DROOP_ROW_SCALE * n   # row scaling only: the same equality (README: conditioning)
         bc = lambda x: np.broadcast_to(np.asarray(x, float), (n,)).copy()  # noqa: E731
         self.p_min, self.p_max = bc(p_min_pu), bc(p_max_pu)
         self.om_min, self.om_max = bc(omega_min_pu), bc(omega_max_pu)
@@ -148,7 +155,8 @@ class FarmMpc:
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
-    def set_model(self, i: int, model: SdmdModel) -> None:
+    def set_model(self, units, model: SdmdModel) -> None:
+        """Unit ``units`` (an index, or a sequence of indices sharing the model) now follows ``model``."""
         A, B = model.A, model.B
         T = self.T
         Fz = np.empty((T, A.shape[0]))
@@ -167,8 +175,10 @@ class FarmMpc:
         for t in range(T):
             H[t, :t + 1] = h[t::-1]
         GM = H @ self.M
-        self._unit_mats[i] = (Fz, fv, GM, self.D @ GM)
-        self.models[i] = model
+        mats = (Fz, fv, GM, self.D @ GM)
+        for i in np.atleast_1d(units):
+            self._unit_mats[int(i)] = mats
+            self.models[int(i)] = model
         self._dirty = True
         self._stacks = None
 
@@ -212,12 +222,14 @@ class FarmMpc:
                 cols.append(np.array([i * nb + j, i * nb + j - 1]))
         self.row_rate = (r, r + n * nb)
         r += n * nb
-        # omega soft bounds: lower rows (+s), upper rows (-s), per unit and check point
+        # omega soft bounds: lower rows (+s), upper rows (-s), per unit and check point; the
+        # omega checked after block c depends on blocks 0..c only (causal), no structural zeros
+        self.dep = self.block_of[self.check] + 1
         for i in range(n):
             for side in range(2):
                 for c in range(nc):
-                    rows.append(np.full(nb + 1, r))
-                    cols.append(np.concatenate([i * nb + np.arange(nb), [n * nb + i]]))
+                    rows.append(np.full(self.dep[c] + 1, r))
+                    cols.append(np.concatenate([i * nb + np.arange(self.dep[c]), [n * nb + i]]))
                     r += 1
         self.row_omega = (self.row_rate[1], r)
         rows.append(r + np.arange(n))
@@ -237,13 +249,13 @@ class FarmMpc:
             Hq = 2.0 * (v["weight_omega"] * (E.T @ E) + R)
             pv.append(Hq[self._iu])
         pv.append(np.full(n, 2.0 * v["slack_quadratic"]))
-        av = [np.tile(self.wn, nb), np.ones(n * nb)]
+        av = [np.tile(self.wn * self.eq_scale, nb), np.ones(n * nb)]
         rate_vals = np.concatenate([[1.0]] + [[1.0, -1.0]] * (nb - 1))
         av.append(np.tile(rate_vals, n))
         for i in range(n):
             GMc = self._unit_mats[i][2][self.check]
             for sgn in (1.0, -1.0):
-                av.append(np.hstack([GMc, np.full((nc, 1), sgn)]).ravel())
+                av += [np.append(GMc[c, :self.dep[c]], sgn) for c in range(nc)]
         av.append(np.ones(n))
         return np.concatenate(pv), np.concatenate(av)
 
@@ -258,6 +270,7 @@ class FarmMpc:
         self._prob.setup(self.P_pat.matrix(pv), np.zeros(self.nx), self.A_pat.matrix(av), lo, hi,
                          eps_abs=v["solver_eps"], eps_rel=v["solver_eps"],
                          max_iter=int(v["solver_max_iter"]), polishing=True, warm_starting=True,
+                         check_termination=5,  # stop at the first converged multiple of 5 (default 25)
                          verbose=False, time_limit=v["time_budget_s"])
         self._dirty = False
 
@@ -300,7 +313,7 @@ class FarmMpc:
         saturated = bool(abs(req_b[0] - req) > 1e-12)
         lo = np.empty(self.m)
         hi = np.empty(self.m)
-        lo[:nb] = hi[:nb] = req_b
+        lo[:nb] = hi[:nb] = req_b * self.eq_scale
         a, b = self.row_bound
         blo = np.tile(self.p_min, (nb, 1))   # (nb, N) bounds of each block's P
         bhi = np.tile(self.p_max, (nb, 1))

@@ -97,6 +97,7 @@ class MpcNode(LifecycleNode):
 
     def _reset(self):
         self.models, self.model_stamp_ns = {}, {}
+        self.pending_models: set = set()  # received, handed to the MPC after the next step
         self.states: dict[int, dict[int, TurbineGroupState]] = {g: {} for g in self.gids}
         self.ticks: dict[int, GridState] = {}
         self.mpc = None
@@ -192,6 +193,7 @@ class MpcNode(LifecycleNode):
                 self.get_logger().warning(f"no model yet for groups {sorted(set(self.gids) - set(self.models))}: "
                                           "droop allocation until they arrive")
             self.tick_sub = self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
+            self.join_timer.cancel()  # not in the way of the 10 Hz steps
 
     def on_model(self, gid: int, msg: KoopmanModel):
         try:
@@ -202,12 +204,21 @@ class MpcNode(LifecycleNode):
             return
         self.models[gid] = m
         self.model_stamp_ns[gid] = from_time_msg(msg.header.stamp)
-        if self.mpc is not None:
-            for i in self.unit_index[gid]:
-                self.mpc.set_model(i, m)
-            self.mpc.refresh()
-            if not self.warmed and all(self.states[g] for g in self.gids):
-                self._warm_up(self._latest_states())
+        self.pending_models.add(gid)
+        if self.last_k is None or not self.active:
+            self._apply_models()
+        # else: applied right after the next step's P_ref is out, not in the way of a tick
+
+    def _apply_models(self):
+        """Hand the models received since the last call to the MPC (refactorises OSQP)."""
+        if self.mpc is None or not self.pending_models:
+            return
+        for g in self.pending_models:
+            self.mpc.set_model(self.unit_index[g], self.models[g])
+        self.pending_models.clear()
+        self.mpc.refresh()
+        if not self.warmed and all(self.states[g] for g in self.gids):
+            self._warm_up(self._latest_states())
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         k = round(from_time_msg(msg.header.stamp) / (self.values["dt_s"] * 1e9))
@@ -320,8 +331,8 @@ class MpcNode(LifecycleNode):
         self.mpc = FarmMpc(w, pmin, pmax, omin, omax, v["p_rate_pu_per_s"] * v["dt_s"], v, v["dt_s"])
         self.layout = layout
         for g, m in self.models.items():
-            for j in self.unit_index[g]:
-                self.mpc.set_model(j, m)
+            self.mpc.set_model(self.unit_index[g], m)
+        self.pending_models.clear()
         self.mpc.prepare()
 
     @staticmethod
@@ -389,6 +400,7 @@ class MpcNode(LifecycleNode):
         st.units = len(p)
         self.status_pub.publish(st)
         self.last_k = k
+        self._apply_models()
         per = self.period
         per["steps"] += 1
         per["fallbacks"] += bool(res.fallback)
