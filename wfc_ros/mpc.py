@@ -34,7 +34,12 @@ whenever they can be met.
 Row scaling: the droop rows enter OSQP as DROOP_ROW_SCALE * w_i / mean(w), not w_i / W (the
 same equality). With entries 1/150 their multipliers were ~1e2-1e3 and OSQP needed up to 415
 iterations (> 50 ms) on the 150-turbine case once rate limits were active; at 30 it needs at most
-50, every step polished, the same solutions (bench/bench_mpc.py, test_mpc.py). 3 groups: no change.
+50 (35 with solver_eps 1e-3), every step polished, the same solutions (test_mpc.py). 3 groups:
+no change.
+
+Step cost: the omega rows hold only the blocks that act before their check point (causal), and
+the step's vectors come from per-model maps (E^T D F_z, E^T D f_v, ...) computed in set_model, so
+a step never forms the (N, T) free response.
 
 When the P bounds (with rate limits) cannot deliver the requirement, the requirement is
 saturated at the nearest achievable total for that block and ``saturated`` is set. The
@@ -89,15 +94,15 @@ class MpcResult:
     fallback: str               # "" when the QP solution is used
     saturated: bool
     polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
-    _prediction: tuple | None = field(default=None, repr=False)  # (free, GM, P) when solved
+    _prediction: tuple | None = field(default=None, repr=False)  # (Fz, fv, GM, z0, v, P) when solved
 
     @property
     def predicted_omega_pu(self) -> np.ndarray | None:
         """(N, T) predicted rotor speeds when solved; computed on demand, off the control step."""
         if self._prediction is None:
             return None
-        free, GM, P = self._prediction
-        return free + np.einsum("itb,ib->it", GM, P)
+        Fz, fv, GM, z0, v, P = self._prediction
+        return np.einsum("ntk,nk->nt", Fz, z0) + fv * v[:, None] + np.einsum("itb,ib->it", GM, P)
 
 
 def _lift_units(omega, v, alpha, paper):
@@ -148,7 +153,7 @@ class FarmMpc:
         D = np.eye(T) - np.eye(T, k=-1)                              # increments of omega_1..T
         self.D = D
         self.models: list[SdmdModel | None] = [None] * n
-        self._unit_mats = [None] * n   # (Fz (T,5), fv (T,), GM (T,nb), E (T,nb))
+        self._unit_mats = [None] * n   # (Fz (T,nz), fv (T,), GM (T,nb), E (T,nb), Kz (nb,nz), kv, k0 (nb,), Fc (nc,nz), fvc (nc,))
         self._prob = None
         self._dirty = True
         self._stacks = None
@@ -175,7 +180,9 @@ class FarmMpc:
         for t in range(T):
             H[t, :t + 1] = h[t::-1]
         GM = H @ self.M
-        mats = (Fz, fv, GM, self.D @ GM)
+        E = self.D @ GM
+        # the step's vectors are linear in (z0, v, omega_0): E^T d with d = D (Fz z0 + fv v) - e_0 omega_0
+        mats = (Fz, fv, GM, E, E.T @ (self.D @ Fz), E.T @ (self.D @ fv), E[0].copy(), Fz[self.check], fv[self.check])
         for i in np.atleast_1d(units):
             self._unit_mats[int(i)] = mats
             self.models[int(i)] = model
@@ -282,6 +289,8 @@ class FarmMpc:
             pv, av = self._matrix_values()
             self._prob.update(Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
             self._dirty = False
+        if self.ready:
+            self._stacked()
 
     # -- one control step ----------------------------------------------------------------
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz) -> MpcResult:
@@ -295,12 +304,12 @@ class FarmMpc:
             return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
         n, nb, v = self.n, self.nb, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
-        # free response omega_free (N, T) (eq. 29 lift, then eq. 26) and the objective vector
-        Fz, fv, GM, E, alpha, paper = self._stacked()
+        # objective vector from the free response (eq. 29 lift, then eq. 26), through the
+        # per-model maps of set_model (the (N, T) free response itself is not needed)
+        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, paper = self._stacked()
         z0 = _lift_units(omega, vv, alpha, paper)
-        free = np.einsum("ntk,nk->nt", Fz, z0) + fv * vv[:, None]
-        d = np.diff(free, axis=1, prepend=omega[:, None])          # increments from omega_0
-        qP = 2.0 * v["weight_omega"] * np.einsum("ntb,nt->nb", E, d)
+        Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
+        qP = 2.0 * v["weight_omega"] * Etd
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
         qP -= 2.0 * v["rho_dev"] * self.block_len[None, :] * pm[:, None]
         q = np.concatenate([qP.ravel(), np.full(n, v["slack_linear"])])
@@ -335,7 +344,7 @@ class FarmMpc:
         hi[a:b] = ref + r
         a, b = self.row_omega
         nc = len(self.check)
-        fc = free[:, self.check]                                      # (N, nc)
+        fc = np.einsum("nck,nk->nc", Fc, z0) + fvc * vv[:, None]     # free response at the checks (N, nc)
         om = np.empty((n, 2, nc, 2))
         om[:, 0, :, 0] = (self.om_min[:, None] - fc)
         om[:, 0, :, 1] = np.inf
@@ -361,14 +370,14 @@ class FarmMpc:
                                   f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, info.iter)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated,
-                         polished=int(getattr(info, "status_polish", 0)) == 1, _prediction=(free, GM, P.copy()))
+                         polished=int(getattr(info, "status_polish", 0)) == 1,
+                         _prediction=(Fz, fv, GM, z0, vv, P.copy()))
 
     def _stacked(self):
         """Per-unit matrices stacked over units (rebuilt when a model changes)."""
         if self._stacks is None:
             um = self._unit_mats
-            self._stacks = (np.stack([u[0] for u in um]), np.stack([u[1] for u in um]),
-                            np.stack([u[2] for u in um]), np.stack([u[3] for u in um]),
+            self._stacks = (*(np.stack([u[j] for u in um]) for j in (0, 1, 2, 4, 5, 6, 7, 8)),
                             np.array([m.alpha for m in self.models]),
                             np.array([m.observables == "paper" for m in self.models]))
         return self._stacks
