@@ -1,6 +1,7 @@
 """rclpy glue shared by every node: parameters from a schema, QoS, stamps, and main()."""
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Callable, Mapping
 
@@ -8,6 +9,7 @@ import rclpy
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -139,6 +141,10 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
     except ParamError as exc:
         print(f"[{node_name}] error: {exc}", file=sys.stderr)
         return 2
+    # rclpy's SIGINT handler shuts the context down and then calls the previous handler; a
+    # no-op there, so that Ctrl-C ends the loop below instead of raising KeyboardInterrupt at a
+    # random point (once it hit destroy_node, and the node died of the signal: exit -2)
+    signal.signal(signal.SIGINT, lambda *a: None)
     rclpy.init(args=argv)
     node = None
     code = 0
@@ -154,6 +160,10 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
+    except RCLError:
+        if rclpy.ok():
+            raise
+        code = 0  # the context was shut down (SIGINT/SIGTERM) while the executor waited
     finally:
         if node is not None:
             node.destroy_node()
