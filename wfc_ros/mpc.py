@@ -74,6 +74,7 @@ MPC_PARAMS = (
 )
 
 OK_STATUSES = ("solved", "solved inaccurate")
+REFINE_EPS_FACTOR = 0.01  # an unpolished solution is refined once at solver_eps * this
 DROOP_ROW_SCALE = 30.0  # droop rows (23)-(25) enter OSQP as DROOP_ROW_SCALE * w_i / mean(w)
 
 
@@ -358,18 +359,28 @@ class FarmMpc:
         self._prob.update(q=q, l=lo, u=hi)
         res = self._prob.solve(raise_error=False)
         info = res.info
+        iters = int(info.iter)
+        if str(info.status) in OK_STATUSES and int(info.status_polish) != 1:
+            # polishing missed the active set: go on from this iterate at a tighter eps and
+            # polish again, so that the answer is exact, not one that depends on the warm start
+            eps = v["solver_eps"] * REFINE_EPS_FACTOR
+            self._prob.update_settings(eps_abs=eps, eps_rel=eps)
+            res = self._prob.solve(raise_error=False)
+            self._prob.update_settings(eps_abs=v["solver_eps"], eps_rel=v["solver_eps"])
+            info = res.info
+            iters += int(info.iter)
         status = str(info.status)
         if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, info.iter)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters)
         x = res.x
         P = x[:n * nb].reshape(n, nb)
         p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp)
         elapsed = time.perf_counter() - t0
         if elapsed > v["time_budget_s"]:
             return self._fallback(pm, delta_f_hz, kdf_pu_per_hz,
-                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, info.iter)
+                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
-        return MpcResult(p0, status, int(info.iter), elapsed, float(info.obj_val), err, "", saturated,
+        return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
                          polished=int(getattr(info, "status_polish", 0)) == 1,
                          _prediction=(Fz, fv, GM, z0, vv, P.copy()))
 

@@ -14,7 +14,9 @@ from pathlib import Path
 from wfc_ros.bag import BagContents, message_class, read_bag
 
 
-SETTLE_S = 0.3
+# after every subscriber matched on our side: time for the subscribers to match on theirs (a
+# test's MPC missed the first 19 steps of a 3 s bag, about 1.8 s, with 0.3 s here)
+SETTLE_S = 1.0
 
 
 def _qos(bag: BagContents, topic: str):
