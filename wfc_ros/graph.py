@@ -84,6 +84,36 @@ class Children:
         self.stop()
 
 
+RECORDER_WAIT_S = 60.0  # for the recorder to read the given topics before the grid starts
+SETTLE_S = 0.3  # then for the publishers to match it (DDS matching is not symmetric)
+
+
+def mpc_topics(gids) -> list[str]:
+    """The MPC's volatile outputs, published from the first step."""
+    return [f"/farm/group_{g}/p_ref" for g in gids] + ["/mpc/status"]
+
+
+def wait_for_recorder(node, ex, ch: Children, topics, stop=lambda: False, log=print,
+                      timeout_s: float = RECORDER_WAIT_S) -> None:
+    """Before the grid starts: spin ``ex`` until the node 'recorder' subscribes to every topic
+    (graph view: it finds topics by discovery, and the MPC's exist once it is configured), a
+    child dies, or ``stop()``; then SETTLE_S."""
+    end = time.monotonic() + timeout_s
+
+    def missing():
+        return [t for t in topics if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
+    left = missing()
+    while left and time.monotonic() < end and not stop() and not [d for d in ch.dead() if d[1] != 0]:
+        ex.spin_once(timeout_sec=0.05)
+        left = missing()
+    if left and time.monotonic() >= end:
+        log(f"the recorder does not read {left} after {timeout_s:g} s: starting anyway, "
+            "their first messages may be missing from the bag")
+    settle = time.monotonic() + SETTLE_S
+    while time.monotonic() < settle:
+        ex.spin_once(timeout_sec=0.02)
+
+
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
                 progress=None, state_subscribers: int = 0, grid_subscribers: int = 0,
                 bag_dir: Path | None = None) -> RunLog:
@@ -150,6 +180,8 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
                 ch.start(name, node_command(NODE_MODULES["turbine_group"], params_file, name))
             for name, cmd in extra_nodes:
                 ch.start(name, cmd)
+            if bag_dir is not None and any(name == "mpc" for name, _ in extra_nodes):
+                wait_for_recorder(node, ex, ch, mpc_topics(gids))
             ch.start("grid", node_command(NODE_MODULES["grid"], params_file, "grid"))
             t0 = time.monotonic()
             last_report = 0.0

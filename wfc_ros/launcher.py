@@ -25,8 +25,6 @@ from wfc_ros.params import ParamError, read_params_file, section_values, write_p
 
 CONTROLLER_NODES = ("identification", "mpc", "recorder")
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
-RECORDER_WAIT_S = 60.0  # for the recorder to read the MPC's topics before the grid starts
-SETTLE_S = 0.3  # then for the publishers to match it (DDS matching is not symmetric)
 DRAIN_S = 0.5  # after the grid stops, the monitor still takes what is in flight (its counts = the bag's)
 
 
@@ -56,7 +54,7 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
                history: bool = True, log=print) -> Plan:
     """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad)."""
     from wfc_ros.closed_loop import mpc_scenario
-    from wfc_ros.graph import NODE_MODULES
+    from wfc_ros.graph import NODE_MODULES, mpc_topics
 
     sections = read_params_file(scenario_path)
     sc = scenario_from_sections(sections, str(scenario_path))
@@ -111,14 +109,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
             out_sections[name] = ctrl[name]
     pf = out / "params.yaml"
     write_params_file(pf, out_sections)
-    # volatile topics published from the first step: the recorder must read them before it
-    record_first = [f"/farm/group_{g}/p_ref" for g in gids] + ["/mpc/status"] if bag and mpc["autostart"] else []
+    record_first = mpc_topics(gids) if bag and mpc["autostart"] else []
     return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], bag_dir, record_first)
-
-
-def recorder_missing(node, topics) -> list:
-    """Topics of ``topics`` the node 'recorder' does not subscribe to yet (graph view)."""
-    return [t for t in topics if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
 
 
 class Monitor:
@@ -185,7 +177,7 @@ def up(plan: Plan, log=None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from wfc_ros.graph import Children, node_command
+    from wfc_ros.graph import Children, node_command, wait_for_recorder
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     tty = sys.stderr.isatty()
@@ -205,7 +197,7 @@ def up(plan: Plan, log=None) -> int:
     try:
         for name, module in plan.nodes.items():
             if name == "grid" and plan.record_first:
-                wait_recorder(plan, ex, mon, ch, interrupted, log)
+                wait_for_recorder(mon.node, ex, ch, plan.record_first, lambda: bool(interrupted), log)
             ch.start(name, node_command(module, plan.params_file, name))
         log(f"started {', '.join(plan.nodes)} (logs in {plan.out / 'logs'}); Ctrl-C stops the graph")
         last = time.monotonic()
@@ -261,22 +253,6 @@ def up(plan: Plan, log=None) -> int:
     log(f"done (exit code {code}): {mon.grid_count} grid samples, {mon.steps} MPC steps"
         + (f"; bag {plan.bag_dir} ({summary.get('bag_messages', 0)} messages)" if plan.bag_dir else ""))
     return code
-
-
-def wait_recorder(plan: Plan, ex, mon, ch, interrupted, log, timeout_s: float = RECORDER_WAIT_S):
-    """Before the grid starts: until the recorder reads plan.record_first (the MPC's topics
-    exist once it is configured, and the recorder finds topics by discovery), then SETTLE_S."""
-    end = time.monotonic() + timeout_s
-    missing = plan.record_first
-    while missing and time.monotonic() < end and not interrupted and not [d for d in ch.dead() if d[1] != 0]:
-        ex.spin_once(timeout_sec=0.05)
-        missing = recorder_missing(mon.node, plan.record_first)
-    if missing and time.monotonic() >= end:
-        log(f"the recorder does not read {missing} after {timeout_s:g} s: starting anyway, "
-            "their first messages may be missing from the bag")
-    settle = time.monotonic() + SETTLE_S
-    while time.monotonic() < settle:
-        ex.spin_once(timeout_sec=0.02)
 
 
 def bag_summary(bag_dir: Path) -> dict:

@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import osqp
@@ -111,6 +112,22 @@ def _lift_units(omega, v, alpha, paper):
     return np.where(np.asarray(paper)[:, None], lift(omega, v, "paper", alpha), lift(omega, v, "inverse", alpha))
 
 
+class _UnitMaps(NamedTuple):
+    """One model's condensed matrices (set_model), shared by every unit that follows it."""
+    Fz: np.ndarray    # (T, nz) free response from the lifted state
+    fv: np.ndarray    # (T,) free response from the wind
+    GM: np.ndarray    # (T, nb) omega from the move-blocked P (Markov parameters)
+    E: np.ndarray     # (T, nb) omega increments from P
+    Kz: np.ndarray    # (nb, nz) E^T D Fz: the step's objective vector is linear in z0, v, omega_0
+    kv: np.ndarray    # (nb,) E^T D fv
+    k0: np.ndarray    # (nb,) E^T e_0 (the increment from the measured omega_0)
+    Fc: np.ndarray    # (nc, nz) Fz at the omega check points
+    fvc: np.ndarray   # (nc,)
+
+
+STEP_MAPS = ("Fz", "fv", "GM", "Kz", "kv", "k0", "Fc", "fvc")  # stacked over units for the step
+
+
 class _Pattern:
     """A fixed sparsity pattern: triplets in our order -> CSC with a stable data permutation."""
 
@@ -154,7 +171,7 @@ class FarmMpc:
         D = np.eye(T) - np.eye(T, k=-1)                              # increments of omega_1..T
         self.D = D
         self.models: list[SdmdModel | None] = [None] * n
-        self._unit_mats = [None] * n   # (Fz (T,nz), fv (T,), GM (T,nb), E (T,nb), Kz (nb,nz), kv, k0 (nb,), Fc (nc,nz), fvc (nc,))
+        self._unit_mats: list[_UnitMaps | None] = [None] * n
         self._prob = None
         self._dirty = True
         self._stacks = None
@@ -182,8 +199,9 @@ class FarmMpc:
             H[t, :t + 1] = h[t::-1]
         GM = H @ self.M
         E = self.D @ GM
-        # the step's vectors are linear in (z0, v, omega_0): E^T d with d = D (Fz z0 + fv v) - e_0 omega_0
-        mats = (Fz, fv, GM, E, E.T @ (self.D @ Fz), E.T @ (self.D @ fv), E[0].copy(), Fz[self.check], fv[self.check])
+        # E^T d with d = D (Fz z0 + fv v) - e_0 omega_0: the increments the objective (22) sees
+        mats = _UnitMaps(Fz, fv, GM, E, E.T @ (self.D @ Fz), E.T @ (self.D @ fv), E[0].copy(),
+                         Fz[self.check], fv[self.check])
         for i in np.atleast_1d(units):
             self._unit_mats[int(i)] = mats
             self.models[int(i)] = model
@@ -253,7 +271,7 @@ class FarmMpc:
         R = v["rho_move"] * (Db.T @ Db) + v["rho_dev"] * np.diag(self.block_len)
         pv = []
         for i in range(n):
-            E = self._unit_mats[i][3]
+            E = self._unit_mats[i].E
             Hq = 2.0 * (v["weight_omega"] * (E.T @ E) + R)
             pv.append(Hq[self._iu])
         pv.append(np.full(n, 2.0 * v["slack_quadratic"]))
@@ -261,7 +279,7 @@ class FarmMpc:
         rate_vals = np.concatenate([[1.0]] + [[1.0, -1.0]] * (nb - 1))
         av.append(np.tile(rate_vals, n))
         for i in range(n):
-            GMc = self._unit_mats[i][2][self.check]
+            GMc = self._unit_mats[i].GM[self.check]
             for sgn in (1.0, -1.0):
                 av += [np.append(GMc[c, :self.dep[c]], sgn) for c in range(nc)]
         av.append(np.ones(n))
@@ -381,14 +399,14 @@ class FarmMpc:
                                   f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
-                         polished=int(getattr(info, "status_polish", 0)) == 1,
+                         polished=int(info.status_polish) == 1,
                          _prediction=(Fz, fv, GM, z0, vv, P.copy()))
 
     def _stacked(self):
         """Per-unit matrices stacked over units (rebuilt when a model changes)."""
         if self._stacks is None:
             um = self._unit_mats
-            self._stacks = (*(np.stack([u[j] for u in um]) for j in (0, 1, 2, 4, 5, 6, 7, 8)),
+            self._stacks = (*(np.stack([getattr(u, f) for u in um]) for f in STEP_MAPS),
                             np.array([m.alpha for m in self.models]),
                             np.array([m.observables == "paper" for m in self.models]))
         return self._stacks
