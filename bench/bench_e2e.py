@@ -1,7 +1,7 @@
 """End-to-end latency: a frequency sample published by one process to the resulting P_ref
 received by another, through the identification and MPC nodes.
 
-    .venv/bin/python bench/bench_e2e.py [--seeds 3] [--steps 100] [--farms 3 150]
+    .venv/bin/python bench/bench_e2e.py [--seeds 3] [--steps 100] [--farms 3 150] [--thread-priority N]
 
 Besides the identification and MPC nodes: bench/e2e_source.py is the plant (farm and grid
 simulated in real time, 10 Hz of wall time); it publishes the group states of step k, then
@@ -12,6 +12,8 @@ The peer, measured in the same run: the same graph with the MPC node's policy `m
 topics, node and executor only), so the ratio is what the QP step adds to the transport.
 The first sample of each run (connection set-up, about 0.1 s with either policy) is printed
 apart; the statistics are over the other samples. Each row: `--seeds` runs of the paper's 10 s case (seeds 1..N, fresh models and nodes per run).
+The MPC node runs with its default thread_priority (SCHED_FIFO 50) unless --thread-priority
+says otherwise; the table's header line says what its process actually ran under.
 Goal (issue 6): p99 < 20 ms with 150 turbines.
 """
 import argparse
@@ -37,6 +39,14 @@ from wfc_ros.params import write_params_file  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
 FIRST: list = []  # latency of each run's first sample [s]
+SCHEDULING: set = set()  # how the MPC node's process was scheduled, over the runs
+
+
+def scheduling(pid: int) -> str:
+    policy = os.sched_getscheduler(pid) & ~os.SCHED_RESET_ON_FORK
+    if policy == os.SCHED_FIFO:
+        return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
+    return "SCHED_OTHER" if policy == os.SCHED_OTHER else f"policy {policy}"
 
 
 def models(per_turbine: bool, seed: int, out: Path):
@@ -47,7 +57,8 @@ def models(per_turbine: bool, seed: int, out: Path):
     return [paths[g][0] for g in gids], gids
 
 
-def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy: str, work: Path):
+def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy: str, work: Path,
+            mpc_extra: dict):
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -58,7 +69,7 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
 
     pf = work / f"params_{policy}.yaml"
     write_params_file(pf, {"identification": {"group_ids": gids, "initial_model_files": model_files},
-                           "mpc": {"group_ids": gids, "autostart": True, "policy": policy}})
+                           "mpc": {"group_ids": gids, "autostart": True, "policy": policy, **mpc_extra}})
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("e2e_receiver", context=ctx)
@@ -78,10 +89,11 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
     try:
         with Children(work / f"logs_{policy}") as ch:
             ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
-            ch.start("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))
+            mpc = ch.start("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))
             end = time.monotonic() + 60
             while node.count_publishers(f"/farm/group_{gids[0]}/p_ref") < 1 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
+            SCHEDULING.add(scheduling(mpc.pid))
             src = ch.start("source", [sys.executable, str(ROOT / "bench" / "e2e_source.py"), str(sent_file),
                                       "--steps", str(steps), "--seed", str(seed)]
                              + (["--per-turbine"] if per_turbine else []))
@@ -116,7 +128,10 @@ def main():
     ap.add_argument("--steps", type=int, default=100, help="frequency samples per run (10 Hz; 100 = the paper's 10 s)")
     ap.add_argument("--seeds", type=int, default=3, help="runs per row, seeds 1..N")
     ap.add_argument("--farms", nargs="+", default=["3", "150"], help="which farms: 3 (groups) and/or 150 (turbines)")
+    ap.add_argument("--thread-priority", type=int, default=None,
+                    help="the MPC node's thread_priority (default: the node's, SCHED_FIFO 50; 0 = SCHED_OTHER)")
     a = ap.parse_args()
+    mpc_extra = {} if a.thread_priority is None else {"thread_priority": a.thread_priority}
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for per, name in [x for x in ((False, "3 groups"), (True, "150 turbines")) if name_key(x[1]) in a.farms]:
@@ -130,7 +145,8 @@ def main():
                 for policy in ("mpc", "mppt"):
                     print(f"[e2e] {name}, seed {seed}: policy {policy}, {a.steps} samples at 10 Hz ...",
                           file=sys.stderr, flush=True)
-                    lat, lost, st, late = measure(per, a.steps, seed, files, gids, policy, work / f"seed{seed}")
+                    lat, lost, st, late = measure(per, a.steps, seed, files, gids, policy, work / f"seed{seed}",
+                                                    mpc_extra)
                     if policy in res:
                         p_lat, p_lost, p_st, p_late = res[policy]
                         lat, lost, st, late = (np.concatenate([p_lat, lat]), p_lost + lost,
@@ -138,6 +154,8 @@ def main():
                     res[policy] = (lat, lost, st, late)
             rows.append((name, res))
     ms = lambda x: f"{x * 1e3:.2f}"  # noqa: E731
+    print(f"MPC node process: {', '.join(sorted(SCHEDULING))} (thread_priority "
+          f"{'default' if a.thread_priority is None else a.thread_priority}); the other processes SCHED_OTHER")
     print("first sample of each run (ms): " + ", ".join(f"{x * 1e3:.1f}" for x in FIRST) + "\n")
     print("| farm | MPC policy | samples | lost | median (ms) | p99 (ms) | max (ms) | p99 ratio vs mppt peer | "
           "node step median / p99 (ms) | QP solve median (ms) | OSQP iterations median | fallbacks | "

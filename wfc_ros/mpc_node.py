@@ -32,7 +32,7 @@ from wfc_ros import diagnostics as dg
 from wfc_ros.identification_node import model_from_msg
 from wfc_ros.mpc import MPC_PARAMS, FarmMpc
 from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg,
-                               run_node)
+                               run_node, set_thread_priority)
 from wfc_ros.params import DT_S, Param, group_ids_param, spec
 
 NODE_NAME = "mpc"
@@ -53,6 +53,7 @@ MPC_NODE_PARAMS = spec((
     Param("model_wait_s", 10.0, "s", "wall time to wait for every model before joining the grid's tick", "our choice", lo=0.0),
     Param("frequency_timeout_s", 1.0, "s", "wall time without a frequency sample before the input is reported STALE", "our choice (10 steps)", lo=0.0, lo_open=True),
     Param("model_max_age_s", 300.0, "s", "a model older than this (sim time since its newest sample) is reported WARN", "our choice (half the 10 min window)", lo=0.0, lo_open=True),
+    Param("thread_priority", 50, "", "SCHED_FIFO priority of the node process (executor: callbacks and the QP step; middleware threads); 0 = normal scheduling; refused without CAP_SYS_NICE or an rtprio limit: a warning, normal scheduling", "ros2_control controller_manager (same name and default)", lo=0, hi=99),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
 ), MPC_PARAMS)
 
@@ -86,6 +87,7 @@ class MpcNode(LifecycleNode):
         self.period = self._new_period()
         self.last_tick_wall = None
         self.frequency_silent = False
+        self.scheduling = "unchanged (thread_priority is applied by the node's executable)"
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="wind_farm_controller")
         self.create_timer(0.25, self.watch_frequency)
         if v["autostart"]:
@@ -94,6 +96,17 @@ class MpcNode(LifecycleNode):
         else:
             self.get_logger().info("unconfigured: waiting for configure and activate "
                                    "(wfc lifecycle mpc configure|activate, or autostart: true)")
+
+    def apply_thread_priority(self) -> bool:
+        """Run the process under SCHED_FIFO thread_priority (main() calls it, like
+        ros2_control_node: a node built inside another process leaves its scheduling alone)."""
+        prio = self.values["thread_priority"]
+        applied, self.scheduling = set_thread_priority(prio)
+        if prio and not applied:
+            self.get_logger().warning(f"thread_priority {prio}: {self.scheduling}")
+        elif applied:
+            self.get_logger().info(f"scheduling: {self.scheduling}")
+        return applied
 
     def _reset(self):
         self.models, self.model_stamp_ns = {}, {}
@@ -267,6 +280,7 @@ class MpcNode(LifecycleNode):
         out = [("controller", dg.controller_status(
             self.active, self.state_label, p["steps"], p["fallbacks"], p["reasons"], p["saturated"],
             policy=v["policy"], kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
+            scheduling=self.scheduling,
             step_time_median_ms=f"{np.median(step_ms):.2f}" if step_ms.size else "-",
             step_time_max_ms=f"{step_ms.max():.2f}" if step_ms.size else "-"))]
         self.period = self._new_period()
@@ -413,7 +427,11 @@ class MpcNode(LifecycleNode):
 
 
 def main(argv=None):
-    sys.exit(run_node(lambda a: MpcNode(), NODE_NAME, MPC_NODE_PARAMS, argv))
+    def make(_argv):
+        node = MpcNode()
+        node.apply_thread_priority()
+        return node
+    sys.exit(run_node(make, NODE_NAME, MPC_NODE_PARAMS, argv))
 
 
 if __name__ == "__main__":

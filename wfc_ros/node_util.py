@@ -1,6 +1,7 @@
 """rclpy glue shared by every node: parameters from a schema, QoS, stamps, and main()."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Callable, Mapping
@@ -107,6 +108,29 @@ def declare_params(node: Node, schema: Mapping[str, Param],
 
     node.add_on_set_parameters_callback(callback)
     return values
+
+
+def set_thread_priority(priority: int) -> tuple[bool, str]:
+    """Put every thread of this process (the executor's, which runs the callbacks and the QP
+    step, and the middleware's; threads started later inherit it) under SCHED_FIFO at
+    ``priority`` (1..99; 0 = leave them at SCHED_OTHER), like `chrt -a -f -p`. ros2_control's
+    controller_manager has the same thread_priority. Returns (applied, what the threads run under)."""
+    if priority <= 0:
+        return False, "SCHED_OTHER (thread_priority 0)"
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]  # no /proc: the calling thread only
+    for tid in tids:
+        try:
+            # children this process starts go back to SCHED_OTHER
+            os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
+        except (OSError, AttributeError) as exc:
+            return False, (f"SCHED_OTHER: SCHED_FIFO {priority} refused ({exc}); it needs CAP_SYS_NICE "
+                           "or an rtprio limit (ulimit -r, /etc/security/limits.conf)")
+    return True, f"SCHED_FIFO {priority}"
 
 
 def stamp_ns(k: int, dt_ns: int) -> int:
