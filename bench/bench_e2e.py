@@ -93,12 +93,12 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
             end = time.monotonic() + 60
             while node.count_publishers(f"/farm/group_{gids[0]}/p_ref") < 1 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
-            SCHEDULING.add(scheduling(mpc.pid))
             src = ch.start("source", [sys.executable, str(ROOT / "bench" / "e2e_source.py"), str(sent_file),
                                       "--steps", str(steps), "--seed", str(seed)]
                              + (["--per-turbine"] if per_turbine else []))
             while src.poll() is None:
                 ex.spin_once(timeout_sec=0.01)
+            SCHEDULING.add(scheduling(mpc.pid))  # as it ran (main() applies it after the node is up)
             t_end = time.monotonic() + 0.5
             while time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.01)

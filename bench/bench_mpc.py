@@ -58,7 +58,11 @@ def graph(per_turbine, kdf=0.2):
     sc = load_scenario(SCENARIO, {"per_turbine": per_turbine})
     with tempfile.TemporaryDirectory() as d:
         log = run_mpc_graph(sc, Path(d), kdf)
-    st = log.mpc_status
+        st = log.mpc_status
+        if not st:
+            tails = {f.stem: f.read_text()[-1500:] for f in sorted((Path(d) / "logs").glob("*.log"))}
+            raise RuntimeError("no /mpc/status received in the graph run; node logs:\n"
+                               + "\n".join(f"--- {k}\n{v}" for k, v in tails.items()))
     return np.array([s["step_time_s"] for s in st]), sum(s["fallback"] for s in st)
 
 

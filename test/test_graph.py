@@ -170,3 +170,15 @@ def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
     assert float(np.median(log.step_wall_s)) >= 0.08
     fast = FarmSim(load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})).run(1.5)
     assert log.frequency_hz[-1] == pytest.approx(fast.frequency_hz[-1], abs=1e-9)
+
+
+def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case, monkeypatch):
+    """collect_run waits for the MPC's /mpc/status (so that no step's status is lost), and a
+    run in which it never came says so instead of returning a run without the MPC."""
+    import wfc_ros.graph as graph
+    monkeypatch.setattr(graph, "RECORDER_WAIT_S", 2.0)
+    monkeypatch.setattr(graph, "STATUS_GRACE_S", 1.0)
+    sc = load_scenario(paper_case, {"duration_s": 2.0})
+    silent = ("mpc", [sys.executable, "-c", "import time; time.sleep(120)"])
+    with pytest.raises(RuntimeError, match="published no /mpc/status"):
+        collect_run(sc, tmp_path, extra_nodes=[silent], timeout_s=120)

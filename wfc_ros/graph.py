@@ -86,6 +86,7 @@ class Children:
 
 RECORDER_WAIT_S = 60.0  # for the recorder to read the given topics before the grid starts
 SETTLE_S = 0.3  # then for the publishers to match it (DDS matching is not symmetric)
+STATUS_GRACE_S = 5.0  # after the grid's last step, for the MPC's last status
 
 
 def mpc_topics(gids) -> list[str]:
@@ -114,6 +115,17 @@ def wait_for_recorder(node, ex, ch: Children, topics, stop=lambda: False, log=pr
         ex.spin_once(timeout_sec=0.02)
 
 
+def wait_for_status_reader(sub, ex, ch: Children, timeout_s: float) -> None:
+    """Spin ``ex`` until ``sub`` has matched a publisher (the MPC's /mpc/status), a child
+    dies, or timeout_s; then SETTLE_S. Volatile QoS: a status sent before the match is lost."""
+    end = time.monotonic() + timeout_s
+    while sub.get_publisher_count() < 1 and time.monotonic() < end and not [d for d in ch.dead() if d[1] != 0]:
+        ex.spin_once(timeout_sec=0.05)
+    settle = time.monotonic() + SETTLE_S
+    while time.monotonic() < settle:
+        ex.spin_once(timeout_sec=0.02)
+
+
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
                 progress=None, state_subscribers: int = 0, grid_subscribers: int = 0,
                 bag_dir: Path | None = None) -> RunLog:
@@ -121,8 +133,9 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
 
     ``state_subscribers`` / ``grid_subscribers``: other nodes (extra or started elsewhere)
     that subscribe every group's state / /grid/state; the run starts only once they are
-    connected, so they see every sample. /mpc/status, if published, is collected into
-    ``log.mpc_status`` (one dict per step). ``bag_dir``: record every topic there (recorder
+    connected, so they see every sample. With an extra node 'mpc', the grid starts once this
+    collector reads its /mpc/status, which is collected into ``log.mpc_status`` (one dict per
+    step); a run without any status is an error. ``bag_dir``: record every topic there (recorder
     node, rosbag2 MCAP), from the first sample to the last."""
     if bag_dir is not None:
         rec_params = Path(out_dir) / "recorder_params.yaml"
@@ -169,8 +182,9 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
                                  lambda m, g=g: group_msgs[g].__setitem__(from_time_msg(m.header.stamp) // dt_ns, m),
                                  QOS_DATA)
     mpc_status: dict[int, dict] = {}
-    node.create_subscription(MpcStatus, "/mpc/status",
-                             lambda m: mpc_status.__setitem__(int(m.step), status_dict(m)), QOS_DATA)
+    status_sub = node.create_subscription(MpcStatus, "/mpc/status",
+                                          lambda m: mpc_status.__setitem__(int(m.step), status_dict(m)), QOS_DATA)
+    with_mpc = any(name == "mpc" for name, _ in extra_nodes)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     try:
@@ -180,15 +194,20 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
                 ch.start(name, node_command(NODE_MODULES["turbine_group"], params_file, name))
             for name, cmd in extra_nodes:
                 ch.start(name, cmd)
-            if bag_dir is not None and any(name == "mpc" for name, _ in extra_nodes):
-                wait_for_recorder(node, ex, ch, mpc_topics(gids))
+            if with_mpc:  # this collector, and the recorder if any, read the MPC's status from step 0
+                wait_for_status_reader(status_sub, ex, ch, timeout_s=RECORDER_WAIT_S)
+                if bag_dir is not None:
+                    wait_for_recorder(node, ex, ch, mpc_topics(gids))
             ch.start("grid", node_command(NODE_MODULES["grid"], params_file, "grid"))
             t0 = time.monotonic()
+            t_done = None  # when the grid's last step and every group's arrived
             last_report = 0.0
             while True:
                 ex.spin_once(timeout_sec=0.05)
                 if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
-                    if not mpc_status or k_end - 1 in mpc_status:
+                    t_done = t_done or time.monotonic()
+                    if (not with_mpc or k_end - 1 in mpc_status
+                            or time.monotonic() - t_done > STATUS_GRACE_S):
                         if extra_nodes:  # let the other nodes (a recorder) take the last samples
                             t_end = time.monotonic() + 0.5
                             while time.monotonic() < t_end:
@@ -207,6 +226,8 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+    if with_mpc and not mpc_status:
+        raise RuntimeError(f"the MPC node published no /mpc/status during the run; see {out_dir / 'logs' / 'mpc.log'}")
     log = log_from_messages(scenario, grid_msgs, group_msgs, k_end)
     log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
     log.mpc_status = [mpc_status[k] for k in sorted(mpc_status)]
