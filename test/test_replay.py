@@ -17,7 +17,7 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     from rclpy.node import Node
     from msg_schemas.msg import KoopmanModel, PowerCommand
     from wfc_ros.graph import NODE_MODULES, Children, node_command
-    from wfc_ros.node_util import QOS_COMMAND, QOS_MODEL
+    from wfc_ros.node_util import QOS_DATA, QOS_MODEL
 
     run = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "mpc", "--duration", "3",
@@ -39,10 +39,13 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     got_p, got_models = {}, {}
     try:
         node = Node("replay_probe", context=ctx)
+        # P_ref read like the recorder reads it (keep last 1000): the replay runs at the recorded
+        # pace, P_ref sets ~10 ms apart, and a keep-last-1 reader in this (busy) process once
+        # kept only every fifth of the first ten
         for g in (1, 2, 3):
             node.create_subscription(PowerCommand, f"/farm/group_{g}/p_ref",
                                      lambda c: got_p.__setitem__((c.group_id, c.header.stamp.sec, c.header.stamp.nanosec),
-                                                                 np.array(c.p_ref_pu)), QOS_COMMAND)
+                                                                 np.array(c.p_ref_pu)), QOS_DATA)
             node.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
                                      lambda k: got_models.__setitem__(k.group_id, np.array(k.a_matrix)), QOS_MODEL)
         ex = SingleThreadedExecutor(context=ctx)
