@@ -14,30 +14,42 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
 
 GROUP_IDS = (1, 2, 3)  # the paper's three groups; keep equal to the params file's group_ids
 
 
-def generate_launch_description():
-    default = os.path.join(get_package_share_directory("wfc_ros"), "config", "paper_case.yaml")
-    params = LaunchConfiguration("params_file")
-    args = [DeclareLaunchArgument("params_file", default_value=default, description="scenario params file"),
-            DeclareLaunchArgument("bag_path", default_value="", description="bag directory ('' = bag_<UTC time>)"),
-            DeclareLaunchArgument("record", default_value="true", description="start the recorder")]
+def graph_nodes(context):
+    """The nodes, with the start-up counts `wfc up` sets: the grid takes its first step once
+    every group, the MPC and the recorder read /grid/state, and each group announces itself
+    once the grid, the identification node, the MPC and the recorder read its state."""
+    params = LaunchConfiguration("params_file").perform(context)
+    record = LaunchConfiguration("record").perform(context).lower() in ("true", "1")
+    readers = 2 + record  # identification, MPC (+ recorder)
     nodes = [Node(package="wfc_ros", executable="turbine_group_node", name=f"turbine_group_{g}",
-                  parameters=[params], output="screen") for g in GROUP_IDS]
+                  parameters=[params, {"min_subscribers": 1 + readers}], output="screen") for g in GROUP_IDS]
     nodes += [
         Node(package="wfc_ros", executable="identification_node", name="identification",
              parameters=[params], output="screen"),
         LifecycleNode(package="wfc_ros", executable="mpc_node", name="mpc", namespace="",
                       parameters=[params, {"autostart": True}], output="screen"),
-        Node(package="wfc_ros", executable="recorder_node", name="recorder",
-             parameters=[params, {"bag_path": LaunchConfiguration("bag_path")}], output="screen",
-             condition=IfCondition(LaunchConfiguration("record"))),
-        Node(package="wfc_ros", executable="grid_node", name="grid", parameters=[params], output="screen"),
     ]
-    return LaunchDescription(args + nodes)
+    if record:
+        nodes.append(Node(package="wfc_ros", executable="recorder_node", name="recorder",
+                          parameters=[params, {"bag_path": LaunchConfiguration("bag_path").perform(context)}],
+                          output="screen"))
+    nodes.append(Node(package="wfc_ros", executable="grid_node", name="grid",
+                      parameters=[params, {"min_subscribers": len(GROUP_IDS) + 1 + record}], output="screen"))
+    return nodes
+
+
+def generate_launch_description():
+    default = os.path.join(get_package_share_directory("wfc_ros"), "config", "paper_case.yaml")
+    return LaunchDescription([
+        DeclareLaunchArgument("params_file", default_value=default, description="scenario params file"),
+        DeclareLaunchArgument("bag_path", default_value="", description="bag directory ('' = bag_<UTC time>)"),
+        DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
+        OpaqueFunction(function=graph_nodes),
+    ])
