@@ -1,5 +1,6 @@
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -19,3 +20,13 @@ PAPER_CASE = ROOT / "config" / "paper_case.yaml"
 @pytest.fixture
 def paper_case():
     return PAPER_CASE
+
+
+def wait_for(pred, timeout_s, what):
+    """Poll pred() every 0.1 s; AssertionError naming ``what`` after timeout_s."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")

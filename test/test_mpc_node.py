@@ -242,30 +242,8 @@ def test_thread_priority_zero_and_refused_leave_normal_scheduling(monkeypatch):
     assert not applied and how.startswith("SCHED_OTHER") and "CAP_SYS_NICE" in how
 
 
-def _start_mpc_node(log, prefix=(), args=()):
-    return subprocess.Popen([*prefix, sys.executable, "-m", "wfc_ros.mpc_node", "--ros-args", *args],
-                            stdout=log, stderr=subprocess.STDOUT)
-
-
-def _wait_for(pred, timeout_s=60.0):
-    import time
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.1)
-    return False
-
-
-def _stop(proc):
-    import signal
-    proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        raise
+def _mpc_node_command(prefix=(), args=()):
+    return [*prefix, sys.executable, "-m", "wfc_ros.mpc_node", "--ros-args", *args]
 
 
 def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
@@ -273,12 +251,14 @@ def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
     permission (CAP_SYS_NICE dropped) it warns and runs at normal scheduling."""
     import os
     import shutil
-    log = tmp_path / "mpc.log"
-    with open(log, "w") as f:
-        proc = _start_mpc_node(f)
-    try:
+    from conftest import wait_for
+    from wfc_ros.graph import Children
+    logs = tmp_path / "logs"
+    with Children(logs) as ch:
+        proc = ch.start("mpc", _mpc_node_command())
+        log = logs / "mpc.log"
         said = lambda: "scheduling: SCHED_FIFO 50" in log.read_text() or "thread_priority 50:" in log.read_text()  # noqa: E731
-        assert _wait_for(said), log.read_text()
+        wait_for(said, 60, "the node's scheduling line")
         if "scheduling: SCHED_FIFO 50" in log.read_text():
             tids = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
             assert len(tids) > 5  # the executor's and the middleware's threads
@@ -287,24 +267,20 @@ def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
                 assert os.sched_getparam(tid).sched_priority == 50
         else:
             assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
-    finally:
-        assert _stop(proc) == 0
-    with open(tmp_path / "zero.log", "w") as f:
-        proc = _start_mpc_node(f, args=("-p", "thread_priority:=0"))
-    try:
-        assert _wait_for(lambda: "unconfigured: waiting" in (tmp_path / "zero.log").read_text())
+        assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
+
+        proc = ch.start("zero", _mpc_node_command(args=("-p", "thread_priority:=0")))
+        wait_for(lambda: "unconfigured: waiting" in (logs / "zero.log").read_text(), 60, "the node to start")
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
-    finally:
-        assert _stop(proc) == 0
-    if os.geteuid() != 0 or not shutil.which("setpriv"):
-        return  # the refused case below needs a capability to drop
-    refused = tmp_path / "refused.log"
-    with open(refused, "w") as f:
-        proc = _start_mpc_node(f, prefix=("setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"))
-    try:
-        assert _wait_for(lambda: "thread_priority 50:" in refused.read_text()), refused.read_text()
+        assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
+
+        if os.geteuid() != 0 or not shutil.which("setpriv"):
+            return  # the refused case below needs a capability to drop
+        proc = ch.start("refused", _mpc_node_command(prefix=("setpriv", "--bounding-set=-sys_nice",
+                                                             "--inh-caps=-sys_nice")))
+        refused = logs / "refused.log"
+        wait_for(lambda: "thread_priority 50:" in refused.read_text(), 60, "the refusal warning")
         text = refused.read_text()
         assert "thread_priority 50: SCHED_OTHER: SCHED_FIFO 50 refused" in text and "CAP_SYS_NICE" in text
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER and proc.poll() is None
-    finally:
-        assert _stop(proc) == 0
+        assert ch.stop(timeout_s=20) == [] and proc.returncode == 0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import PAPER_CASE
+from conftest import PAPER_CASE, wait_for
 
 
 def scenario(tmp_path, name="sc.yaml", **sections):
@@ -39,15 +39,6 @@ def children_alive(out):
     """Processes still running with this run's params file on their command line."""
     r = subprocess.run(["pgrep", "-f", str(out / "params.yaml")], capture_output=True, text=True)
     return [int(x) for x in r.stdout.split()]
-
-
-def wait_for(pred, timeout_s, what):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def test_up_runs_the_case_study_and_records_everything(tmp_path):

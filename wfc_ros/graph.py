@@ -94,6 +94,23 @@ def mpc_topics(gids) -> list[str]:
     return [f"/farm/group_{g}/p_ref" for g in gids] + ["/mpc/status"]
 
 
+def _spin_until(ex, ch: Children, done, timeout_s: float, stop=lambda: False) -> bool:
+    """Spin ``ex`` until ``done()``, a child dies, ``stop()`` or timeout_s; True if done()."""
+    end = time.monotonic() + timeout_s
+    ok = done()
+    while not ok and time.monotonic() < end and not stop() and not [d for d in ch.dead() if d[1] != 0]:
+        ex.spin_once(timeout_sec=0.05)
+        ok = done()
+    return ok
+
+
+def _settle(ex) -> None:
+    """SETTLE_S more of spinning: our side matched, theirs may not have yet."""
+    settle = time.monotonic() + SETTLE_S
+    while time.monotonic() < settle:
+        ex.spin_once(timeout_sec=0.02)
+
+
 def wait_for_recorder(node, ex, ch: Children, topics, stop=lambda: False, log=print,
                       timeout_s: float = RECORDER_WAIT_S) -> None:
     """Before the grid starts: spin ``ex`` until the node 'recorder' subscribes to every topic
@@ -103,27 +120,17 @@ def wait_for_recorder(node, ex, ch: Children, topics, stop=lambda: False, log=pr
 
     def missing():
         return [t for t in topics if not any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
-    left = missing()
-    while left and time.monotonic() < end and not stop() and not [d for d in ch.dead() if d[1] != 0]:
-        ex.spin_once(timeout_sec=0.05)
-        left = missing()
-    if left and time.monotonic() >= end:
-        log(f"the recorder does not read {left} after {timeout_s:g} s: starting anyway, "
+    if not _spin_until(ex, ch, lambda: not missing(), timeout_s, stop) and time.monotonic() >= end:
+        log(f"the recorder does not read {missing()} after {timeout_s:g} s: starting anyway, "
             "their first messages may be missing from the bag")
-    settle = time.monotonic() + SETTLE_S
-    while time.monotonic() < settle:
-        ex.spin_once(timeout_sec=0.02)
+    _settle(ex)
 
 
 def wait_for_status_reader(sub, ex, ch: Children, timeout_s: float) -> None:
     """Spin ``ex`` until ``sub`` has matched a publisher (the MPC's /mpc/status), a child
     dies, or timeout_s; then SETTLE_S. Volatile QoS: a status sent before the match is lost."""
-    end = time.monotonic() + timeout_s
-    while sub.get_publisher_count() < 1 and time.monotonic() < end and not [d for d in ch.dead() if d[1] != 0]:
-        ex.spin_once(timeout_sec=0.05)
-    settle = time.monotonic() + SETTLE_S
-    while time.monotonic() < settle:
-        ex.spin_once(timeout_sec=0.02)
+    _spin_until(ex, ch, lambda: sub.get_publisher_count() >= 1, timeout_s)
+    _settle(ex)
 
 
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,

@@ -97,7 +97,7 @@ class MpcNode(LifecycleNode):
             self.get_logger().info("unconfigured: waiting for configure and activate "
                                    "(wfc lifecycle mpc configure|activate, or autostart: true)")
 
-    def apply_thread_priority(self) -> bool:
+    def apply_thread_priority(self) -> None:
         """Run the process under SCHED_FIFO thread_priority (main() calls it, like
         ros2_control_node: a node built inside another process leaves its scheduling alone)."""
         prio = self.values["thread_priority"]
@@ -106,7 +106,6 @@ class MpcNode(LifecycleNode):
             self.get_logger().warning(f"thread_priority {prio}: {self.scheduling}")
         elif applied:
             self.get_logger().info(f"scheduling: {self.scheduling}")
-        return applied
 
     def _reset(self):
         self.models, self.model_stamp_ns = {}, {}
