@@ -7,7 +7,7 @@ package_name = "wfc_ros"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["wfc_ros", "sim_nodes"],
+    packages=["wfc_ros", "wfc_ros.core", "wfc_ros.ros", "wfc_ros.tools", "sim_nodes"],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -23,12 +23,12 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "wfc = wfc_ros.cli:main",
+            "wfc = wfc_ros.tools.cli:main",
             "grid_node = sim_nodes.grid_node:main",
             "turbine_group_node = sim_nodes.turbine_group_node:main",
-            "identification_node = wfc_ros.identification_node:main",
-            "mpc_node = wfc_ros.mpc_node:main",
-            "recorder_node = wfc_ros.recorder_node:main",
+            "identification_node = wfc_ros.ros.identification_node:main",
+            "mpc_node = wfc_ros.ros.mpc_node:main",
+            "recorder_node = wfc_ros.ros.recorder_node:main",
         ],
     },
 )

@@ -31,11 +31,11 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from sim_nodes.scenario import load_scenario  # noqa: E402
-from wfc_ros.closed_loop import mpc_scenario  # noqa: E402
-from wfc_ros.graph import NODE_MODULES, Children, node_command  # noqa: E402
-from wfc_ros.history import history_models, save_models  # noqa: E402
-from wfc_ros.params import write_params_file  # noqa: E402
+from wfc_ros.tools.scenarios import load_scenario  # noqa: E402
+from wfc_ros.tools.scenarios import mpc_scenario  # noqa: E402
+from wfc_ros.tools.graph import NODE_MODULES, Children, node_command  # noqa: E402
+from wfc_ros.tools.history import history_models, save_models  # noqa: E402
+from wfc_ros.ros.params_file import write_params_file  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
 FIRST: list = []  # latency of each run's first sample [s]
@@ -65,7 +65,7 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
     from rclpy.node import Node
 
     from msg_schemas.msg import MpcStatus, PowerCommand
-    from wfc_ros.node_util import QOS_COMMAND, QOS_DATA
+    from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA
 
     pf = work / f"params_{policy}.yaml"
     write_params_file(pf, {"identification": {"group_ids": gids, "initial_model_files": model_files},

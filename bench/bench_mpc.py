@@ -27,10 +27,11 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from sim_nodes.farm import FarmSim  # noqa: E402
-from sim_nodes.scenario import load_scenario  # noqa: E402
-from wfc_ros.closed_loop import InProcessMpc, mpc_scenario, run_mpc_graph  # noqa: E402
-from wfc_ros.history import history_models  # noqa: E402
-from wfc_ros.metrics import run_metrics  # noqa: E402
+from wfc_ros.tools.scenarios import load_scenario  # noqa: E402
+from wfc_ros.tools.closed_loop import InProcessMpc, run_mpc_graph
+from wfc_ros.tools.scenarios import mpc_scenario  # noqa: E402
+from wfc_ros.tools.history import history_models  # noqa: E402
+from wfc_ros.core.metrics import run_metrics  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
 

@@ -19,9 +19,9 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from wfc_ros.bag import read_bag  # noqa: E402
-from wfc_ros.graph import NODE_MODULES, Children, node_command  # noqa: E402
-from wfc_ros.params import write_params_file  # noqa: E402
+from wfc_ros.ros.bag import read_bag  # noqa: E402
+from wfc_ros.tools.graph import NODE_MODULES, Children, node_command  # noqa: E402
+from wfc_ros.ros.params_file import write_params_file  # noqa: E402
 
 
 def burst(rate, seconds, d: Path):
@@ -29,7 +29,7 @@ def burst(rate, seconds, d: Path):
     from rclpy.context import Context
     from rclpy.node import Node
     from msg_schemas.msg import TurbineGroupState
-    from wfc_ros.node_util import QOS_DATA, to_time_msg
+    from wfc_ros.ros.node_util import QOS_DATA, to_time_msg
 
     bag = d / f"bag_{rate}"
     pf = d / f"rec_{rate}.yaml"

@@ -18,9 +18,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from wfc_ros.edmd import fit_edmd  # noqa: E402
-from wfc_ros.sdmd import RecursiveSdmd, fit  # noqa: E402
-from wfc_ros.table1 import draw_scenarios, simulate  # noqa: E402
+from wfc_ros.core.edmd import fit_edmd  # noqa: E402
+from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
+from wfc_ros.tools.table1 import draw_scenarios, simulate  # noqa: E402
 
 
 def timed(fn, repeats):

@@ -22,8 +22,8 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from sim_nodes.farm import FarmSim  # noqa: E402
-from sim_nodes.scenario import load_scenario  # noqa: E402
-from wfc_ros.graph import collect_run  # noqa: E402
+from wfc_ros.tools.scenarios import load_scenario  # noqa: E402
+from wfc_ros.tools.graph import collect_run  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
 

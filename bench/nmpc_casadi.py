@@ -2,7 +2,7 @@
 
 Benchmark-only (requirements-bench.txt). Same objective (22) and regularisation, same hard
 droop equality, P bounds, rate limits and soft rotor-speed bounds, same horizon and the same
-held delta_f, wind and P_MPPT as wfc_ros.mpc, but on the physical model, not SDMD:
+held delta_f, wind and P_MPPT as wfc_ros.core.mpc, but on the physical model, not SDMD:
 
     omega_t+1 = omega_t + dt (P_m(omega_t, v) - P_t) / (2 H omega_t),   H = H_R + H_G
     P_m = c_aero cp_GE(lambda, 0) v^3,  lambda = 56.6 omega / v       (single-mass, no pitch)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from wfc_ros.params import Param
+from wfc_ros.core.params import Param
 
 # GE 1.5 MW power coefficient cp(lambda, theta) = sum_ij a_ij theta^i lambda^j,
 # valid for lambda in [3, 15], theta in degrees (GE report, table in model-data.md).

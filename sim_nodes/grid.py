@@ -12,7 +12,7 @@ the hydro unit supplies the rest at ``hydro_loading_pu`` of its rating.
 """
 from __future__ import annotations
 
-from wfc_ros.params import Param
+from wfc_ros.core.params import Param
 
 GRID_PARAMS = (
     Param("f_ref_hz", 50.0, "Hz", "nominal frequency f_ref (eq. 25)", "paper IV.B (49.3 Hz nadir)", lo=1.0),

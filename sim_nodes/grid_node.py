@@ -17,8 +17,8 @@ from rosgraph_msgs.msg import Clock
 from msg_schemas.msg import GridState, TurbineGroupState
 from sim_nodes.grid import Grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
-from wfc_ros import diagnostics as dg
-from wfc_ros.node_util import QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node, to_time_msg
 
 NODE_NAME = "grid"
 

@@ -6,14 +6,12 @@ the in-process simulation alike.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from sim_nodes.dfig import DFIG_PARAMS, DfigParams
 from sim_nodes.grid import GRID_PARAMS
 from sim_nodes.local_control import LocalControl
 from sim_nodes.wind import WIND_PARAMS, WindField
-from wfc_ros.params import (DT_S, ROS_BUILTIN, Param, ParamError, group_ids_param, read_params_file, spec,
-                            validate)
+from wfc_ros.core.params import DT_S, ROS_BUILTIN, Param, ParamError, group_ids_param, spec, validate
 
 SIM_PARAMS = (
     DT_S,
@@ -108,20 +106,6 @@ def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenari
         groups.append(g)
     # sections of other nodes (identification, MPC, recorder) are validated by those nodes
     return Scenario(where, grid, groups)
-
-
-def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
-    """Read and validate a scenario params file; ``overrides`` apply to every plant node
-    that has the parameter (e.g. {'control_mode': 'droop', 'seed': 3})."""
-    sections = read_params_file(path)
-    if overrides:
-        sections.setdefault("**", {})
-        for k, v in overrides.items():
-            sections["**"][k] = v
-            for node in list(sections):
-                if node != "**" and k in sections[node]:
-                    sections[node][k] = v
-    return scenario_from_sections(sections, str(path))
 
 
 def scenario_sections(sc: Scenario) -> dict:

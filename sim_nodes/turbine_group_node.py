@@ -16,10 +16,11 @@ from rclpy.node import Node
 
 from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
 from sim_nodes.dfig import TurbineArray
-from sim_nodes.farm import GROUP_FIELDS, group_sample
+from sim_nodes.farm import group_sample
+from wfc_ros.core.runlog import GROUP_FIELDS
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
-from wfc_ros import diagnostics as dg
-from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
                                to_time_msg)
 
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}

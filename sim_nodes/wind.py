@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wfc_ros.params import Param
+from wfc_ros.core.params import Param
 
 WIND_PARAMS = (
     Param("wind_mean_mps", 9.0, "m/s", "mean hub wind of the group; 0 draws it from the Weibull below", "paper Fig. 10 (three different winds); our values", lo=0.0, hi=25.0),

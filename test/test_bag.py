@@ -9,11 +9,11 @@ import time
 
 import pytest
 
-from wfc_ros.bag import BagError, BagWriter, read_bag
+from wfc_ros.ros.bag import BagError, BagWriter, read_bag
 
 
 def run_cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", *map(str, args)], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -93,9 +93,10 @@ def test_offline_tools_agree_with_the_run(recorded, tmp_path):
 
 
 def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case):
-    from sim_nodes.scenario import load_scenario, scenario_sections
-    from wfc_ros.graph import NODE_MODULES, Children, node_command
-    from wfc_ros.params import write_params_file
+    from sim_nodes.scenario import scenario_sections
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.tools.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.ros.params_file import write_params_file
     sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 0.0})
     sec = scenario_sections(sc)
     sec["grid"].update({"real_time": True, "min_subscribers": 4})  # 3 groups + the recorder
@@ -209,7 +210,7 @@ def test_identify_from_a_recorded_bag(recorded, tmp_path):
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     # every recorded step is used once; re-announced initial states are rejected as repeated stamps
-    from wfc_ros.bag import deserialize
+    from wfc_ros.ros.bag import deserialize
     msgs = [deserialize(m) for m in read_bag(out / "bag").messages if m.topic == "/farm/group_2/state"]
     stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs]
     assert rep["n_samples"] + rep["segments"] == len(set(stamps)) >= len(rows)
@@ -225,7 +226,7 @@ def test_reference_bags(name, nadir, gamma):
     """The committed bags open with both readers and hold the results bags/README.md lists."""
     from pathlib import Path
     from mcap_ros2.reader import read_ros2_messages
-    from wfc_ros import bag_tools
+    from wfc_ros.tools import bag_tools
     bag = Path(__file__).resolve().parent.parent / "bags" / name
     b = read_bag(bag)
     assert b.problems == []
@@ -253,8 +254,8 @@ def test_recorder_finalises_on_sigterm(tmp_path):
     """SIGTERM (what a process manager sends): a complete bag that rosbags opens."""
     import rclpy
     from rosbags.rosbag2 import Reader
-    from wfc_ros.graph import NODE_MODULES, Children, node_command
-    from wfc_ros.params import write_params_file
+    from wfc_ros.tools.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.ros.params_file import write_params_file
     pf = tmp_path / "r.yaml"
     write_params_file(pf, {"recorder": {"bag_path": str(tmp_path / "bag"), "topics": ["/chatter"]}})
     ctx, node, pub, String = _publisher_node()
@@ -283,7 +284,7 @@ def test_recorder_finalises_on_sigterm(tmp_path):
 def test_recorder_skips_an_unknown_type_with_a_warning(tmp_path, monkeypatch):
     import rclpy
     from rclpy.context import Context
-    import wfc_ros.recorder_node as rn
+    import wfc_ros.ros.recorder_node as rn
     real = rn.msg_text
 
     def fake(type_name):

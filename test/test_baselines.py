@@ -2,8 +2,8 @@
 import pytest
 
 from sim_nodes.farm import FarmSim
-from sim_nodes.scenario import load_scenario
-from wfc_ros.metrics import run_metrics
+from wfc_ros.tools.scenarios import load_scenario
+from wfc_ros.core.metrics import run_metrics
 
 
 def metrics(paper_case, **overrides):

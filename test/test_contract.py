@@ -14,7 +14,7 @@ def section(title):
 
 
 def test_every_parameter_is_documented_in_its_node_section():
-    from wfc_ros.launcher import node_schemas
+    from wfc_ros.tools.launcher import node_schemas
     for title, schema in node_schemas().items():
         body = section(title)
         for p in schema.values():
@@ -24,7 +24,7 @@ def test_every_parameter_is_documented_in_its_node_section():
 
 
 def test_every_message_type_and_the_command_qos_are_documented():
-    from wfc_ros.node_util import COMMAND_DEADLINE_S, QOS_COMMAND, QOS_MODEL
+    from wfc_ros.ros.node_util import COMMAND_DEADLINE_S, QOS_COMMAND, QOS_MODEL
     for f in (ROOT / "msg_schemas" / "msg").glob("*.msg"):
         assert f"msg_schemas/msg/{f.stem}" in README, f.stem
     assert QOS_COMMAND.depth == 1 and f"deadline {COMMAND_DEADLINE_S:g} s" in README

@@ -1,5 +1,5 @@
-"""The level rules of /diagnostics (wfc_ros.diagnostics), without DDS."""
-from wfc_ros import diagnostics as dg
+"""The level rules of /diagnostics (wfc_ros.core.diagnostics), without DDS."""
+from wfc_ros.core import diagnostics as dg
 
 
 def test_input_levels():

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from wfc_ros.edmd import fit_edmd, lift_rbf
-from wfc_ros.table1 import draw_scenarios, simulate
+from wfc_ros.core.edmd import fit_edmd, lift_rbf
+from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 pykoop = pytest.importorskip("pykoop")
 

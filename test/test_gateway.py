@@ -24,13 +24,14 @@ def test_non_ros_gateway_frequency_in_p_ref_out(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
     from msg_schemas.msg import MpcStatus, TurbineGroupState
     from conftest import PAPER_CASE
-    from sim_nodes.scenario import group_node_name, load_scenario, scenario_sections
-    from wfc_ros.bag import read_bag
-    from wfc_ros.closed_loop import mpc_scenario
-    from wfc_ros.graph import NODE_MODULES, Children, node_command
-    from wfc_ros.history import history_models, save_models
-    from wfc_ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
-    from wfc_ros.params import write_params_file
+    from sim_nodes.scenario import group_node_name, scenario_sections
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools.scenarios import mpc_scenario
+    from wfc_ros.tools.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.tools.history import history_models, save_models
+    from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
+    from wfc_ros.ros.params_file import write_params_file
 
     kdf, df_step, steps, step_at = 0.2, -0.2, 40, 10
     sc = mpc_scenario(load_scenario(PAPER_CASE, {}), kdf)

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from sim_nodes.farm import FarmSim
-from sim_nodes.scenario import load_scenario, scenario_sections
-from wfc_ros.graph import Children, NODE_MODULES, collect_run, node_command
-from wfc_ros.metrics import run_metrics
-from wfc_ros.params import write_params_file
+from sim_nodes.scenario import scenario_sections
+from wfc_ros.tools.scenarios import load_scenario
+from wfc_ros.tools.graph import Children, NODE_MODULES, collect_run, node_command
+from wfc_ros.core.metrics import run_metrics
+from wfc_ros.ros.params_file import write_params_file
 
 
 @pytest.mark.parametrize("policy", ["mppt", "droop"])
@@ -27,7 +28,7 @@ def test_graph_matches_in_process(tmp_path, paper_case, policy):
 
 def test_wfc_run_cli_writes_metrics(tmp_path):
     out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "droop", "--kdf", "0.2",
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "droop", "--kdf", "0.2",
                         "--duration", "3", "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     m = json.loads((out / "metrics.json").read_text())
@@ -44,7 +45,7 @@ class Probe:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
-        from wfc_ros.node_util import QOS_COMMAND, QOS_DATA
+        from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA
 
         self.ctx = Context()
         rclpy.init(context=self.ctx)
@@ -175,7 +176,7 @@ def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
 def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case, monkeypatch):
     """collect_run waits for the MPC's /mpc/status (so that no step's status is lost), and a
     run in which it never came says so instead of returning a run without the MPC."""
-    import wfc_ros.graph as graph
+    import wfc_ros.tools.graph as graph
     monkeypatch.setattr(graph, "RECORDER_WAIT_S", 2.0)
     monkeypatch.setattr(graph, "STATUS_GRACE_S", 1.0)
     sc = load_scenario(paper_case, {"duration_s": 2.0})

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
-from wfc_ros.params import validate, spec
-from wfc_ros.table1 import draw_scenarios, simulate
+from wfc_ros.core.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.core.params import validate, spec
+from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 SCHEMA = spec(IDENT_PARAMS)
 
@@ -106,11 +106,11 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     from rclpy.node import Node
 
     from msg_schemas.msg import KoopmanModel
-    from sim_nodes.scenario import load_scenario
-    from wfc_ros.graph import NODE_MODULES, Children, collect_run, node_command
-    from wfc_ros.identification_node import model_from_msg
-    from wfc_ros.node_util import QOS_MODEL
-    from wfc_ros.params import write_params_file
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.tools.graph import NODE_MODULES, Children, collect_run, node_command
+    from wfc_ros.ros.identification_node import model_from_msg
+    from wfc_ros.ros.node_util import QOS_MODEL
+    from wfc_ros.ros.params_file import write_params_file
 
     pf = tmp_path / "ident.yaml"
     write_params_file(pf, {"identification": {"group_ids": [1, 2, 3], "min_samples": 1000,

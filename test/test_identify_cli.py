@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 
-from wfc_ros.sdmd import SdmdModel
-from wfc_ros.table1 import draw_scenarios, simulate
+from wfc_ros.core.sdmd import SdmdModel
+from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 
 def write_csv(path, t, w, p, v):
@@ -19,7 +19,7 @@ def write_csv(path, t, w, p, v):
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", "identify", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "identify", *map(str, args)],
                           capture_output=True, text=True, timeout=120)
 
 

@@ -63,7 +63,7 @@ def test_launch_file_starts_the_whole_graph(monkeypatch):
     assert args["params_file"].endswith("/wfc_ros/config/paper_case.yaml")
     scripts = set(re.findall(r'"(\w+) = ', (ROOT / "setup.py").read_text()))
     names = {n.kw["name"]: n for n in nodes}
-    from sim_nodes.scenario import load_scenario
+    from wfc_ros.tools.scenarios import load_scenario
     gids = load_scenario(ROOT / "config" / "paper_case.yaml").grid["group_ids"]
     assert set(names) == {"grid", "identification", "mpc", "recorder", *(f"turbine_group_{g}" for g in gids)}
     for n in nodes:
@@ -99,11 +99,11 @@ def test_launch_file_run_as_ros2_launch_does_the_paper_case(tmp_path, monkeypatc
     would give): every node starts from the launch file's actions, the grid runs to its
     last step, and the bag holds every grid sample, every MPC status (no fallback) and the
     MPC's P_ref for every step; every node then stops cleanly on SIGINT."""
-    from sim_nodes.scenario import load_scenario
-    from wfc_ros.bag import read_bag
-    from wfc_ros.closed_loop import mpc_scenario
-    from wfc_ros.graph import Children
-    from wfc_ros.history import history_models, save_models
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools.scenarios import mpc_scenario
+    from wfc_ros.tools.graph import Children
+    from wfc_ros.tools.history import history_models, save_models
     doc = yaml.safe_load((ROOT / "config" / "paper_case.yaml").read_text())
     doc["grid"]["ros__parameters"]["duration_s"] = 3.0
     sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {}), 0.2)
@@ -132,6 +132,6 @@ def test_launch_file_run_as_ros2_launch_does_the_paper_case(tmp_path, monkeypatc
     for g in (1, 2, 3):
         assert counts[f"/farm/group_{g}/state"] >= 31
         assert counts[f"/farm/group_{g}/p_ref"] == 31, counts
-    from wfc_ros.bag import deserialize
+    from wfc_ros.ros.bag import deserialize
     status = [deserialize(m) for m in read_bag(bag).messages if m.topic == "/mpc/status"]
     assert not any(s.fallback for s in status), [s.fallback_reason for s in status if s.fallback][:3]

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from wfc_ros.mpc import MPC_PARAMS, FarmMpc, droop_allocation
-from wfc_ros.params import spec, validate
-from wfc_ros.sdmd import SdmdModel, fit
-from wfc_ros.table1 import draw_scenarios, simulate
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, droop_allocation
+from wfc_ros.core.params import spec, validate
+from wfc_ros.core.sdmd import SdmdModel, fit
+from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 SCHEMA = spec(MPC_PARAMS)
 
@@ -128,8 +128,8 @@ def test_block_lengths_must_cover_the_horizon(models):
 
 
 def test_vectorised_lift_matches_the_library():
-    from wfc_ros.mpc import _lift_units
-    from wfc_ros.sdmd import OBSERVABLE_SETS, lift
+    from wfc_ros.core.mpc import _lift_units
+    from wfc_ros.core.sdmd import OBSERVABLE_SETS, lift
     assert sorted(OBSERVABLE_SETS) == ["inverse", "paper"]  # _lift_units knows these two
     w, v = np.array([0.9, 1.1, 1.2]), np.array([7.0, 9.0, 11.0])
     alpha = np.array([0.02, 0.3, 0.05])
@@ -156,9 +156,10 @@ def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     once rate limits became active (> 50 ms); the limit below is the iteration count of the
     easy steps (25 per termination check) times 4."""
     from sim_nodes.farm import FarmSim
-    from sim_nodes.scenario import load_scenario
-    from wfc_ros.closed_loop import InProcessMpc, mpc_scenario
-    from wfc_ros.history import history_models
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.tools.closed_loop import InProcessMpc
+    from wfc_ros.tools.scenarios import mpc_scenario
+    from wfc_ros.tools.history import history_models
     from pathlib import Path
     sc = mpc_scenario(load_scenario(Path(__file__).parent.parent / "config" / "paper_case.yaml",
                                     {"per_turbine": True, "seed": 1, "duration_s": 30.0}), 0.2)

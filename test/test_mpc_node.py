@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from msg_schemas.msg import GridState, TurbineGroupState
-from wfc_ros.identification_node import model_msg
-from wfc_ros.node_util import to_time_msg
+from wfc_ros.ros.identification_node import model_msg
+from wfc_ros.ros.node_util import to_time_msg
 
 
 def state(gid, k, omega=1.0, wind=9.0, p_mppt=0.45, p_ref=0.45):
@@ -33,7 +33,7 @@ def tick(k, df):
 def node():
     import rclpy
     from rclpy.context import Context
-    from wfc_ros.mpc_node import MpcNode
+    from wfc_ros.ros.mpc_node import MpcNode
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -51,8 +51,8 @@ def node():
 
 @pytest.fixture(scope="module")
 def group_models():
-    from sim_nodes.scenario import load_scenario
-    from wfc_ros.history import history_models
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.tools.history import history_models
     from conftest import PAPER_CASE
     sc = load_scenario(PAPER_CASE, {})
     return history_models(sc, history_s=300.0, per_unit=False)
@@ -66,8 +66,8 @@ def feed_step(n, k, df):
 
 def test_operator_parameters_take_effect_next_step_and_bad_ones_are_rejected(node, group_models):
     from rclpy.parameter import Parameter
-    from wfc_ros.identification import GroupIdentifier, IDENT_PARAMS
-    from wfc_ros.params import spec, validate
+    from wfc_ros.core.identification import GroupIdentifier, IDENT_PARAMS
+    from wfc_ros.core.params import spec, validate
     n, out = node
     ident = GroupIdentifier(validate({}, spec(IDENT_PARAMS), "t"))
     for g in (1, 2, 3):
@@ -115,7 +115,7 @@ def test_missing_model_and_stale_group_fall_back_to_droop(node):
 
 
 def run_cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", *args], capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -205,8 +205,8 @@ def test_invalid_lifecycle_transition_is_refused_not_fatal(node):
 
 def test_model_age_and_frequency_silence_in_diagnostics(node, group_models):
     from rclpy.parameter import Parameter
-    from wfc_ros.identification import GroupIdentifier, IDENT_PARAMS
-    from wfc_ros.params import spec, validate
+    from wfc_ros.core.identification import GroupIdentifier, IDENT_PARAMS
+    from wfc_ros.core.params import spec, validate
     n, out = node
     ident = GroupIdentifier(validate({}, spec(IDENT_PARAMS), "t"))
     for g in (1, 2, 3):
@@ -230,7 +230,7 @@ def test_model_age_and_frequency_silence_in_diagnostics(node, group_models):
 
 def test_thread_priority_zero_and_refused_leave_normal_scheduling(monkeypatch):
     import os
-    from wfc_ros.node_util import set_thread_priority
+    from wfc_ros.ros.node_util import set_thread_priority
     calls = []
     monkeypatch.setattr(os, "sched_setscheduler", lambda *a: calls.append(a))
     assert set_thread_priority(0) == (False, "SCHED_OTHER (thread_priority 0)") and not calls
@@ -243,7 +243,7 @@ def test_thread_priority_zero_and_refused_leave_normal_scheduling(monkeypatch):
 
 
 def _mpc_node_command(prefix=(), args=()):
-    return [*prefix, sys.executable, "-m", "wfc_ros.mpc_node", "--ros-args", *args]
+    return [*prefix, sys.executable, "-m", "wfc_ros.ros.mpc_node", "--ros-args", *args]
 
 
 def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
@@ -252,7 +252,7 @@ def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
     import os
     import shutil
     from conftest import wait_for
-    from wfc_ros.graph import Children
+    from wfc_ros.tools.graph import Children
     logs = tmp_path / "logs"
     with Children(logs) as ch:
         proc = ch.start("mpc", _mpc_node_command())

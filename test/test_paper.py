@@ -6,7 +6,7 @@ import sys
 
 
 def test_paper_writes_tables_and_figures(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "paper", "--in-process", "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "paper", "--in-process", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     md = (tmp_path / "results.md").read_text()

@@ -3,8 +3,10 @@ import sys
 
 import pytest
 
-from sim_nodes.scenario import GROUP_NODE_PARAMS, load_scenario
-from wfc_ros.params import ParamError, load_node_params, read_params_file
+from sim_nodes.scenario import GROUP_NODE_PARAMS
+from wfc_ros.tools.scenarios import load_scenario
+from wfc_ros.core.params import ParamError
+from wfc_ros.ros.params_file import load_node_params, read_params_file
 
 
 def write(tmp_path, text, name="bad.yaml"):
@@ -74,7 +76,7 @@ def test_node_refuses_bad_file_with_clear_message(tmp_path, module, name):
 
 def test_wfc_run_bad_scenario_exit_code(tmp_path):
     p = write(tmp_path, "grid:\n  ros__parameters:\n    duration_s: ten\n")
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "mppt", "--in-process",
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "mppt", "--in-process",
                         "--scenario", str(p), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from wfc_ros.bag import deserialize, read_bag
+from wfc_ros.ros.bag import deserialize, read_bag
 
 
 def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
@@ -16,11 +16,11 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from msg_schemas.msg import KoopmanModel, PowerCommand
-    from wfc_ros.graph import NODE_MODULES, Children, node_command
-    from wfc_ros.node_util import QOS_DATA, QOS_MODEL
+    from wfc_ros.tools.graph import NODE_MODULES, Children, node_command
+    from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL
 
     run = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "run", "--policy", "mpc", "--duration", "3",
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "mpc", "--duration", "3",
                         "--out", str(run)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     rec = read_bag(run / "bag")
@@ -65,7 +65,7 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
                 ex.spin_once(timeout_sec=0.05)
             time.sleep(0.5)
             plant = ["/grid/state"] + [f"/farm/group_{g}/state" for g in (1, 2, 3)]
-            rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "replay", str(run / "bag"),
+            rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(run / "bag"),
                                    "--topics", *plant], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             end = time.monotonic() + 60
             while rp.poll() is None and time.monotonic() < end:
@@ -93,7 +93,7 @@ def test_replay_rate_start_topics_and_clock(tmp_path):
     from rclpy.node import Node
     from msg_schemas.msg import GridState, TurbineGroupState
     from rosgraph_msgs.msg import Clock
-    from wfc_ros.node_util import QOS_DATA
+    from wfc_ros.ros.node_util import QOS_DATA
 
     bag = Path(__file__).resolve().parent.parent / "bags" / "droop_kdf0.2"
     # the bag was recorded as fast as the graph ran: its log times (receive times) span well
@@ -113,7 +113,7 @@ def test_replay_rate_start_topics_and_clock(tmp_path):
         node.create_subscription(Clock, "/clock", clock.append, 10)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
-        rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "replay", str(bag), "--rate", "4",
+        rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(bag), "--rate", "4",
                                "--start", f"{start_s:.6f}", "--topics", "/grid/state", "/farm/group_1/state"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         end = time.monotonic() + 60

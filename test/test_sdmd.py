@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from wfc_ros.sdmd import (OBSERVABLE_SETS, RCOND, RHO_MAX, RecursiveSdmd, SdmdModel, alpha_candidates,
+from wfc_ros.core.sdmd import (OBSERVABLE_SETS, RCOND, RHO_MAX, RecursiveSdmd, SdmdModel, alpha_candidates,
                           clean_samples, fit, lift, regressors, select_alpha)
 
 
@@ -128,8 +128,8 @@ def test_model_round_trip_and_bad_files(tmp_path):
 
 
 def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
-    from wfc_ros.sdmd import fit_for_control
-    from wfc_ros.table1 import draw_scenarios, simulate
+    from wfc_ros.core.sdmd import fit_for_control
+    from wfc_ros.tools.table1 import draw_scenarios, simulate
     sc = draw_scenarios(2, seed=7, steps=3000)
     w, p = simulate(sc)
     for j in range(2):

@@ -9,7 +9,7 @@ import pytest
 @pytest.fixture(scope="module")
 def table1(tmp_path_factory):
     out = tmp_path_factory.mktemp("table1")
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "table1", "--scenarios", "100", "--seed", "1",
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "100", "--seed", "1",
                         "--out", str(out)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     return out, json.loads((out / "table1.json").read_text())
@@ -33,6 +33,6 @@ def test_sdmd_meets_the_paper_rmse(table1):
 
 
 def test_bad_arguments(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.cli", "table1", "--scenarios", "0", "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--scenarios" in r.stderr

@@ -26,12 +26,12 @@ def scenario(tmp_path, name="sc.yaml", **sections):
 
 
 def wfc(*args, timeout=240, **kw):
-    return subprocess.run([sys.executable, "-m", "wfc_ros.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", *args], capture_output=True, text=True,
                           timeout=timeout, **kw)
 
 
 def start_up(*args):
-    return subprocess.Popen([sys.executable, "-m", "wfc_ros.cli", "up", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "up", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
@@ -62,7 +62,7 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
 
 
 def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
-    from wfc_ros.bag import read_bag
+    from wfc_ros.ros.bag import read_bag
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
     p = start_up(str(sc), "--out", str(out))
@@ -149,7 +149,7 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
     from rclpy.node import Node
     from diagnostic_msgs.msg import DiagnosticArray
     from msg_schemas.msg import TurbineGroupState
-    from wfc_ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
+    from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
 
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True},

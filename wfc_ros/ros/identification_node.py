@@ -16,12 +16,12 @@ import numpy as np
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
-from wfc_ros import diagnostics as dg
-from wfc_ros.identification import IDENT_PARAMS, GroupIdentifier
-from wfc_ros.node_util import (QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg, run_node,
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.core.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.ros.node_util import (QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg, run_node,
                                to_time_msg)
-from wfc_ros.params import DT_S, Param, ParamError, group_ids_param, spec
-from wfc_ros.sdmd import OBSERVABLE_SETS, SdmdModel
+from wfc_ros.core.params import DT_S, Param, ParamError, group_ids_param, spec
+from wfc_ros.core.sdmd import OBSERVABLE_SETS, SdmdModel
 
 SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 
@@ -63,7 +63,7 @@ def model_from_msg(msg: KoopmanModel) -> SdmdModel:
         raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
                          f"do not match n_lift {n}, n_input {m}")
     return SdmdModel.from_dict({
-        "format": "wfc_ros.sdmd/1", "observables": msg.observables,
+        "format": "wfc_ros.core.sdmd/1", "observables": msg.observables,
         "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
         "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
         "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,

@@ -52,3 +52,24 @@ def run_metrics(log) -> dict:
         "duration_s": float(log.t_s[-1] - log.t_s[0]),
         "steps": len(log.t_s) - 1,
     }
+
+
+def mpc_summary(status: list) -> dict:
+    """Tracking, latency and fallback statistics of a run's MPC statuses (dicts or MpcResult)."""
+    as_dicts = bool(status) and isinstance(status[0], dict)
+    rows = []
+    for s in status:
+        if as_dicts:
+            rows.append((s["droop_tracking_error_pu"], s["fallback"], s["fallback_reason"],
+                         s["step_time_s"], s["solve_time_s"], s["saturated"]))
+        else:
+            rows.append((s.tracking_error_pu, bool(s.fallback), s.fallback, s.solve_s, s.solve_s, s.saturated))
+    if not rows:
+        return {"steps": 0}
+    err = np.array([abs(r[0]) for r in rows if not r[1] and not r[5]])
+    step = np.array([r[3] for r in rows])
+    return {"steps": len(rows), "fallbacks": int(sum(r[1] for r in rows)),
+            "fallback_reasons": sorted({r[2] for r in rows if r[1]}),
+            "saturated_steps": int(sum(r[5] for r in rows)),
+            "max_droop_tracking_error_pu": float(err.max()) if err.size else None,
+            "step_time_median_s": float(np.median(step)), "step_time_p99_s": float(np.percentile(step, 99))}

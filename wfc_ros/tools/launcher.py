@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim_nodes.scenario import group_node_name, scenario_from_sections, scenario_sections
-from wfc_ros.params import ParamError, read_params_file, section_values, write_params_file
+from wfc_ros.core.params import ParamError, section_values
+from wfc_ros.ros.params_file import read_params_file, write_params_file
 
 CONTROLLER_NODES = ("identification", "mpc", "recorder")
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
@@ -31,9 +32,9 @@ DRAIN_S = 0.5  # after the grid stops, the monitor still takes what is in flight
 def node_schemas() -> dict:
     """Every node's parameter schema, by params-file section (the groups share one)."""
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
-    from wfc_ros.identification_node import IDENT_NODE_PARAMS
-    from wfc_ros.mpc_node import MPC_NODE_PARAMS
-    from wfc_ros.recorder_node import RECORDER_PARAMS
+    from wfc_ros.ros.identification_node import IDENT_NODE_PARAMS
+    from wfc_ros.ros.mpc_node import MPC_NODE_PARAMS
+    from wfc_ros.ros.recorder_node import RECORDER_PARAMS
     return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
             "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
 
@@ -53,8 +54,8 @@ class Plan:
 def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: bool = True,
                history: bool = True, log=print) -> Plan:
     """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad)."""
-    from wfc_ros.closed_loop import mpc_scenario
-    from wfc_ros.graph import NODE_MODULES, mpc_topics
+    from wfc_ros.tools.scenarios import mpc_scenario
+    from wfc_ros.tools.graph import NODE_MODULES, mpc_topics
 
     sections = read_params_file(scenario_path)
     sc = scenario_from_sections(sections, str(scenario_path))
@@ -83,7 +84,7 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
     out.mkdir(parents=True, exist_ok=True)
     ident = ctrl["identification"]
     if history and not [f for f in ident["initial_model_files"] if f]:
-        from wfc_ros.history import history_models, save_models
+        from wfc_ros.tools.history import history_models, save_models
         log("fitting the initial SDMD models on 10 min of pre-run history per group ...")
         paths = save_models(history_models(sc, per_unit=False), out / "models")
         ident["initial_model_files"] = [paths[g][0] for g in gids]
@@ -122,7 +123,7 @@ class Monitor:
         from rclpy.node import Node
 
         from msg_schemas.msg import GridState, MpcStatus
-        from wfc_ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
+        from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
         self.node = Node("wfc_up_monitor", context=ctx)
         self.grid = None
         self.grid_count = 0
@@ -177,7 +178,7 @@ def up(plan: Plan, log=None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from wfc_ros.graph import Children, node_command, wait_for_recorder
+    from wfc_ros.tools.graph import Children, node_command, wait_for_recorder
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     tty = sys.stderr.isatty()
@@ -256,8 +257,8 @@ def up(plan: Plan, log=None) -> int:
 
 
 def bag_summary(bag_dir: Path) -> dict:
-    from wfc_ros import bag_tools
-    from wfc_ros.bag import BagError, read_bag
+    from wfc_ros.tools import bag_tools
+    from wfc_ros.ros.bag import BagError, read_bag
     try:
         b = read_bag(bag_dir)
     except BagError as exc:

@@ -1,18 +1,15 @@
-"""Parameter schemas and the ROS 2 params-file loader, without rclpy.
+"""Parameter schemas: one source of truth for every node's parameters (no I/O, no rclpy).
 
 Every node declares its parameters from a schema defined next to the numerics that use
-them (a tuple of :class:`Param`). The same schema validates a ``--params-file`` YAML for
-the in-process simulation, so both paths read one source of truth and reject the same
-bad values with the same message.
+them (a tuple of :class:`Param`). The same schema validates a ``--params-file`` YAML
+(wfc_ros.ros.params_file) for the in-process simulation, so both paths read one source of
+truth and reject the same bad values with the same message.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable, Mapping
-
-import yaml
 
 
 class ParamError(ValueError):
@@ -123,44 +120,6 @@ def validate(values: Mapping[str, Any], schema: Mapping[str, Param], where: str,
 ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
 
 
-def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read a ROS 2 params file: {node_name: {param: value}} (node names without leading '/')."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParamError(f"{path}: cannot read parameter file: {exc.strerror}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ParamError(f"{path}: not valid YAML{at}: {getattr(exc, 'problem', exc)}") from None
-    if not isinstance(doc, dict):
-        raise ParamError(f"{path}: expected a mapping of node names to "
-                         f"'ros__parameters', got {type(doc).__name__}")
-    out: dict[str, dict[str, Any]] = {}
-    for node, body in doc.items():
-        if not isinstance(body, dict) or "ros__parameters" not in body:
-            raise ParamError(f"{path}: section '{node}' has no 'ros__parameters' mapping")
-        params = body["ros__parameters"]
-        if params is None:
-            params = {}
-        if not isinstance(params, dict):
-            raise ParamError(f"{path}: {node}.ros__parameters must be a mapping")
-        out[str(node).lstrip("/")] = params
-    return out
-
-
-def load_node_params(path: str | Path, node_name: str, schema: Mapping[str, Param]) -> dict[str, Any]:
-    """Validated parameters of one node from a params file.
-
-    Wildcard ('/**') entries that the node does not know are ignored, as rclpy ignores
-    undeclared overrides; an unknown name in the node's own section is an error.
-    """
-    return section_values(read_params_file(path), node_name, schema, str(path))
-
-
 def section_values(file_params: Mapping[str, Mapping[str, Any]], node_name: str, schema: Mapping[str, Param],
                    where: str, defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Validated parameters of one node from read_params_file sections: ``defaults``, then
@@ -168,19 +127,6 @@ def section_values(file_params: Mapping[str, Mapping[str, Any]], node_name: str,
     shared = {k: v for k, v in file_params.get("**", {}).items() if k in schema}
     values = {**(defaults or {}), **shared, **file_params.get(node_name, {})}
     return validate(values, schema, f"{where}: {node_name}", allow_unknown=ROS_BUILTIN)
-
-
-def write_params_file(path: str | Path, sections: Mapping[str, Mapping[str, Any]]) -> None:
-    """Write {node_name: params} as a ROS 2 params file."""
-    doc = {("/**" if n == "**" else n): {"ros__parameters": dict(p)} for n, p in sections.items()}
-    Path(path).write_text(yaml.dump(doc, Dumper=_NoAliasDumper, sort_keys=False))
-
-
-class _NoAliasDumper(yaml.SafeDumper):
-    """rcl's params parser rejects YAML aliases (&id001 / *id001): write repeated values out."""
-
-    def ignore_aliases(self, data):
-        return True
 
 
 # Parameters every node of the graph shares (one definition, one documentation).

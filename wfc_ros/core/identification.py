@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfc_ros.params import Param
-from wfc_ros.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, select_alpha
+from wfc_ros.core.params import Param
+from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, select_alpha
 
 IDENT_PARAMS = (
     Param("observables", "paper", "", "observable set: 'paper' (eq. 16 as printed) or 'inverse' (exp(-alpha v/omega))", "paper eq. 16; model-data.md", choices=("paper", "inverse")),
@@ -161,7 +161,7 @@ class GroupIdentifier:
 
 def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:
     """RMS of one-step rotor-speed residuals omega_k+1 - (A z_k + B u_k)[0] [pu]."""
-    from wfc_ros.sdmd import lift
+    from wfc_ros.core.sdmd import lift
     z = lift(omega[:-1], v[:-1], model.observables, model.alpha)
     u = np.column_stack([p_ref[:-1], v[:-1]])
     pred = z @ model.A[0] + u @ model.B[0]

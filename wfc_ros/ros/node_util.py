@@ -16,7 +16,8 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from wfc_ros.params import Param, ParamError, load_node_params
+from wfc_ros.core.params import Param, ParamError
+from wfc_ros.ros.params_file import load_node_params
 
 # Lock-step data (states, grid samples): reliable, deep enough that a slow recorder or
 # collector loses nothing while the simulation runs ahead.
@@ -41,7 +42,7 @@ QOS_DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 
 class Diagnostics:
-    """Publish ``tasks()`` (a list of (component, wfc_ros.diagnostics.Status)) as a DiagnosticArray on
+    """Publish ``tasks()`` (a list of (component, wfc_ros.core.diagnostics.Status)) as a DiagnosticArray on
     /diagnostics every ``period_s`` (1 Hz), like diagnostic_updater.Updater."""
 
     def __init__(self, node: Node, tasks: Callable[[], list], hardware_id: str = "", period_s: float = 1.0):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from wfc_ros.bag import BagContents, message_class, read_bag
+from wfc_ros.ros.bag import BagContents, message_class, read_bag
 
 
 # after every subscriber matched on our side: time for the subscribers to match on theirs (a

@@ -11,27 +11,19 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_nodes.farm import FarmSim, RunLog
+from sim_nodes.farm import FarmSim
+from wfc_ros.core.runlog import RunLog
 from sim_nodes.scenario import Scenario
-from wfc_ros.history import history_models, save_models
-from wfc_ros.mpc import MPC_PARAMS, FarmMpc
-from wfc_ros.params import spec, validate, write_params_file
-
-
-def mpc_scenario(sc: Scenario, kdf_pu_per_hz: float | None = None) -> Scenario:
-    """Copy of the scenario with local droop as the fallback and lock-step commands."""
-    sc = copy.deepcopy(sc)
-    for g in sc.groups:
-        g["control_mode"] = "droop"
-        g["wait_for_command"] = True
-        if kdf_pu_per_hz is not None:
-            g["kdf_pu_per_hz"] = kdf_pu_per_hz
-    return sc
+from wfc_ros.tools.history import history_models, save_models
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc
+from wfc_ros.core.params import spec, validate
+from wfc_ros.ros.params_file import write_params_file
+from wfc_ros.tools.scenarios import mpc_scenario
 
 
 def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,
                   bag_dir: Path | None = None) -> RunLog:
-    from wfc_ros.graph import NODE_MODULES, collect_run, node_command
+    from wfc_ros.tools.graph import NODE_MODULES, collect_run, node_command
 
     sc = mpc_scenario(sc, kdf_pu_per_hz)
     out.mkdir(parents=True, exist_ok=True)
@@ -96,24 +88,3 @@ def run_mpc_in_process(sc: Scenario, kdf_pu_per_hz: float, values: dict | None =
     ctrl = InProcessMpc(sim, models, kdf_pu_per_hz, values)
     log = sim.run(sc.grid["duration_s"], ctrl)
     return log, ctrl.results
-
-
-def mpc_summary(status: list) -> dict:
-    """Tracking, latency and fallback statistics of a run's MPC statuses (dicts or MpcResult)."""
-    as_dicts = bool(status) and isinstance(status[0], dict)
-    rows = []
-    for s in status:
-        if as_dicts:
-            rows.append((s["droop_tracking_error_pu"], s["fallback"], s["fallback_reason"],
-                         s["step_time_s"], s["solve_time_s"], s["saturated"]))
-        else:
-            rows.append((s.tracking_error_pu, bool(s.fallback), s.fallback, s.solve_s, s.solve_s, s.saturated))
-    if not rows:
-        return {"steps": 0}
-    err = np.array([abs(r[0]) for r in rows if not r[1] and not r[5]])
-    step = np.array([r[3] for r in rows])
-    return {"steps": len(rows), "fallbacks": int(sum(r[1] for r in rows)),
-            "fallback_reasons": sorted({r[2] for r in rows if r[1]}),
-            "saturated_steps": int(sum(r[5] for r in rows)),
-            "max_droop_tracking_error_pu": float(err.max()) if err.size else None,
-            "step_time_median_s": float(np.median(step)), "step_time_p99_s": float(np.percentile(step, 99))}

@@ -11,16 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_nodes.farm import GROUP_FIELDS, RunLog
+from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
 from sim_nodes.scenario import Scenario, group_node_name, scenario_sections
-from wfc_ros.params import write_params_file
+from wfc_ros.ros.params_file import write_params_file
 
 NODE_MODULES = {
     "grid": "sim_nodes.grid_node",
     "turbine_group": "sim_nodes.turbine_group_node",
-    "identification": "wfc_ros.identification_node",
-    "mpc": "wfc_ros.mpc_node",
-    "recorder": "wfc_ros.recorder_node",
+    "identification": "wfc_ros.ros.identification_node",
+    "mpc": "wfc_ros.ros.mpc_node",
+    "recorder": "wfc_ros.ros.recorder_node",
 }
 
 
@@ -158,7 +158,7 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
     from rclpy.node import Node
 
     from msg_schemas.msg import GridState, MpcStatus, TurbineGroupState
-    from wfc_ros.node_util import QOS_DATA, from_time_msg
+    from wfc_ros.ros.node_util import QOS_DATA, from_time_msg
 
     out_dir.mkdir(parents=True, exist_ok=True)
     sections = scenario_sections(scenario)

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from wfc_ros.bag import BagContents, deserialize
+from wfc_ros.ros.bag import BagContents, deserialize
 
 GRID_TYPE = "msg_schemas/msg/GridState"
 GROUP_TYPE = "msg_schemas/msg/TurbineGroupState"
@@ -36,7 +36,7 @@ def _decoded(bag: BagContents, type_name: str):
 
 def run_log(bag: BagContents):
     """The RunLog of a recorded run (grid and group states; repeated stamps kept once)."""
-    from wfc_ros.graph import log_from_messages
+    from wfc_ros.tools.graph import log_from_messages
     grid = {int(m.step): m for _, m in _decoded(bag, GRID_TYPE)}
     if not grid:
         raise ValueError(f"{bag.path}: no {GRID_TYPE} messages")
@@ -51,9 +51,9 @@ def run_log(bag: BagContents):
 
 
 def metrics(bag: BagContents) -> dict:
-    from wfc_ros.closed_loop import mpc_summary
-    from wfc_ros.graph import status_dict
-    from wfc_ros.metrics import run_metrics
+    from wfc_ros.core.metrics import mpc_summary
+    from wfc_ros.tools.graph import status_dict
+    from wfc_ros.core.metrics import run_metrics
     m = run_metrics(run_log(bag))
     status = [status_dict(s) for _, s in _decoded(bag, STATUS_TYPE)]
     if status:

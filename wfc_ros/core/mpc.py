@@ -57,8 +57,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from wfc_ros.params import Param
-from wfc_ros.sdmd import SdmdModel, lift
+from wfc_ros.core.params import Param
+from wfc_ros.core.sdmd import SdmdModel, lift
 
 MPC_PARAMS = (
     Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),

@@ -21,8 +21,8 @@ import numpy as np
 
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray, p_mppt_pu
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
-from wfc_ros.edmd import N_CENTERS, fit_edmd
-from wfc_ros.sdmd import N_LIFT, eq30_rmse, fit, select_alpha
+from wfc_ros.core.edmd import N_CENTERS, fit_edmd
+from wfc_ros.core.sdmd import N_LIFT, eq30_rmse, fit, select_alpha
 
 PAPER_TABLE1 = {"sdmd": {"dim": 5, "rmse_pu": 0.082}, "edmd": {"dim": 101, "rmse_pu": 0.819}}
 

@@ -1,4 +1,4 @@
-"""Recorder node: the graph's topics, live, into a rosbag2 MCAP bag (wfc_ros.bag).
+"""Recorder node: the graph's topics, live, into a rosbag2 MCAP bag (wfc_ros.ros.bag).
 
 Records every topic by default, or those listed in ``topics`` and/or matching ``topic_regex``,
 as serialized CDR (no decode/re-encode). Topics are discovered every ``discovery_period_s``;
@@ -22,10 +22,10 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from wfc_ros.bag import BagWriter, message_class, msg_text, qos_profile
-from wfc_ros import diagnostics as dg
-from wfc_ros.node_util import Diagnostics, declare_params, run_node
-from wfc_ros.params import Param, ParamError, spec
+from wfc_ros.ros.bag import BagWriter, message_class, msg_text, qos_profile
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.ros.node_util import Diagnostics, declare_params, run_node
+from wfc_ros.core.params import Param, ParamError, spec
 
 NODE_NAME = "recorder"
 

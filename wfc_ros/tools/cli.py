@@ -11,16 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wfc_ros.operator import TRANSITIONS
-from wfc_ros.params import ParamError
-
-
-def default_scenario() -> Path:
-    """The paper's case study, installed with the package (share/wfc_ros/config) or in the tree."""
-    here = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
-    if here.exists():
-        return here
-    return Path(sys.prefix) / "share" / "wfc_ros" / "config" / "paper_case.yaml"
+from wfc_ros.tools.operator import TRANSITIONS
+from wfc_ros.core.params import ParamError
+from wfc_ros.tools.scenarios import default_scenario
 
 
 def write_timeseries_csv(path: Path, log) -> None:
@@ -42,8 +35,8 @@ def write_timeseries_csv(path: Path, log) -> None:
 
 
 def cmd_run(args) -> int:
-    from sim_nodes.scenario import load_scenario
-    from wfc_ros.metrics import run_metrics
+    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.core.metrics import run_metrics
 
     overrides = {"control_mode": "droop" if args.policy == "mpc" else args.policy}
     for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
@@ -66,7 +59,7 @@ def cmd_run(args) -> int:
     def progress(t, f):
         print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
     if args.policy == "mpc":
-        from wfc_ros.closed_loop import run_mpc_graph, run_mpc_in_process
+        from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
         print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
         if args.in_process:
             log, mpc_status = run_mpc_in_process(sc, kdf)
@@ -80,13 +73,13 @@ def cmd_run(args) -> int:
         log = FarmSim(sc).run(sc.grid["duration_s"])
         path = "in-process"
     else:
-        from wfc_ros.graph import collect_run
+        from wfc_ros.tools.graph import collect_run
         log = collect_run(sc, out, progress=progress, bag_dir=bag_dir)
         path = "ros-graph"
     wall = time.perf_counter() - t0
     m = run_metrics(log)
     if mpc_status is not None:
-        from wfc_ros.closed_loop import mpc_summary
+        from wfc_ros.core.metrics import mpc_summary
         m["mpc"] = mpc_summary(mpc_status)
     m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
@@ -96,7 +89,7 @@ def cmd_run(args) -> int:
     write_timeseries_csv(out / "timeseries.csv", log)
     if args.in_process:
         from sim_nodes.scenario import scenario_sections
-        from wfc_ros.params import write_params_file
+        from wfc_ros.ros.params_file import write_params_file
         write_params_file(out / "params.yaml", scenario_sections(sc))
     print(f"{args.policy} ({path}): nadir {m['nadir_hz']:.3f} Hz at {m['nadir_time_s']:.1f} s, "
           f"gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s  -> {out / 'metrics.json'}")
@@ -105,7 +98,7 @@ def cmd_run(args) -> int:
 
 def cmd_paper(args) -> int:
     """The paper's case study: MPPT, MPC and local droop at K_df 0.2 and 0.3 (Tables II, III)."""
-    from wfc_ros.report import write_report
+    from wfc_ros.tools.report import write_report
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +128,7 @@ def cmd_paper(args) -> int:
 
 def cmd_table1(args) -> int:
     """Table I: SDMD against EDMD-101 on random scenarios of the plant simulator."""
-    from wfc_ros.table1 import markdown, run_table1, write_outputs
+    from wfc_ros.tools.table1 import markdown, run_table1, write_outputs
 
     def progress(j, n, r):
         print(f"\r[table1] scenario {j}/{n}  v_mean {r['wind_mean_mps']:5.1f} m/s  "
@@ -189,7 +182,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
     """t_s, omega_r_pu, p_ref_pu, wind_speed_mps of one group from a recorded bag (unit
     means when the group models every turbine), in recorded order: repeated or
     out-of-order stamps are left for clean_samples to reject and count."""
-    from wfc_ros.bag import BagError, deserialize, read_bag
+    from wfc_ros.ros.bag import BagError, deserialize, read_bag
     try:
         b = read_bag(path)
     except BagError as exc:
@@ -208,7 +201,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
 
 def cmd_identify(args) -> int:
     """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
-    from wfc_ros.sdmd import clean_samples, fit
+    from wfc_ros.core.sdmd import clean_samples, fit
 
     src = Path(args.source)
     if src.is_dir() or src.suffix == ".mcap":
@@ -241,8 +234,8 @@ def cmd_identify(args) -> int:
 
 def cmd_bag(args) -> int:
     """wfc bag info|metrics|plot|export BAG."""
-    from wfc_ros import bag_tools
-    from wfc_ros.bag import BagError, read_bag
+    from wfc_ros.tools import bag_tools
+    from wfc_ros.ros.bag import BagError, read_bag
     try:
         b = read_bag(args.bag)
     except BagError as exc:
@@ -268,8 +261,8 @@ def cmd_bag(args) -> int:
 
 def cmd_replay(args) -> int:
     """Republish a bag on its original topics with its original timing."""
-    from wfc_ros.bag import BagError
-    from wfc_ros.replay import replay
+    from wfc_ros.ros.bag import BagError
+    from wfc_ros.ros.replay import replay
     try:
         n = replay(args.bag, args.rate, args.start, set(args.topics) if args.topics else None, args.loop,
                    not args.no_clock, log=lambda s: print(s, file=sys.stderr))
@@ -283,7 +276,7 @@ def cmd_replay(args) -> int:
 
 def cmd_up(args) -> int:
     """The whole graph from one scenario file, as separate processes, until it finishes or Ctrl-C."""
-    from wfc_ros.launcher import plan_graph, up
+    from wfc_ros.tools.launcher import plan_graph, up
     out = Path(args.out) if args.out else Path("runs") / time.strftime("up_%Y%m%d_%H%M%S", time.gmtime())
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     plan = plan_graph(Path(args.scenario), out, args.policy, bag=not args.no_bag,
@@ -294,7 +287,7 @@ def cmd_up(args) -> int:
 
 
 def cmd_lifecycle(args) -> int:
-    from wfc_ros.operator import OperatorError, Session
+    from wfc_ros.tools.operator import OperatorError, Session
     try:
         with Session(args.timeout) as ses:
             if args.transition == "get":
@@ -308,7 +301,7 @@ def cmd_lifecycle(args) -> int:
 
 
 def cmd_param(args) -> int:
-    from wfc_ros.operator import OperatorError, Session
+    from wfc_ros.tools.operator import OperatorError, Session
     try:
         if args.action == "set" and args.value is None:
             raise OperatorError("param set needs a VALUE")
@@ -325,7 +318,7 @@ def cmd_param(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from wfc_ros.launcher import node_schemas
+    from wfc_ros.tools.launcher import node_schemas
     for title, schema in node_schemas().items():
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():

@@ -1,4 +1,4 @@
-"""Central MPC node: every step, one P_ref per group from the SDMD models (wfc_ros.mpc).
+"""Central MPC node: every step, one P_ref per group from the SDMD models (wfc_ros.core.mpc).
 
 A managed (lifecycle) node. Unconfigured it only declares its parameters; `configure`
 creates its topics, `activate` starts commanding, `deactivate` stops it (the turbines fall
@@ -28,12 +28,12 @@ import numpy as np
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
-from wfc_ros import diagnostics as dg
-from wfc_ros.identification_node import model_from_msg
-from wfc_ros.mpc import MPC_PARAMS, FarmMpc
-from wfc_ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg,
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.ros.identification_node import model_from_msg
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc
+from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg,
                                run_node, set_thread_priority)
-from wfc_ros.params import DT_S, Param, group_ids_param, spec
+from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 
 NODE_NAME = "mpc"
 # States and ticks kept behind the newest: a replayed bag arrives in bursts in which ticks

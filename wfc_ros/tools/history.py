@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.sdmd import fit_for_control
-from wfc_ros.table1 import dispatch_profile, simulate_dispatch
+from wfc_ros.core.sdmd import fit_for_control
+from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
 def simulate_history(scenario: Scenario, history_s: float = 600.0):

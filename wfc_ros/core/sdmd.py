@@ -82,7 +82,7 @@ class SdmdModel:
 
     # -- persistence ----------------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"format": "wfc_ros.sdmd/1", "observables": self.observables,
+        return {"format": "wfc_ros.core.sdmd/1", "observables": self.observables,
                 "observable_exprs": list(OBSERVABLE_SETS[self.observables]), "alpha": self.alpha,
                 "dt_s": self.dt_s, "A": self.A.tolist(), "B": self.B.tolist(),
                 "residual_rms": self.residual_rms, "n_samples": self.n_samples,
@@ -93,8 +93,8 @@ class SdmdModel:
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "<model>") -> "SdmdModel":
-        if not isinstance(d, dict) or d.get("format") != "wfc_ros.sdmd/1":
-            raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.sdmd/1' expected)")
+        if not isinstance(d, dict) or d.get("format") != "wfc_ros.core.sdmd/1":
+            raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.core.sdmd/1' expected)")
         obs = d.get("observables")
         if obs not in OBSERVABLE_SETS:
             raise ValueError(f"{where}: unknown observable set {obs!r}; known: {sorted(OBSERVABLE_SETS)}")

@@ -1,0 +1,43 @@
+"""Scenario files: the paper's case installed with the package, reading one with overrides,
+and the copy the MPC runs on."""
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+
+from sim_nodes.scenario import Scenario, scenario_from_sections
+from wfc_ros.ros.params_file import read_params_file
+
+
+def default_scenario() -> Path:
+    """The paper's case study, installed with the package (share/wfc_ros/config) or in the tree."""
+    here = Path(__file__).resolve().parents[2] / "config" / "paper_case.yaml"
+    if here.exists():
+        return here
+    return Path(sys.prefix) / "share" / "wfc_ros" / "config" / "paper_case.yaml"
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario params file; ``overrides`` apply to every plant node
+    that has the parameter (e.g. {'control_mode': 'droop', 'seed': 3})."""
+    sections = read_params_file(path)
+    if overrides:
+        sections.setdefault("**", {})
+        for k, v in overrides.items():
+            sections["**"][k] = v
+            for node in list(sections):
+                if node != "**" and k in sections[node]:
+                    sections[node][k] = v
+    return scenario_from_sections(sections, str(path))
+
+
+def mpc_scenario(sc: Scenario, kdf_pu_per_hz: float | None = None) -> Scenario:
+    """Copy of the scenario with local droop as the fallback and lock-step commands."""
+    sc = copy.deepcopy(sc)
+    for g in sc.groups:
+        g["control_mode"] = "droop"
+        g["wait_for_command"] = True
+        if kdf_pu_per_hz is not None:
+            g["kdf_pu_per_hz"] = kdf_pu_per_hz
+    return sc
