@@ -29,7 +29,8 @@ def burst(rate, seconds, d: Path):
     from rclpy.context import Context
     from rclpy.node import Node
     from msg_schemas.msg import TurbineGroupState
-    from wfc_ros.ros.node_util import QOS_DATA, to_time_msg
+    from wfc_ros.ros.convert import to_time_msg
+    from wfc_ros.ros.node_util import QOS_DATA
 
     bag = d / f"bag_{rate}"
     pf = d / f"rec_{rate}.yaml"

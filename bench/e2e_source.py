@@ -25,10 +25,10 @@ def main():
 
     from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
     from sim_nodes.farm import FarmSim
-    from sim_nodes.turbine_group_node import state_msg
     from wfc_ros.tools.scenarios import load_scenario
     from wfc_ros.tools.scenarios import mpc_scenario
-    from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, from_time_msg, to_time_msg
+    from wfc_ros.ros.convert import from_time_msg, state_msg, to_time_msg
+    from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA
 
     ap = argparse.ArgumentParser()
     ap.add_argument("out")

@@ -18,6 +18,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
 
+from wfc_ros.tools.graph import startup_counts
+
 GROUP_IDS = (1, 2, 3)  # the paper's three groups; keep equal to the params file's group_ids
 
 
@@ -27,9 +29,9 @@ def graph_nodes(context):
     once the grid, the identification node, the MPC and the recorder read its state."""
     params = LaunchConfiguration("params_file").perform(context)
     record = LaunchConfiguration("record").perform(context).lower() in ("true", "1")
-    readers = 2 + record  # identification, MPC (+ recorder)
+    grid_min, group_min = startup_counts(len(GROUP_IDS), ["identification", "mpc"] + ["recorder"] * record)
     nodes = [Node(package="wfc_ros", executable="turbine_group_node", name=f"turbine_group_{g}",
-                  parameters=[params, {"min_subscribers": 1 + readers}], output="screen") for g in GROUP_IDS]
+                  parameters=[params, {"min_subscribers": group_min}], output="screen") for g in GROUP_IDS]
     nodes += [
         Node(package="wfc_ros", executable="identification_node", name="identification",
              parameters=[params], output="screen"),
@@ -41,7 +43,7 @@ def graph_nodes(context):
                           parameters=[params, {"bag_path": LaunchConfiguration("bag_path").perform(context)}],
                           output="screen"))
     nodes.append(Node(package="wfc_ros", executable="grid_node", name="grid",
-                      parameters=[params, {"min_subscribers": len(GROUP_IDS) + 1 + record}], output="screen"))
+                      parameters=[params, {"min_subscribers": grid_min}], output="screen"))
     return nodes
 
 

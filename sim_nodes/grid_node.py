@@ -18,7 +18,8 @@ from msg_schemas.msg import GridState, TurbineGroupState
 from sim_nodes.grid import Grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
 from wfc_ros.core import diagnostics as dg
-from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node, to_time_msg
+from wfc_ros.ros.convert import from_time_msg, to_time_msg
+from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, run_node
 
 NODE_NAME = "grid"
 

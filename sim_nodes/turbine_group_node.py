@@ -10,24 +10,20 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
-from sim_nodes.dfig import TurbineArray
-from sim_nodes.farm import group_sample
-from wfc_ros.core.runlog import GROUP_FIELDS
+from sim_nodes.farm import GroupSim
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
 from wfc_ros.core import diagnostics as dg
-from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, from_time_msg, run_node,
-                               to_time_msg)
+from wfc_ros.ros.convert import from_time_msg, state_msg
+from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, run_node
 
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
 NODE_NAME = "turbine_group"
-ALL = slice(None)
 
 
 class TurbineGroupNode(Node):
@@ -35,10 +31,9 @@ class TurbineGroupNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, GROUP_NODE_PARAMS, self.on_param_change)
         self.plant = GroupPlant.build(v)
+        self.sim = GroupSim(self.plant, v["dt_s"])
         self.gid = v["group_id"]
         self.dt_ns = int(round(v["dt_s"] * 1e9))
-        self.arr = TurbineArray(self.plant.dfig, self.plant.n_units)
-        self.arr.set_step(v["dt_s"])
         self.k = None          # step of the current state; None until initialised
         self.tick = None       # GridState of the step waiting to be taken
         self.tick_wall = 0.0
@@ -99,11 +94,8 @@ class TurbineGroupNode(Node):
         return None
 
     def initialise(self, k: int):
-        v = self.plant.wind.at_step(k)
-        self.arr.init_steady_state(v)
+        self.last_sample = self.sim.initialise(k)
         self.k = k
-        self.last_sample = group_sample(self.arr, ALL, v, self.arr.p_e, self.arr.p_e,
-                                        np.zeros(self.plant.n_units))
 
     def announce(self):
         """Before the first tick: publish the initial state once enough subscribers see it."""
@@ -151,34 +143,13 @@ class TurbineGroupNode(Node):
         t = self.k * self.values["dt_s"]
         if self.values["wait_for_command"] and not force and not self.plant.control.has_command_for(t):
             return
-        mode, p_cmd, dp = self.plant.control.orders(t, self.tick.delta_f_hz)
-        v = self.plant.wind.at_step(self.k)
-        pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
+        self.last_sample = self.sim.step(self.k, self.tick.delta_f_hz)
         self.k += 1
         self.tick = None
-        self.last_sample = group_sample(self.arr, ALL, v, pe_mean, p_ord, mode)
         self.publish(self.k)
 
     def publish(self, k: int):
         self.pub.publish(state_msg(self.plant, self.last_sample, k * self.dt_ns))
-
-
-def state_msg(plant: GroupPlant, sample: dict, stamp_ns: int) -> TurbineGroupState:
-    """A group's TurbineGroupState from one sample (sim_nodes.farm.group_sample fields)."""
-    c, d = plant.control.counters, plant.dfig
-    m = TurbineGroupState()
-    m.header.stamp = to_time_msg(stamp_ns)
-    m.group_id = plant.group_id
-    m.rated_power_mw = plant.unit_rating_mw
-    m.turbines_per_unit = plant.turbines_per_unit
-    m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
-    m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
-    for f in GROUP_FIELDS:
-        if f != "mode":
-            setattr(m, f, np.asarray(sample[f], float).tolist())
-    m.mode = [int(x) for x in sample["mode"]]
-    m.commands_rejected, m.commands_clamped, m.commands_stale = c.rejected, c.clamped, c.stale
-    return m
 
 
 def main(argv=None):

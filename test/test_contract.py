@@ -14,7 +14,7 @@ def section(title):
 
 
 def test_every_parameter_is_documented_in_its_node_section():
-    from wfc_ros.tools.launcher import node_schemas
+    from wfc_ros.tools.graph import node_schemas
     for title, schema in node_schemas().items():
         body = section(title)
         for p in schema.values():

@@ -108,7 +108,7 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     from msg_schemas.msg import KoopmanModel
     from wfc_ros.tools.scenarios import load_scenario
     from wfc_ros.tools.graph import NODE_MODULES, Children, collect_run, node_command
-    from wfc_ros.ros.identification_node import model_from_msg
+    from wfc_ros.ros.convert import model_from_msg
     from wfc_ros.ros.node_util import QOS_MODEL
     from wfc_ros.ros.params_file import write_params_file
 
@@ -118,7 +118,7 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     sc = load_scenario(paper_case, {"duration_s": 200.0, "control_mode": "droop"})
     with Children(tmp_path / "logs") as ch:
         ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
-        log = collect_run(sc, tmp_path / "run", timeout_s=120, state_subscribers=1)
+        log = collect_run(sc, tmp_path / "run", timeout_s=120, also_running=("identification",))
         assert len(log.t_s) == 2001
         # a late joiner gets each group's latest model at once (transient local)
         ctx = Context()

@@ -128,23 +128,28 @@ def test_block_lengths_must_cover_the_horizon(models):
 
 
 def test_vectorised_lift_matches_the_library():
-    from wfc_ros.core.mpc import _lift_units
-    from wfc_ros.core.sdmd import OBSERVABLE_SETS, lift
-    assert sorted(OBSERVABLE_SETS) == ["inverse", "paper"]  # _lift_units knows these two
+    from wfc_ros.core.observables import OBSERVABLE_SETS, lift_units
+    from wfc_ros.core.sdmd import lift
     w, v = np.array([0.9, 1.1, 1.2]), np.array([7.0, 9.0, 11.0])
     alpha = np.array([0.02, 0.3, 0.05])
-    paper = np.array([True, False, True])
-    z = _lift_units(w, v, alpha, paper)
+    sets = np.array(["paper", "inverse", "paper"])
+    z = lift_units(w, v, alpha, sets)
     for i in range(3):
-        np.testing.assert_allclose(z[i], lift([w[i]], [v[i]], "paper" if paper[i] else "inverse", alpha[i])[0])
+        np.testing.assert_array_equal(z[i], lift([w[i]], [v[i]], sets[i], alpha[i])[0])
+        np.testing.assert_array_equal(z[i], OBSERVABLE_SETS[sets[i]].lift_one(w[i], v[i], alpha[i]))
 
 
 def test_units_sharing_a_model_get_the_same_matrices(models):
     ms, meas = models
-    a = make(ms, n=6)
-    b = make(ms, n=6)
-    b.set_model([0, 3], ms[0])   # what each unit got one by one
+    a = make(ms, n=6)            # one set_model call per unit
+    b = FarmMpc(np.full(6, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, SCHEMA, "test"))
+    b.set_model([0, 3], ms[0])   # group calls only
     b.set_model(range(1, 6, 3), ms[1])
+    b.set_model(np.array([2, 5]), ms[2])
+    assert b.ready and [b.models[i] for i in range(6)] == [ms[i % 3] for i in range(6)]
+    for i in range(3):           # one set of condensed matrices per model, shared by its units
+        assert b._unit_mats[i] is b._unit_mats[i + 3]
+        assert a._unit_mats[i] is not a._unit_mats[i + 3]
     w, v, pm, pp = measurement(meas, 6)
     ra, rb = a.step(w, v, pm, pp, -0.1, 0.2), b.step(w, v, pm, pp, -0.1, 0.2)
     np.testing.assert_allclose(ra.p_ref_pu, rb.p_ref_pu, atol=1e-12)

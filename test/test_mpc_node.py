@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from msg_schemas.msg import GridState, TurbineGroupState
-from wfc_ros.ros.identification_node import model_msg
-from wfc_ros.ros.node_util import to_time_msg
+from wfc_ros.ros.convert import model_msg
+from wfc_ros.ros.convert import to_time_msg
 
 
 def state(gid, k, omega=1.0, wind=9.0, p_mppt=0.45, p_ref=0.45):
@@ -196,10 +196,11 @@ def test_invalid_lifecycle_transition_is_refused_not_fatal(node):
     n, _ = node
     req = ChangeState.Request()
     req.transition.id = Transition.TRANSITION_CONFIGURE   # already active: not available
-    resp = n._LifecycleNodeMixin__on_change_state(req, ChangeState.Response())
+    change_state = next(s for s in n.services if s.srv_type is ChangeState).callback  # the service, as a client reaches it
+    resp = change_state(req, ChangeState.Response())
     assert not resp.success and n.state_label == "active"
     req.transition.id = Transition.TRANSITION_DEACTIVATE
-    assert n._LifecycleNodeMixin__on_change_state(req, ChangeState.Response()).success
+    assert change_state(req, ChangeState.Response()).success
     assert n.state_label == "inactive"
 
 
@@ -246,36 +247,57 @@ def _mpc_node_command(prefix=(), args=()):
     return [*prefix, sys.executable, "-m", "wfc_ros.ros.mpc_node", "--ros-args", *args]
 
 
-def test_mpc_node_process_runs_under_sched_fifo_or_says_why_not(tmp_path):
-    """The executable applies thread_priority (default 50) to all its threads; without the
-    permission (CAP_SYS_NICE dropped) it warns and runs at normal scheduling."""
+def _can_use_sched_fifo() -> bool:
     import os
-    import shutil
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(1))
+    except (PermissionError, AttributeError):
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
+def test_mpc_node_process_runs_every_thread_under_sched_fifo(tmp_path):
+    """The executable applies thread_priority (default 50) to all its threads."""
+    import os
+    from conftest import wait_for
+    from wfc_ros.tools.graph import Children
+    if not _can_use_sched_fifo():
+        pytest.skip("this process may not use SCHED_FIFO (no CAP_SYS_NICE or rtprio limit)")
+    logs = tmp_path / "logs"
+    with Children(logs) as ch:
+        proc = ch.start("mpc", _mpc_node_command())
+        wait_for(lambda: "scheduling: SCHED_FIFO 50" in (logs / "mpc.log").read_text(), 60, "the node's scheduling line")
+        tids = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
+        assert len(tids) > 5  # the executor's and the middleware's threads
+        for tid in tids:
+            assert os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+            assert os.sched_getparam(tid).sched_priority == 50
+        assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
+
+
+def test_mpc_node_process_at_thread_priority_zero_stays_at_normal_scheduling(tmp_path):
+    import os
     from conftest import wait_for
     from wfc_ros.tools.graph import Children
     logs = tmp_path / "logs"
     with Children(logs) as ch:
-        proc = ch.start("mpc", _mpc_node_command())
-        log = logs / "mpc.log"
-        said = lambda: "scheduling: SCHED_FIFO 50" in log.read_text() or "thread_priority 50:" in log.read_text()  # noqa: E731
-        wait_for(said, 60, "the node's scheduling line")
-        if "scheduling: SCHED_FIFO 50" in log.read_text():
-            tids = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
-            assert len(tids) > 5  # the executor's and the middleware's threads
-            for tid in tids:
-                assert os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
-                assert os.sched_getparam(tid).sched_priority == 50
-        else:
-            assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
-        assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
-
         proc = ch.start("zero", _mpc_node_command(args=("-p", "thread_priority:=0")))
         wait_for(lambda: "unconfigured: waiting" in (logs / "zero.log").read_text(), 60, "the node to start")
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
         assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
 
-        if os.geteuid() != 0 or not shutil.which("setpriv"):
-            return  # the refused case below needs a capability to drop
+
+def test_mpc_node_process_without_the_permission_warns_and_runs(tmp_path):
+    """CAP_SYS_NICE dropped: a warning naming what is needed, normal scheduling, still running."""
+    import os
+    import shutil
+    from conftest import wait_for
+    from wfc_ros.tools.graph import Children
+    if os.geteuid() != 0 or not shutil.which("setpriv"):
+        pytest.skip("dropping CAP_SYS_NICE needs root and setpriv")
+    logs = tmp_path / "logs"
+    with Children(logs) as ch:
         proc = ch.start("refused", _mpc_node_command(prefix=("setpriv", "--bounding-set=-sys_nice",
                                                              "--inh-caps=-sys_nice")))
         refused = logs / "refused.log"

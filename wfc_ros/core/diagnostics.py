@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
@@ -73,6 +75,30 @@ def input_status(what: str, age_s: float | None, timeout_s: float, rejected: int
     if rejected:
         return Status(WARN, f"{rejected} {what} sample(s) rejected in the last period: {last_reason}", values)
     return Status(OK, f"{what} arriving", values)
+
+
+class StepPeriod:
+    """The controller's steps over one diagnostics period."""
+
+    def __init__(self):
+        self.steps = self.fallbacks = self.saturated = 0
+        self.reasons: set = set()
+        self.step_s: list = []
+
+    def add(self, result, step_s: float) -> None:
+        """One step's MpcResult (fallback reason, saturation) and its duration."""
+        self.steps += 1
+        self.fallbacks += bool(result.fallback)
+        self.saturated += bool(result.saturated)
+        self.step_s.append(step_s)
+        if result.fallback:
+            self.reasons.add(result.fallback.split(":")[0])
+
+    def status(self, active: bool, state_label: str, **values) -> "Status":
+        ms = np.array(self.step_s) * 1e3
+        return controller_status(active, state_label, self.steps, self.fallbacks, self.reasons, self.saturated,
+                                 **values, step_time_median_ms=f"{np.median(ms):.2f}" if ms.size else "-",
+                                 step_time_max_ms=f"{ms.max():.2f}" if ms.size else "-")
 
 
 def controller_status(active: bool, state_label: str, steps: int, fallbacks: int, reasons: set,

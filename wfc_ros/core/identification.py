@@ -1,7 +1,7 @@
 """Online SDMD identification of one turbine group (the core of the identification node).
 
-Samples arrive one per control step. Each is validated (clean_samples' rules, applied one
-at a time); good ones enter a sliding-window RecursiveSdmd and a buffer of the same window.
+Samples arrive one per control step. Each is validated (wfc_ros.core.samples, the rules
+clean_samples applies too); good ones enter a sliding-window RecursiveSdmd and a buffer of the same window.
 Every ``update_period_s`` a candidate model is solved from the window and published only if
 
   1. the window holds at least ``min_samples`` good samples,
@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wfc_ros.core.params import Param
-from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, select_alpha
+from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
+from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, select_alpha
 
 IDENT_PARAMS = (
     Param("observables", "paper", "", "observable set: 'paper' (eq. 16 as printed) or 'inverse' (exp(-alpha v/omega))", "paper eq. 16; model-data.md", choices=("paper", "inverse")),
@@ -60,8 +61,8 @@ class Counts:
 class GroupIdentifier:
     values: dict
     dt_s: float = 0.1
-    omega_range: tuple = (0.3, 2.0)
-    p_range: tuple = (-0.5, 2.0)
+    omega_range: tuple = OMEGA_RANGE_PU
+    p_range: tuple = P_RANGE_PU
     counts: Counts = field(default_factory=Counts)
 
     def __post_init__(self):
@@ -87,18 +88,10 @@ class GroupIdentifier:
     def add(self, t_s: float, omega: float, p_ref: float, v: float) -> str | None:
         """One sample; returns a rejection reason or None. Rejected samples never enter."""
         c = self.counts
-        if not all(math.isfinite(x) for x in (t_s, omega, p_ref, v)):
-            c.rejected_nonfinite += 1
-            return "non-finite value"
-        if v <= 0.0:
-            c.rejected_wind += 1
-            return f"wind {v} m/s <= 0"
-        if not (self.omega_range[0] <= omega <= self.omega_range[1] and self.p_range[0] <= p_ref <= self.p_range[1]):
-            c.rejected_range += 1
-            return f"out of range (omega {omega}, P_ref {p_ref})"
-        if self.last_t is not None and t_s <= self.last_t:
-            c.rejected_stamp += 1
-            return f"stamp {t_s} not after {self.last_t}"
+        bad = sample_problem(t_s, omega, p_ref, v, self.last_t, self.omega_range, self.p_range)
+        if bad:
+            setattr(c, bad[0], getattr(c, bad[0]) + 1)
+            return bad[1]
         if self.last_t is not None and t_s - self.last_t > self.values["max_gap_s"]:
             c.gaps += 1
             if self.rec is not None:
@@ -161,7 +154,6 @@ class GroupIdentifier:
 
 def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:
     """RMS of one-step rotor-speed residuals omega_k+1 - (A z_k + B u_k)[0] [pu]."""
-    from wfc_ros.core.sdmd import lift
     z = lift(omega[:-1], v[:-1], model.observables, model.alpha)
     u = np.column_stack([p_ref[:-1], v[:-1]])
     pred = z @ model.A[0] + u @ model.B[0]

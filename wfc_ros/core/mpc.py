@@ -58,7 +58,8 @@ import osqp
 import scipy.sparse as sp
 
 from wfc_ros.core.params import Param
-from wfc_ros.core.sdmd import SdmdModel, lift
+from wfc_ros.core.observables import lift_units
+from wfc_ros.core.sdmd import SdmdModel
 
 MPC_PARAMS = (
     Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),
@@ -107,11 +108,6 @@ class MpcResult:
         return np.einsum("ntk,nk->nt", Fz, z0) + fv * v[:, None] + np.einsum("itb,ib->it", GM, P)
 
 
-def _lift_units(omega, v, alpha, paper):
-    """lift() of one sample per unit, each unit with its own alpha and observable set."""
-    return np.where(np.asarray(paper)[:, None], lift(omega, v, "paper", alpha), lift(omega, v, "inverse", alpha))
-
-
 class _UnitMaps(NamedTuple):
     """One model's condensed matrices (set_model), shared by every unit that follows it."""
     Fz: np.ndarray    # (T, nz) free response from the lifted state
@@ -156,7 +152,7 @@ class FarmMpc:
         self.p_min, self.p_max = bc(p_min_pu), bc(p_max_pu)
         self.om_min, self.om_max = bc(omega_min_pu), bc(omega_max_pu)
         self.rate = bc(rate_pu_per_step)
-        self.v = values
+        self.v = dict(values)
         self.dt_s = dt_s
         self.T = T = int(values["horizon_steps"])
         blocks = [int(b) for b in values["block_lengths"]]
@@ -207,6 +203,12 @@ class FarmMpc:
             self.models[int(i)] = model
         self._dirty = True
         self._stacks = None
+
+    def set_time_budget(self, time_budget_s: float) -> None:
+        """Solver time limit (and fallback threshold) from the next step."""
+        self.v["time_budget_s"] = float(time_budget_s)
+        if self._prob is not None:
+            self._prob.update_settings(time_limit=self.v["time_budget_s"])
 
     @property
     def ready(self) -> bool:
@@ -325,8 +327,8 @@ class FarmMpc:
         pp = np.clip(pp, self.p_min, self.p_max)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
-        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, paper = self._stacked()
-        z0 = _lift_units(omega, vv, alpha, paper)
+        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, sets = self._stacked()
+        z0 = lift_units(omega, vv, alpha, sets)
         Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
         qP = 2.0 * v["weight_omega"] * Etd
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
@@ -408,7 +410,7 @@ class FarmMpc:
             um = self._unit_mats
             self._stacks = (*(np.stack([getattr(u, f) for u in um]) for f in STEP_MAPS),
                             np.array([m.alpha for m in self.models]),
-                            np.array([m.observables == "paper" for m in self.models]))
+                            np.array([m.observables for m in self.models]))
         return self._stacks
 
     def _enforce_first_step(self, p0, target, pp):

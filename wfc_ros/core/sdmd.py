@@ -4,9 +4,8 @@
     u_k = [P_ref_k, v_k]               input, eq. (12)
     z_k+1 = A z_k + B u_k              eq. (21), A and B by least squares, eq. (20)
 
-The observable set is data (OBSERVABLE_SETS), not code: "paper" is eq. (16) as printed,
-"inverse" uses exp(-alpha v / omega), the form the exponential cp curve suggests
-(../shared/model-data.md). numpy only; no rclpy.
+The observable sets are objects (wfc_ros.core.observables): "paper" is eq. (16) as
+printed, "inverse" uses exp(-alpha v / omega). numpy only; no rclpy.
 """
 from __future__ import annotations
 
@@ -17,12 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-# name -> the four observables phi of eq. (16) after omega, as expressions of (w, v, a)
-OBSERVABLE_SETS = {
-    "paper": ("1/v", "w/v", "exp(-a*w*v)", "w^2"),
-    "inverse": ("1/v", "w/v", "exp(-a*v/w)", "w^2"),
-}
-N_LIFT = 5
+from wfc_ros.core.observables import N_LIFT, OBSERVABLE_SETS, observable_set
+from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
+
 N_INPUT = 2
 
 # Default alpha of the "inverse" set from the exponential cp form (model-data.md):
@@ -32,12 +28,7 @@ ALPHA_FROM_CP_INVERSE = 21.0 / 56.6
 
 def lift(omega, v, observables: str = "paper", alpha: float = 0.05) -> np.ndarray:
     """Lifted states z (N, 5) for rotor speeds omega [pu] and winds v [m/s] (eqs. 15-16)."""
-    if observables not in OBSERVABLE_SETS:
-        raise ValueError(f"unknown observable set {observables!r}; known: {sorted(OBSERVABLE_SETS)}")
-    w = np.atleast_1d(np.asarray(omega, float))
-    v = np.atleast_1d(np.asarray(v, float))
-    e = np.exp(-alpha * w * v) if observables == "paper" else np.exp(-alpha * v / w)
-    return np.column_stack([w, 1.0 / v, w / v, e, w * w])
+    return observable_set(observables).lift(omega, v, alpha)
 
 
 def regressors(omega, p_ref, v, observables, alpha):
@@ -82,8 +73,8 @@ class SdmdModel:
 
     # -- persistence ----------------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"format": "wfc_ros.core.sdmd/1", "observables": self.observables,
-                "observable_exprs": list(OBSERVABLE_SETS[self.observables]), "alpha": self.alpha,
+        return {"format": "wfc_ros.sdmd/1", "observables": self.observables,
+                "observable_exprs": list(OBSERVABLE_SETS[self.observables].exprs), "alpha": self.alpha,
                 "dt_s": self.dt_s, "A": self.A.tolist(), "B": self.B.tolist(),
                 "residual_rms": self.residual_rms, "n_samples": self.n_samples,
                 "condition": self.condition}
@@ -93,14 +84,14 @@ class SdmdModel:
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "<model>") -> "SdmdModel":
-        if not isinstance(d, dict) or d.get("format") != "wfc_ros.core.sdmd/1":
-            raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.core.sdmd/1' expected)")
+        if not isinstance(d, dict) or d.get("format") != "wfc_ros.sdmd/1":
+            raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.sdmd/1' expected)")
         obs = d.get("observables")
         if obs not in OBSERVABLE_SETS:
             raise ValueError(f"{where}: unknown observable set {obs!r}; known: {sorted(OBSERVABLE_SETS)}")
-        if list(d.get("observable_exprs", [])) != list(OBSERVABLE_SETS[obs]):
+        if list(d.get("observable_exprs", [])) != list(OBSERVABLE_SETS[obs].exprs):
             raise ValueError(f"{where}: observables {d.get('observable_exprs')} differ from this "
-                             f"version's '{obs}' set {list(OBSERVABLE_SETS[obs])}")
+                             f"version's '{obs}' set {list(OBSERVABLE_SETS[obs].exprs)}")
         try:
             A = np.asarray(d["A"], float)
             B = np.asarray(d["B"], float)
@@ -172,9 +163,7 @@ ALPHA_GRID_RELATIVE = tuple(np.logspace(-1.5, 0.5, 9))
 
 
 def alpha_candidates(omega, v, observables="paper") -> np.ndarray:
-    w, vv = np.asarray(omega, float), np.asarray(v, float)
-    typical = np.median(w * vv) if observables == "paper" else np.median(vv / w)
-    return np.asarray(ALPHA_GRID_RELATIVE) / typical
+    return np.asarray(ALPHA_GRID_RELATIVE) / observable_set(observables).typical_argument(omega, v)
 
 
 # The plant is stable, so a candidate model whose 100-step growth rho^100 exceeds ~1.6 is
@@ -289,6 +278,7 @@ class RecursiveSdmd:
         if not 0.0 < forgetting <= 1.0:
             raise ValueError("forgetting must be in (0, 1]")
         self.observables, self.alpha, self.window = observables, alpha, int(window)
+        self._set = observable_set(observables)
         self.forgetting, self.dt_s = float(forgetting), dt_s
         d = N_LIFT + N_INPUT
         self.G = np.zeros((d, d))
@@ -302,9 +292,7 @@ class RecursiveSdmd:
         self._last = None
 
     def add(self, omega: float, p_ref: float, v: float) -> None:
-        w, a = float(omega), self.alpha
-        e = math.exp(-a * w * v) if self.observables == "paper" else math.exp(-a * v / w)
-        zu = np.array([w, 1.0 / v, w / v, e, w * w, p_ref, v])  # lift() of one sample, then u
+        zu = np.array(self._set.lift_one(omega, v, self.alpha) + [p_ref, v])  # z, then u
         z = zu[:N_LIFT]
         if self._last is not None:
             x = self._last
@@ -347,31 +335,20 @@ class CleanReport:
     gaps: int = 0            # breaks larger than 1.5 dt
 
 
-def clean_samples(t_s, omega, p_ref, v, dt_s: float = 0.1, omega_range=(0.3, 2.0),
-                  p_range=(-0.5, 2.0)) -> CleanReport:
+def clean_samples(t_s, omega, p_ref, v, dt_s: float = 0.1, omega_range=OMEGA_RANGE_PU,
+                  p_range=P_RANGE_PU) -> CleanReport:
     """Split a sample stream into contiguous usable segments; count every rejection.
 
-    Rejected (never inside a segment): NaN/inf, omega or P_ref out of range, wind <= 0,
-    stamps that do not increase. A gap longer than 1.5 dt ends a segment."""
+    Rejected (never inside a segment), by wfc_ros.core.samples.sample_problem: NaN/inf, omega
+    or P_ref out of range, wind <= 0, stamps that do not increase. A gap longer than 1.5 dt
+    ends a segment."""
     t, w, p, vv = (np.asarray(a, float) for a in (t_s, omega, p_ref, v))
-    n = len(t)
     rep = CleanReport(segments=[])
-    ok = np.ones(n, bool)
-    finite = np.isfinite(t) & np.isfinite(w) & np.isfinite(p) & np.isfinite(vv)
-    rep.rejected_nonfinite = int((~finite).sum())
-    ok &= finite
-    rng_bad = finite & ((w < omega_range[0]) | (w > omega_range[1]) | (p < p_range[0]) | (p > p_range[1]))
-    rep.rejected_range = int(rng_bad.sum())
-    ok &= ~rng_bad
-    wind_bad = finite & ~rng_bad & (vv <= 0.0)
-    rep.rejected_wind = int(wind_bad.sum())
-    ok &= ~wind_bad
     start, last_t = None, None
-    for i in range(n):
-        if ok[i] and last_t is not None and t[i] <= last_t:
-            ok[i] = False
-            rep.rejected_stamp += 1
-        if not ok[i]:
+    for i in range(len(t)):
+        bad = sample_problem(t[i], w[i], p[i], vv[i], last_t, omega_range, p_range)
+        if bad:
+            setattr(rep, bad[0], getattr(rep, bad[0]) + 1)
             if start is not None:
                 rep.segments.append((start, i))
                 start = None
@@ -384,5 +361,5 @@ def clean_samples(t_s, omega, p_ref, v, dt_s: float = 0.1, omega_range=(0.3, 2.0
             start = i
         last_t = t[i]
     if start is not None:
-        rep.segments.append((start, n))
+        rep.segments.append((start, len(t)))
     return rep

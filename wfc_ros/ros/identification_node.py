@@ -18,10 +18,10 @@ from rclpy.node import Node
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.identification import IDENT_PARAMS, GroupIdentifier
-from wfc_ros.ros.node_util import (QOS_DATA, QOS_MODEL, Diagnostics, declare_params, from_time_msg, run_node,
-                               to_time_msg)
+from wfc_ros.ros.convert import from_time_msg, model_msg
+from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, declare_params, run_node
 from wfc_ros.core.params import DT_S, Param, ParamError, group_ids_param, spec
-from wfc_ros.core.sdmd import OBSERVABLE_SETS, SdmdModel
+from wfc_ros.core.sdmd import SdmdModel
 
 SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 
@@ -32,42 +32,6 @@ IDENT_NODE_PARAMS = spec((
     group_ids_param("turbine groups to identify"),
     Param("initial_model_files", [""], "", "model JSON per group (group_ids order), published at start; [''] = none", "e.g. fitted on recorded history by `wfc identify`"),
 ), IDENT_PARAMS)
-
-
-def model_msg(gid: int, m: SdmdModel, ident: GroupIdentifier, stamp_ns: int) -> KoopmanModel:
-    msg = KoopmanModel()
-    msg.header.stamp = to_time_msg(stamp_ns)
-    msg.group_id = gid
-    msg.observables = m.observables
-    msg.observable_exprs = list(OBSERVABLE_SETS[m.observables])
-    msg.alpha = float(m.alpha)
-    msg.n_lift, msg.n_input = m.B.shape
-    msg.a_matrix = m.A.ravel().tolist()
-    msg.b_matrix = m.B.ravel().tolist()
-    msg.dt_s = m.dt_s
-    msg.residual_rms_pu = float(m.residual_rms)
-    msg.recent_rmse_pu = float(ident.model_score)
-    msg.window_samples = int(m.n_samples)
-    msg.condition = float(m.condition)
-    msg.spectral_radius = m.spectral_radius
-    c = ident.counts
-    msg.samples_rejected = c.rejected
-    msg.gaps = c.gaps
-    return msg
-
-
-def model_from_msg(msg: KoopmanModel) -> SdmdModel:
-    """The SdmdModel a KoopmanModel message carries (ValueError if inconsistent)."""
-    n, m = msg.n_lift, msg.n_input
-    if len(msg.a_matrix) != n * n or len(msg.b_matrix) != n * m:
-        raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
-                         f"do not match n_lift {n}, n_input {m}")
-    return SdmdModel.from_dict({
-        "format": "wfc_ros.core.sdmd/1", "observables": msg.observables,
-        "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
-        "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
-        "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,
-        "condition": msg.condition}, f"group {msg.group_id} model")
 
 
 class IdentificationNode(Node):

@@ -111,6 +111,26 @@ def declare_params(node: Node, schema: Mapping[str, Param],
     return values
 
 
+def guard_lifecycle_service(node) -> None:
+    """rclpy raises inside the change_state service (and stops the executor) when a transition
+    id is not available from the current state: answer success = false instead."""
+    from lifecycle_msgs.srv import ChangeState
+
+    for srv in node.services:
+        if srv.srv_type is ChangeState:
+            inner = srv.callback
+
+            def guarded(req, resp, inner=inner):
+                try:
+                    return inner(req, resp)
+                except RCLError as exc:
+                    node.get_logger().warning(f"lifecycle transition {req.transition.id} refused: "
+                                              f"{str(exc).splitlines()[0]}")
+                    resp.success = False
+                    return resp
+            srv.callback = guarded
+
+
 def set_thread_priority(priority: int) -> tuple[bool, str]:
     """Put every thread of this process (the executor's, which runs the callbacks and the QP
     step, and the middleware's; threads started later inherit it) under SCHED_FIFO at
@@ -132,19 +152,6 @@ def set_thread_priority(priority: int) -> tuple[bool, str]:
             return False, (f"SCHED_OTHER: SCHED_FIFO {priority} refused ({exc}); it needs CAP_SYS_NICE "
                            "or an rtprio limit (ulimit -r, /etc/security/limits.conf)")
     return True, f"SCHED_FIFO {priority}"
-
-
-def stamp_ns(k: int, dt_ns: int) -> int:
-    return k * dt_ns
-
-
-def to_time_msg(ns: int):
-    from builtin_interfaces.msg import Time
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def from_time_msg(t) -> int:
-    return t.sec * 1_000_000_000 + t.nanosec
 
 
 def node_name_from_argv(argv, default: str) -> str:

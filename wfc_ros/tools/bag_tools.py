@@ -52,7 +52,7 @@ def run_log(bag: BagContents):
 
 def metrics(bag: BagContents) -> dict:
     from wfc_ros.core.metrics import mpc_summary
-    from wfc_ros.tools.graph import status_dict
+    from wfc_ros.ros.convert import status_dict
     from wfc_ros.core.metrics import run_metrics
     m = run_metrics(run_log(bag))
     status = [status_dict(s) for _, s in _decoded(bag, STATUS_TYPE)]

@@ -276,7 +276,7 @@ def cmd_replay(args) -> int:
 
 def cmd_up(args) -> int:
     """The whole graph from one scenario file, as separate processes, until it finishes or Ctrl-C."""
-    from wfc_ros.tools.launcher import plan_graph, up
+    from wfc_ros.tools.graph import plan_graph, up
     out = Path(args.out) if args.out else Path("runs") / time.strftime("up_%Y%m%d_%H%M%S", time.gmtime())
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     plan = plan_graph(Path(args.scenario), out, args.policy, bag=not args.no_bag,
@@ -318,7 +318,7 @@ def cmd_param(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from wfc_ros.tools.launcher import node_schemas
+    from wfc_ros.tools.graph import node_schemas
     for title, schema in node_schemas().items():
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():

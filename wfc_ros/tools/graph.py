@@ -1,19 +1,36 @@
-"""Run a scenario through the ROS graph: every node its own process, the run's data
-collected by a node in this process into the same RunLog the in-process path produces."""
+"""The graph as separate processes, started, watched and stopped from here.
+
+`wfc run` (collect_run): the plant nodes (+ identification and MPC), the run's data collected
+by a node in this process into the same RunLog the in-process path produces.
+
+`wfc up SCENARIO.yaml` (plan_graph, up): one params file is written into the output folder,
+the scenario's sections (grid, turbine_group_<id>, and optionally identification, mpc,
+recorder), every one validated before anything starts, plus what `up` decides (start-up
+counts, the bag path, the MPC's autostart, the initial models). The groups, the
+identification, MPC and recorder nodes start, then the grid; a monitor prints live progress
+(sim time, frequency, policy, MPC step time, the worst diagnostic of every node) once a
+second; on Ctrl-C (or when the grid finishes its duration) the grid stops first and the
+recorder last, so that the bag holds every message. A child that dies is reported with the
+end of its log, the others are stopped, and the exit code is 1.
+"""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
-from sim_nodes.scenario import Scenario, group_node_name, scenario_sections
-from wfc_ros.ros.params_file import write_params_file
+from sim_nodes.scenario import Scenario, group_node_name, scenario_from_sections, scenario_sections
+from wfc_ros.core.params import ParamError, section_values
+from wfc_ros.ros.params_file import read_params_file, write_params_file
 
 NODE_MODULES = {
     "grid": "sim_nodes.grid_node",
@@ -87,6 +104,63 @@ class Children:
 RECORDER_WAIT_S = 60.0  # for the recorder to read the given topics before the grid starts
 SETTLE_S = 0.3  # then for the publishers to match it (DDS matching is not symmetric)
 STATUS_GRACE_S = 5.0  # after the grid's last step, for the MPC's last status
+DRAIN_S = 0.5  # after the grid stops, our node still takes what is in flight (its counts = the bag's)
+
+
+def startup_counts(n_groups: int, nodes, grid_observers: int = 0, state_observers: int = 0) -> tuple[int, int]:
+    """(the grid's min_subscribers, each group's min_subscribers) for a graph with the
+    controller-side ``nodes`` (of identification, mpc, recorder): the grid takes its first step
+    once every group, the MPC and the recorder (+ ``grid_observers`` in the launching process)
+    read /grid/state; a group announces itself once the grid, the identification node, the MPC
+    and the recorder (+ ``state_observers``) read its state. `wfc up`, `wfc run` and the launch
+    file all take their counts from here."""
+    nodes = set(nodes)
+    grid = n_groups + len(nodes & {"mpc", "recorder"}) + grid_observers
+    group = 1 + len(nodes & {"identification", "mpc", "recorder"}) + state_observers
+    return grid, group
+
+
+class Session:
+    """The launching process's side of a graph run: an rclpy context with one node of its own
+    (a collector or a monitor), its executor, and the child processes; closed in order."""
+
+    def __init__(self, node_name: str, log_dir: Path, own_signals: bool = False):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        self.ctx = Context()
+        opts = {"signal_handler_options": SignalHandlerOptions.NO} if own_signals else {}
+        rclpy.init(context=self.ctx, **opts)
+        self.node = Node(node_name, context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ch = Children(log_dir)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def failed(self) -> list[tuple[str, int]]:
+        return [(n, rc) for n, rc in self.ch.dead() if rc != 0]
+
+    def stop(self, names) -> list[str]:
+        """Stop the grid, take what it sent (DRAIN_S), then the other nodes, the recorder last;
+        returns the names that ignored SIGINT."""
+        unclean = self.ch.stop(5.0, {"grid"})
+        self.spin(DRAIN_S)
+        middle = [n for n in names if n not in ("grid", "recorder")]
+        return unclean + self.ch.stop_in_order([middle, ["recorder"]])
+
+    def close(self) -> None:
+        import rclpy
+        self.ch.stop()
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
 
 
 def mpc_topics(gids) -> list[str]:
@@ -134,48 +208,39 @@ def wait_for_status_reader(sub, ex, ch: Children, timeout_s: float) -> None:
 
 
 def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: float = 600.0,
-                progress=None, state_subscribers: int = 0, grid_subscribers: int = 0,
-                bag_dir: Path | None = None) -> RunLog:
-    """Start grid + group nodes (+ extra (name, cmd) pairs), collect until the grid's last step.
+                progress=None, bag_dir: Path | None = None, also_running=()) -> RunLog:
+    """Start grid + group nodes (+ extra (name, cmd) pairs of identification / mpc), collect
+    until the grid's last step. ``also_running``: names of such nodes started elsewhere.
 
-    ``state_subscribers`` / ``grid_subscribers``: other nodes (extra or started elsewhere)
-    that subscribe every group's state / /grid/state; the run starts only once they are
-    connected, so they see every sample. With an extra node 'mpc', the grid starts once this
-    collector reads its /mpc/status, which is collected into ``log.mpc_status`` (one dict per
-    step); a run without any status is an error. ``bag_dir``: record every topic there (recorder
-    node, rosbag2 MCAP), from the first sample to the last."""
+    The run starts only once every other node is connected (startup_counts), so they see
+    every sample. With an extra node 'mpc', the grid starts once this collector reads its
+    /mpc/status, which is collected into ``log.mpc_status`` (one dict per step); a run without
+    any status is an error. ``bag_dir``: record every topic there (recorder node, rosbag2
+    MCAP), from the first sample to the last."""
+    out_dir.mkdir(parents=True, exist_ok=True)
     if bag_dir is not None:
         rec_params = Path(out_dir) / "recorder_params.yaml"
-        Path(out_dir).mkdir(parents=True, exist_ok=True)
         write_params_file(rec_params, {"recorder": {"bag_path": str(bag_dir)}})
         extra_nodes = [("recorder", node_command(NODE_MODULES["recorder"], str(rec_params), "recorder")),
                        *extra_nodes]
-        state_subscribers += 1
-        grid_subscribers += 1
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-
     from msg_schemas.msg import GridState, MpcStatus, TurbineGroupState
-    from wfc_ros.ros.node_util import QOS_DATA, from_time_msg
+    from wfc_ros.ros.convert import from_time_msg, status_dict
+    from wfc_ros.ros.node_util import QOS_DATA
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     sections = scenario_sections(scenario)
     gids = [g["group_id"] for g in scenario.groups]
-    n_extra_subs = 1  # this collector
-    sections["grid"]["min_subscribers"] = (len(gids) + n_extra_subs + grid_subscribers
-                                           + sections["grid"].get("min_subscribers", 0))
+    names = [name for name, _ in extra_nodes]
+    grid_min, group_min = startup_counts(len(gids), [*names, *also_running], grid_observers=1, state_observers=1)  # + this collector
+    sections["grid"]["min_subscribers"] = grid_min + sections["grid"].get("min_subscribers", 0)
     for g in scenario.groups:
-        sections[group_node_name(g["group_id"])]["min_subscribers"] = 1 + n_extra_subs + state_subscribers
+        sections[group_node_name(g["group_id"])]["min_subscribers"] = group_min
     params_file = out_dir / "params.yaml"
     write_params_file(params_file, sections)
     dt_ns = int(round(scenario.dt_s * 1e9))
     k_end = int(round(scenario.grid["duration_s"] / scenario.dt_s))
 
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("wfc_run_collector", context=ctx)
+    ses = Session("wfc_run_collector", out_dir / "logs")
+    node, ex, ch = ses.node, ses.ex, ses.ch
     grid_msgs: dict[int, GridState] = {}
     arrival: dict[int, float] = {}  # wall time each grid step arrived (for benchmarks)
 
@@ -191,63 +256,45 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
     mpc_status: dict[int, dict] = {}
     status_sub = node.create_subscription(MpcStatus, "/mpc/status",
                                           lambda m: mpc_status.__setitem__(int(m.step), status_dict(m)), QOS_DATA)
-    with_mpc = any(name == "mpc" for name, _ in extra_nodes)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    with_mpc = "mpc" in names
     try:
-        with Children(out_dir / "logs") as ch:
-            for g in gids:
-                name = group_node_name(g)
-                ch.start(name, node_command(NODE_MODULES["turbine_group"], params_file, name))
-            for name, cmd in extra_nodes:
-                ch.start(name, cmd)
-            if with_mpc:  # this collector, and the recorder if any, read the MPC's status from step 0
-                wait_for_status_reader(status_sub, ex, ch, timeout_s=RECORDER_WAIT_S)
-                if bag_dir is not None:
-                    wait_for_recorder(node, ex, ch, mpc_topics(gids))
-            ch.start("grid", node_command(NODE_MODULES["grid"], params_file, "grid"))
-            t0 = time.monotonic()
-            t_done = None  # when the grid's last step and every group's arrived
-            last_report = 0.0
-            while True:
-                ex.spin_once(timeout_sec=0.05)
-                if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
-                    t_done = t_done or time.monotonic()
-                    if (not with_mpc or k_end - 1 in mpc_status
-                            or time.monotonic() - t_done > STATUS_GRACE_S):
-                        if extra_nodes:  # let the other nodes (a recorder) take the last samples
-                            t_end = time.monotonic() + 0.5
-                            while time.monotonic() < t_end:
-                                ex.spin_once(timeout_sec=0.05)
-                        break
-                dead = [(n, rc) for n, rc in ch.dead() if rc != 0]
-                if dead:
-                    raise RuntimeError(f"node(s) exited early: {dead}; see {out_dir / 'logs'}")
-                if time.monotonic() - t0 > timeout_s:
-                    raise TimeoutError(f"run did not finish in {timeout_s} s; see {out_dir / 'logs'}")
-                if progress and grid_msgs and time.monotonic() - last_report > 1.0:
-                    k = max(grid_msgs)
-                    progress(k * scenario.dt_s, grid_msgs[k].frequency_hz)
-                    last_report = time.monotonic()
+        for g in gids:
+            name = group_node_name(g)
+            ch.start(name, node_command(NODE_MODULES["turbine_group"], params_file, name))
+        for name, cmd in extra_nodes:
+            ch.start(name, cmd)
+        if with_mpc:  # this collector, and the recorder if any, read the MPC's status from step 0
+            wait_for_status_reader(status_sub, ex, ch, timeout_s=RECORDER_WAIT_S)
+            if bag_dir is not None:
+                wait_for_recorder(node, ex, ch, mpc_topics(gids))
+        ch.start("grid", node_command(NODE_MODULES["grid"], params_file, "grid"))
+        t0 = time.monotonic()
+        t_done = None  # when the grid's last step and every group's arrived
+        last_report = 0.0
+        while True:
+            ex.spin_once(timeout_sec=0.05)
+            if k_end in grid_msgs and all(k_end in group_msgs[g] for g in gids):
+                t_done = t_done or time.monotonic()
+                if not with_mpc or k_end - 1 in mpc_status or time.monotonic() - t_done > STATUS_GRACE_S:
+                    break
+            dead = ses.failed()
+            if dead:
+                raise RuntimeError(f"node(s) exited early: {dead}; see {out_dir / 'logs'}")
+            if time.monotonic() - t0 > timeout_s:
+                raise TimeoutError(f"run did not finish in {timeout_s} s; see {out_dir / 'logs'}")
+            if progress and grid_msgs and time.monotonic() - last_report > 1.0:
+                k = max(grid_msgs)
+                progress(k * scenario.dt_s, grid_msgs[k].frequency_hz)
+                last_report = time.monotonic()
+        ses.stop([name for name, _ in ch.procs])  # the recorder last: it takes the last samples
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+        ses.close()
     if with_mpc and not mpc_status:
         raise RuntimeError(f"the MPC node published no /mpc/status during the run; see {out_dir / 'logs' / 'mpc.log'}")
     log = log_from_messages(scenario, grid_msgs, group_msgs, k_end)
     log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
     log.mpc_status = [mpc_status[k] for k in sorted(mpc_status)]
     return log
-
-
-STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
-                 "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
-                 "fallback_reason", "saturated", "units")
-
-
-def status_dict(m) -> dict:
-    return {f: getattr(m, f) for f in STATUS_FIELDS}
 
 
 def log_from_messages(scenario: Scenario, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:
@@ -269,3 +316,240 @@ def log_from_messages(scenario: Scenario, grid_msgs: dict, group_msgs: dict, k_e
             m = msgs[k]
             log.add_group(gid, {f: np.asarray(getattr(m, f), float) for f in GROUP_FIELDS})
     return log
+
+
+# -- wfc up: the whole graph from one scenario file ------------------------------------
+CONTROLLER_NODES = ("identification", "mpc", "recorder")
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+def node_schemas() -> dict:
+    """Every node's parameter schema, by params-file section (the groups share one)."""
+    from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
+    from wfc_ros.ros.identification_node import IDENT_NODE_PARAMS
+    from wfc_ros.ros.mpc_node import MPC_NODE_PARAMS
+    from wfc_ros.ros.recorder_node import RECORDER_PARAMS
+    return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
+            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
+
+
+@dataclass
+class Plan:
+    """What `wfc up` starts: node name -> module, and the params file they all read."""
+    out: Path
+    params_file: Path
+    nodes: dict = field(default_factory=dict)      # name -> module, in start order (grid last)
+    policy: str = "mpc"
+    duration_s: float = 0.0
+    bag_dir: Path | None = None
+    record_first: list = field(default_factory=list)  # the recorder reads these before the grid starts
+
+
+def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: bool = True,
+               history: bool = True, log=print) -> Plan:
+    """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad)."""
+    from wfc_ros.tools.scenarios import mpc_scenario
+
+    sections = read_params_file(scenario_path)
+    sc = scenario_from_sections(sections, str(scenario_path))
+    gids = [g["group_id"] for g in sc.groups]
+    known = {"**", "grid", *CONTROLLER_NODES, *(group_node_name(g) for g in gids)}
+    for name in sections:
+        if name not in known:
+            raise ParamError(f"{scenario_path}: section '{name}' is not a node of this graph "
+                             f"(nodes: grid, {', '.join(group_node_name(g) for g in gids)}, "
+                             f"{', '.join(CONTROLLER_NODES)})")
+    ctrl = {}
+    schemas = node_schemas()
+    for name in CONTROLLER_NODES:
+        schema = schemas[name]
+        shared = {"group_ids": gids, "dt_s": sc.dt_s} if name in ("identification", "mpc") else None
+        ctrl[name] = section_values(sections, name, schema, str(scenario_path), shared)
+        if name in ("identification", "mpc") and (ctrl[name]["group_ids"] != gids or ctrl[name]["dt_s"] != sc.dt_s):
+            raise ParamError(f"{scenario_path}: {name}: group_ids and dt_s must be the grid's ({gids}, {sc.dt_s} s)")
+    mpc = ctrl["mpc"]
+    if policy is not None:
+        mpc["policy"] = policy
+    if "autostart" not in sections.get("mpc", {}):
+        mpc["autostart"] = True  # `up` is the lifecycle manager: configure and activate at start
+    # the groups follow the central P_ref step by step and fall back to local droop without it
+    sc = mpc_scenario(sc, mpc["kdf_pu_per_hz"])
+    out.mkdir(parents=True, exist_ok=True)
+    ident = ctrl["identification"]
+    if history and not [f for f in ident["initial_model_files"] if f]:
+        from wfc_ros.tools.history import history_models, save_models
+        log("fitting the initial SDMD models on 10 min of pre-run history per group ...")
+        paths = save_models(history_models(sc, per_unit=False), out / "models")
+        ident["initial_model_files"] = [paths[g][0] for g in gids]
+    bag_dir = None
+    nodes = {group_node_name(g): NODE_MODULES["turbine_group"] for g in gids}
+    nodes.update(identification=NODE_MODULES["identification"], mpc=NODE_MODULES["mpc"])
+    out_sections = scenario_sections(sc)
+    if bag:
+        bag_dir = out / "bag"
+        if bag_dir.exists():
+            raise ParamError(f"{bag_dir} exists: choose another --out, or remove it")
+        ctrl["recorder"]["bag_path"] = str(bag_dir)
+        nodes["recorder"] = NODE_MODULES["recorder"]
+    nodes["grid"] = NODE_MODULES["grid"]
+    grid_min, group_min = startup_counts(len(gids), nodes, grid_observers=1)  # + the monitor
+    out_sections["grid"]["min_subscribers"] = grid_min
+    for g in gids:
+        out_sections[group_node_name(g)]["min_subscribers"] = group_min
+    for name in CONTROLLER_NODES:
+        if name in nodes:
+            out_sections[name] = ctrl[name]
+    pf = out / "params.yaml"
+    write_params_file(pf, out_sections)
+    record_first = mpc_topics(gids) if bag and mpc["autostart"] else []
+    return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], bag_dir, record_first)
+
+
+class Monitor:
+    """A node in the launcher's process: /grid/state, /mpc/status and /diagnostics, for the
+    progress line and the summary."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from msg_schemas.msg import GridState, MpcStatus
+        from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS
+        self.node = node
+        self.grid = None
+        self.grid_count = 0
+        self.status = None
+        self.steps = 0
+        self.step_ms = deque(maxlen=100)   # the last 100 steps, for the progress line
+        self.fallbacks = 0
+        self.health: dict = {}   # node -> worst level name of its last DiagnosticArray
+        self.node.create_subscription(GridState, "/grid/state", self.on_grid, QOS_DATA)
+        self.node.create_subscription(MpcStatus, "/mpc/status", self.on_status, QOS_DATA)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, QOS_DIAGNOSTICS)
+
+    def on_grid(self, m):
+        self.grid = m
+        self.grid_count += 1
+
+    def on_status(self, m):
+        self.status = m
+        self.steps += 1
+        self.step_ms.append(m.step_time_s * 1e3)
+        self.fallbacks += bool(m.fallback)
+
+    def on_diag(self, arr):
+        worst: dict = {}
+        for s in arr.status:
+            node = s.name.split(":")[0]
+            lvl = s.level[0] if isinstance(s.level, bytes) else int(s.level)
+            worst[node] = max(worst.get(node, 0), lvl)
+        for node, lvl in worst.items():
+            self.health[node] = LEVELS.get(lvl, str(lvl))
+
+    def line(self) -> str:
+        import numpy as np
+        if self.grid is None:
+            return "waiting for the grid's first sample ..."
+        g = self.grid
+        t = (g.header.stamp.sec + g.header.stamp.nanosec * 1e-9)
+        s = f"t {t:7.1f} s  f {g.frequency_hz:7.3f} Hz"
+        if self.status is not None:
+            recent = np.array(self.step_ms)
+            s += (f"  policy {self.status.policy}  MPC step {np.median(recent):.1f} ms"
+                  f" (p99 {np.percentile(recent, 99):.1f})  fallbacks {self.fallbacks}")
+        if self.health:
+            s += "  | " + " ".join(f"{n}:{lvl}" for n, lvl in sorted(self.health.items()))
+        return s
+
+
+def up(plan: Plan, log=None) -> int:
+    """Start the plan's nodes, show progress, stop them all. Returns the exit code."""
+    log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    tty = sys.stderr.isatty()
+
+    def say(text):  # below the progress line, which a terminal redraws in place
+        log(("\n" if tty else "") + text)
+    interrupted = []
+    old = {s: signal.signal(s, lambda *a: interrupted.append(a[0])) for s in (signal.SIGINT, signal.SIGTERM)}
+    ses = Session("wfc_up_monitor", plan.out / "logs", own_signals=True)
+    mon = Monitor(ses.node)
+    ex, ch = ses.ex, ses.ch
+    code = 0
+    reported: list = []
+    unclean: list = []
+    try:
+        for name, module in plan.nodes.items():
+            if name == "grid" and plan.record_first:
+                wait_for_recorder(mon.node, ex, ch, plan.record_first, lambda: bool(interrupted), log)
+            ch.start(name, node_command(module, plan.params_file, name))
+        log(f"started {', '.join(plan.nodes)} (logs in {plan.out / 'logs'}); Ctrl-C stops the graph")
+        last = time.monotonic()
+        while True:
+            ex.spin_once(timeout_sec=0.05)
+            if interrupted:
+                say("interrupted: stopping the graph")
+                break
+            reported = ses.failed()
+            if reported:
+                for n, rc in reported:
+                    say(f"node '{n}' exited with code {rc}; end of its log:\n" + tail(plan.out / "logs" / f"{n}.log"))
+                log("stopping the other nodes")
+                code = 1
+                break
+            if ("grid", 0) in ch.dead():
+                say("the grid finished its duration: stopping the graph")
+                break
+            if time.monotonic() - last >= 1.0:
+                last = time.monotonic()
+                line = mon.line()
+                if tty:
+                    sys.stderr.write("\r" + line[:200] + "\x1b[K")
+                    sys.stderr.flush()
+                else:
+                    log(line)
+    finally:
+        unclean = ses.stop(list(plan.nodes))
+        ses.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    for n, rc in ch.dead():
+        if rc != 0 and (n, rc) not in reported and n not in unclean:
+            log(f"node '{n}' exited with code {rc} while stopping; see {plan.out / 'logs' / (n + '.log')}")
+            code = 1
+    if unclean:
+        log(f"node(s) {unclean} did not stop on SIGINT and were terminated")
+        code = code or 1
+    summary = {"exit_code": code, "grid_samples_seen": mon.grid_count, "mpc_steps_seen": mon.steps,
+               "mpc_fallbacks_seen": mon.fallbacks, "health": mon.health,
+               "bag": str(plan.bag_dir) if plan.bag_dir else None}
+    if plan.bag_dir is not None and (plan.bag_dir / "metadata.yaml").exists():
+        summary.update(bag_summary(plan.bag_dir))
+    (plan.out / "up_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    log(f"done (exit code {code}): {mon.grid_count} grid samples, {mon.steps} MPC steps"
+        + (f"; bag {plan.bag_dir} ({summary.get('bag_messages', 0)} messages)" if plan.bag_dir else ""))
+    return code
+
+
+def bag_summary(bag_dir: Path) -> dict:
+    from wfc_ros.tools import bag_tools
+    from wfc_ros.ros.bag import BagError, read_bag
+    try:
+        b = read_bag(bag_dir)
+    except BagError as exc:
+        return {"bag_problems": [str(exc)]}
+    out = {"bag_messages": len(b.messages),
+           "bag_topics": bag_tools.info(b)["topics"],
+           "bag_problems": b.problems}
+    try:
+        m = bag_tools.metrics(b)
+        out.update(nadir_hz=m["nadir_hz"], rotor_speed_distortion_pu_per_s=m["rotor_speed_distortion_pu_per_s"])
+    except (ValueError, KeyError, RuntimeError, IndexError):
+        pass  # a run stopped before its first full step has no metrics
+    return out
+
+
+def tail(path: Path, n: int = 12) -> str:
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return "    (no log)"
+    return "\n".join("    " + ln for ln in lines[-n:])

@@ -1,0 +1,247 @@
+"""The farm controller: one engine behind the MPC node and the in-process closed loop.
+
+Per step k it needs the grid's frequency sample (the tick) and every group's state of step k.
+It lays the groups' units out for the QP (wfc_ros.core.mpc.FarmMpc), dispatches the policy
+(mpc | droop | mppt), gives up on a step whose states are older than ``stale_after_s``
+(droop allocation, flagged), hands new models to the QP between steps (not in the way of
+a tick), and solves once on the first measurements so that the first real step starts warm.
+numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterator
+
+import numpy as np
+
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult
+from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
+from wfc_ros.core.sdmd import SdmdModel
+
+# States and ticks kept behind the newest: a replayed bag arrives in bursts in which ticks
+# run ahead of states by tens of steps (a window of 8 lost the first steps of a replay).
+KEEP_STEPS = 50
+
+CONTROLLER_PARAMS = spec((
+    DT_S,
+    group_ids_param("turbine groups to allocate"),
+    Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
+    Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
+    Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
+    Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
+    Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
+), MPC_PARAMS)
+
+# settings an operator may change while the controller runs (from the next step)
+RUNTIME_SETTINGS = ("policy", "kdf_pu_per_hz", "stale_after_s", "time_budget_s")
+
+
+@dataclass
+class GroupState:
+    """One group's measurement at t_k: per-unit arrays, and the units' limits."""
+    omega_r_pu: np.ndarray
+    wind_speed_mps: np.ndarray
+    p_mppt_pu: np.ndarray
+    p_ref_pu: np.ndarray
+    rated_power_mw: float
+    p_min_pu: float
+    p_max_pu: float
+    omega_min_pu: float
+    omega_max_pu: float
+
+    @property
+    def n_units(self) -> int:
+        return len(self.omega_r_pu)
+
+
+@dataclass
+class Step:
+    """What the controller commanded for step k."""
+    k: int
+    policy: str
+    kdf_pu_per_hz: float
+    delta_f_hz: float
+    result: MpcResult
+    p_ref_pu: dict            # group id -> P_ref array of its units
+    t0: float                 # perf_counter() when the step began
+    stale_groups: list = field(default_factory=list)
+    stamp: object = None      # the tick's stamp, as given to add_tick
+
+
+def check_tick(frequency_hz: float, f_ref_hz: float, delta_f_hz: float, k: int, last_k: int | None,
+               pending, max_abs_df: float) -> str:
+    """Why a frequency sample for step k must not be used ('' = usable)."""
+    df = delta_f_hz
+    if not all(math.isfinite(x) for x in (df, frequency_hz, f_ref_hz)):
+        return "non-finite frequency"
+    if abs(df) > max_abs_df:
+        return f"|delta_f| {abs(df):.3g} Hz > {max_abs_df:g} Hz"
+    if f_ref_hz > 0 and abs(frequency_hz - f_ref_hz - df) > 1e-6:
+        return (f"inconsistent: frequency_hz - f_ref_hz = {frequency_hz - f_ref_hz:.6g} Hz "
+                f"but delta_f_hz = {df:.6g} Hz")
+    if last_k is not None and k <= last_k:
+        return f"step {k} is not after the last step taken ({last_k}): duplicated or out of order"
+    if k in pending:
+        return f"step {k} received twice: duplicated"
+    return ""
+
+
+class FarmController:
+    def __init__(self, values: dict, log: Callable[[str], None] = lambda s: None):
+        self.v = dict(values)
+        self.gids = list(values["group_ids"])
+        self.log = log
+        self.models: dict[int, list[SdmdModel]] = {}   # group -> one model, or one per unit
+        self.pending: set = set()     # groups whose model the QP has not been given yet
+        self.states: dict[int, dict[int, GroupState]] = {g: {} for g in self.gids}
+        self.ticks: dict[int, float] = {}              # step -> delta_f [Hz]
+        self.mpc: FarmMpc | None = None
+        self.layout = None            # [(gid, n_units)] the FarmMpc was built for
+        self.unit_index: dict[int, list[int]] = {}
+        self.last_k: int | None = None
+        self.warmed = False
+        self.stale_groups: list = []
+
+    # -- settings ------------------------------------------------------------------------
+    def set_settings(self, **new) -> None:
+        """Run-time settings (RUNTIME_SETTINGS); they take effect at the next step."""
+        unknown = set(new) - set(RUNTIME_SETTINGS)
+        if unknown:
+            raise ValueError(f"not run-time settings: {sorted(unknown)}")
+        self.v.update(new)
+        if "time_budget_s" in new and self.mpc is not None:
+            self.mpc.set_time_budget(new["time_budget_s"])
+
+    # -- inputs --------------------------------------------------------------------------
+    def has_all_models(self) -> bool:
+        return all(g in self.models for g in self.gids)
+
+    def add_model(self, gid: int, models) -> None:
+        """A group's new model (or one per unit). Before the first step it reaches the QP at
+        once; later, after the next step's P_ref is out (apply_models)."""
+        self.models[gid] = list(models) if isinstance(models, (list, tuple)) else [models]
+        self.pending.add(gid)
+        if self.last_k is None:
+            self.apply_models()
+
+    def apply_models(self) -> None:
+        """Hand the models received since the last call to the QP (refactorises OSQP)."""
+        if self.mpc is None or not self.pending:
+            return
+        for g in self.pending:
+            self._set_group_model(g)
+        self.pending.clear()
+        self.mpc.refresh()
+        if not self.warmed and all(self.states[g] for g in self.gids):
+            self._warm_up(self._latest_states())
+
+    def add_state(self, gid: int, k: int, state: GroupState) -> None:
+        self.states[gid][k] = state
+        if self.mpc is None and all(self.states[g] for g in self.gids):
+            latest = self._latest_states()
+            self._ensure_mpc(latest)
+            self._warm_up(latest)
+        for old in [j for j in self.states[gid] if j < k - KEEP_STEPS]:
+            del self.states[gid][old]
+
+    def check_tick(self, k: int, frequency_hz: float, f_ref_hz: float, delta_f_hz: float) -> str:
+        return check_tick(frequency_hz, f_ref_hz, delta_f_hz, k, self.last_k, self.ticks,
+                          self.v["max_abs_delta_f_hz"])
+
+    def add_tick(self, k: int, delta_f_hz: float, stamp=None) -> None:
+        """A frequency sample that passed check_tick; ``stamp`` is handed back with its step."""
+        self.ticks[k] = (float(delta_f_hz), stamp)
+        for old in [j for j in self.ticks if j < k - KEEP_STEPS]:
+            del self.ticks[old]
+
+    # -- steps ---------------------------------------------------------------------------
+    def take_steps(self) -> Iterator[Step]:
+        """Every step whose tick and states are in, or whose missing states are stale, one at
+        a time: models that arrived meanwhile reach the QP after the caller has sent a step's
+        P_ref, before the next step is solved."""
+        dt = self.v["dt_s"]
+        for k in sorted(self.ticks):
+            if all(k in self.states[g] for g in self.gids):
+                tick = self.ticks.pop(k)
+                self.stale_groups = []
+                yield self._step(k, tick, {g: self.states[g][k] for g in self.gids}, "")
+                self.apply_models()
+                continue
+            latest = {g: max(self.states[g]) if self.states[g] else None for g in self.gids}
+            if all(latest[g] is not None for g in self.gids) and all(
+                    latest[g] >= k or (k - latest[g]) * dt > self.v["stale_after_s"] for g in self.gids):
+                tick = self.ticks.pop(k)
+                missing = [g for g in self.gids if k not in self.states[g]]
+                self.stale_groups = missing
+                yield self._step(k, tick, {g: self.states[g][latest[g]] for g in self.gids},
+                                 f"stale measurement from groups {missing}")
+                self.apply_models()
+
+    def _step(self, k: int, tick: tuple, states: dict, stale: str) -> Step:
+        t0 = time.perf_counter()
+        df, stamp = tick
+        self._ensure_mpc(states)
+        v = self.v
+        omega, wind, pm, pref = self._stacked(states)
+        kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
+        if policy == "mppt":
+            res = mpc.allocate_baseline("mppt", pm, df, kdf)
+        elif policy == "droop" or stale:
+            res = mpc.allocate_baseline("droop", pm, df, kdf, stale)
+        else:
+            res = mpc.step(omega, wind, pm, pref, df, kdf)
+        res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
+        p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
+        self.last_k = k
+        return Step(k, policy, kdf, df, res, p, t0, list(self.stale_groups), stamp)
+
+    # -- layout and warm-up ----------------------------------------------------------------
+    def _ensure_mpc(self, states: dict) -> None:
+        layout = [(g, states[g].n_units) for g in self.gids]
+        if self.layout == layout:
+            return
+        w, pmin, pmax, omin, omax = [], [], [], [], []
+        self.unit_index, i = {}, 0
+        for g, n in layout:
+            s = states[g]
+            self.unit_index[g] = list(range(i, i + n))
+            i += n
+            w += [s.rated_power_mw] * n
+            pmin += [s.p_min_pu] * n
+            pmax += [s.p_max_pu] * n
+            omin += [s.omega_min_pu] * n
+            omax += [s.omega_max_pu] * n
+        v = self.v
+        self.mpc = FarmMpc(w, pmin, pmax, omin, omax, v["p_rate_pu_per_s"] * v["dt_s"], v, v["dt_s"])
+        self.layout = layout
+        for g in self.models:
+            self._set_group_model(g)
+        self.pending.clear()
+        self.mpc.prepare()  # factorise now, outside the control loop, if every model is in
+
+    def _set_group_model(self, g: int) -> None:
+        ms, units = self.models[g], self.unit_index[g]
+        if len(ms) == len(units):
+            for i, m in zip(units, ms):
+                self.mpc.set_model(i, m)
+        else:  # the group's units share one model
+            self.mpc.set_model(units, ms[0])
+
+    def _latest_states(self) -> dict:
+        return {g: self.states[g][max(self.states[g])] for g in self.gids}
+
+    def _stacked(self, states: dict):
+        """omega, wind, P_MPPT and applied P_ref of every unit, groups in group_ids order."""
+        return tuple(np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])
+                     for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu"))
+
+    def _warm_up(self, states: dict) -> None:
+        """One solve on the first measurements (delta_f = 0, not commanded): the first real
+        step then starts warm instead of from zero (a cold start of 150 units took > 50 ms)."""
+        if self.mpc is None or not self.mpc.ready or self.v["policy"] != "mpc":
+            return
+        self.warmed = True
+        r = self.mpc.step(*self._stacked(states), 0.0, self.v["kdf_pu_per_hz"])
+        self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

@@ -1,0 +1,133 @@
+"""Messages <-> core objects: every msg_schemas conversion the nodes and tools use, in one place."""
+from __future__ import annotations
+
+import numpy as np
+
+from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
+from wfc_ros.core.controller import GroupState, Step
+from wfc_ros.core.observables import OBSERVABLE_SETS
+from wfc_ros.core.runlog import GROUP_FIELDS
+from wfc_ros.core.sdmd import SdmdModel
+
+
+def to_time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_time_msg(t) -> int:
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def step_of(stamp, dt_s: float) -> int:
+    """The control step a stamp t_k = k dt belongs to."""
+    return round(from_time_msg(stamp) / (dt_s * 1e9))
+
+
+# -- models ------------------------------------------------------------------------------
+def model_msg(gid: int, m: SdmdModel, ident, stamp_ns: int) -> KoopmanModel:
+    """A KoopmanModel from a model and its identifier (wfc_ros.core.identification)."""
+    msg = KoopmanModel()
+    msg.header.stamp = to_time_msg(stamp_ns)
+    msg.group_id = gid
+    msg.observables = m.observables
+    msg.observable_exprs = list(OBSERVABLE_SETS[m.observables].exprs)
+    msg.alpha = float(m.alpha)
+    msg.n_lift, msg.n_input = m.B.shape
+    msg.a_matrix = m.A.ravel().tolist()
+    msg.b_matrix = m.B.ravel().tolist()
+    msg.dt_s = m.dt_s
+    msg.residual_rms_pu = float(m.residual_rms)
+    msg.recent_rmse_pu = float(ident.model_score)
+    msg.window_samples = int(m.n_samples)
+    msg.condition = float(m.condition)
+    msg.spectral_radius = m.spectral_radius
+    c = ident.counts
+    msg.samples_rejected = c.rejected
+    msg.gaps = c.gaps
+    return msg
+
+
+def model_from_msg(msg: KoopmanModel) -> SdmdModel:
+    """The SdmdModel a KoopmanModel message carries (ValueError if inconsistent)."""
+    n, m = msg.n_lift, msg.n_input
+    if len(msg.a_matrix) != n * n or len(msg.b_matrix) != n * m:
+        raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
+                         f"do not match n_lift {n}, n_input {m}")
+    return SdmdModel.from_dict({
+        "format": "wfc_ros.sdmd/1", "observables": msg.observables,
+        "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
+        "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
+        "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,
+        "condition": msg.condition}, f"group {msg.group_id} model")
+
+
+# -- group states ------------------------------------------------------------------------
+def state_msg(plant, sample: dict, stamp_ns: int) -> TurbineGroupState:
+    """A group's TurbineGroupState from one sample (sim_nodes.farm.group_sample fields) of
+    its plant (sim_nodes.scenario.GroupPlant)."""
+    c, d = plant.control.counters, plant.dfig
+    m = TurbineGroupState()
+    m.header.stamp = to_time_msg(stamp_ns)
+    m.group_id = plant.group_id
+    m.rated_power_mw = plant.unit_rating_mw
+    m.turbines_per_unit = plant.turbines_per_unit
+    m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
+    m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
+    for f in GROUP_FIELDS:
+        if f != "mode":
+            setattr(m, f, np.asarray(sample[f], float).tolist())
+    m.mode = [int(x) for x in sample["mode"]]
+    m.commands_rejected, m.commands_clamped, m.commands_stale = c.rejected, c.clamped, c.stale
+    return m
+
+
+def group_state(msg: TurbineGroupState) -> GroupState:
+    """What the farm controller reads of a TurbineGroupState."""
+    return GroupState(*(np.asarray(getattr(msg, f), float)
+                        for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu")),
+                      msg.rated_power_mw, msg.p_min_pu, msg.p_max_pu, msg.omega_min_pu, msg.omega_max_pu)
+
+
+# -- controller outputs ------------------------------------------------------------------
+def command_msg(gid: int, p_ref_pu, stamp, source: str) -> PowerCommand:
+    cmd = PowerCommand()
+    cmd.header.stamp = stamp
+    cmd.group_id = gid
+    cmd.p_ref_pu = np.asarray(p_ref_pu, float).tolist()
+    cmd.source = source
+    return cmd
+
+
+def command_source(step: Step) -> str:
+    return f"mpc:{step.policy}" + (":fallback" if step.result.fallback else "")
+
+
+def status_msg(step: Step, stamp, step_time_s: float) -> MpcStatus:
+    res = step.result
+    st = MpcStatus()
+    st.header.stamp = stamp
+    st.step = step.k
+    st.policy = step.policy
+    st.kdf_pu_per_hz = step.kdf_pu_per_hz
+    st.delta_f_hz = step.delta_f_hz
+    st.solver_status = res.status
+    st.iterations = res.iterations
+    st.solve_time_s = res.solve_s
+    st.step_time_s = step_time_s
+    st.objective = res.objective
+    st.droop_tracking_error_pu = res.tracking_error_pu
+    st.fallback = bool(res.fallback)
+    st.fallback_reason = res.fallback
+    st.saturated = res.saturated
+    st.units = len(res.p_ref_pu)
+    return st
+
+
+STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
+                 "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
+                 "fallback_reason", "saturated", "units")
+
+
+def status_dict(m: MpcStatus) -> dict:
+    return {f: getattr(m, f) for f in STATUS_FIELDS}
