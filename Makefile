@@ -1,6 +1,7 @@
 # Set-up is idempotent: each stamp is rebuilt only when its inputs change.
 #   make run    set up, then run the paper's case study through the ROS graph
-#   make test   set up, then run the test suite
+#   make test   set up, then run the test suite (what CI runs)
+#   make test-fast  the core and node unit tests, without multi-process DDS (under a minute)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -11,7 +12,7 @@ MSG_STAMP  := $(VENV)/.stamp-msg
 PKG_STAMP  := $(VENV)/.stamp-pkg
 BENCH_STAMP := $(VENV)/.stamp-bench
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test test-fast bench clean
 
 setup: $(PKG_STAMP)
 
@@ -41,6 +42,9 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q test
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not graph and not slow" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
 $(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)

@@ -3,7 +3,7 @@
 A *unit* is one DFIG or an aggregated group of identical DFIGs; every quantity is per unit
 of one unit's rating, so the equations are the same for both. Sources of the numbers:
 Miller, Price, Sanchez-Gasca, "Dynamic modeling of GE 1.5 and 3.6 wind turbine-generators",
-GE report 2003 (via ../shared/model-data.md).
+GE report 2003 (Miller, Price, Sanchez-Gasca).
 
 State per unit: rotor speed omega_r, generator speed omega_g, shaft twist delta (eqs. 3-5),
 electrical power p_e (eq. 8 with converter lag and rate limit), pitch angle theta and the
@@ -105,7 +105,7 @@ def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
 # MPPT characteristic. The GE torque controller tracks omega_ref(P) = -0.67 P^2 + 1.42 P + 0.51
 # (P < 0.75). We use its inverse as the static power order P_MPPT(omega) up to omega = 1.17 pu,
 # and a straight speed-regulation ramp from there to 1 pu at the rated 1.2 pu, which is
-# where the GE PI loop settles between 0.69 and 1 pu. Our choice, documented in the README.
+# where the GE PI loop settles between 0.69 and 1 pu. Our choice.
 _MPPT_A, _MPPT_B, _MPPT_C = -0.67, 1.42, 0.51
 MPPT_KNEE_OMEGA_PU = 1.17
 

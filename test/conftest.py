@@ -30,3 +30,19 @@ def wait_for(pred, timeout_s, what):
             return
         time.sleep(0.1)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+# Modules whose every test starts nodes or a whole run in other processes.
+GRAPH_MODULES = {"test_graph", "test_up", "test_launch_file", "test_replay", "test_gateway", "test_paper",
+                 "test_table1", "test_bag"}
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "graph: starts ROS nodes or a whole run in other processes (multi-process DDS)")
+    config.addinivalue_line("markers", "slow: a long in-process reproduction (tens of seconds)")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.module.__name__.rsplit(".", 1)[-1] in GRAPH_MODULES:
+            item.add_marker(pytest.mark.graph)

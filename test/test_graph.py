@@ -180,6 +180,12 @@ def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case
     monkeypatch.setattr(graph, "RECORDER_WAIT_S", 2.0)
     monkeypatch.setattr(graph, "STATUS_GRACE_S", 1.0)
     sc = load_scenario(paper_case, {"duration_s": 2.0})
-    silent = ("mpc", [sys.executable, "-c", "import time; time.sleep(120)"])
+    # an MPC that reads its inputs (so the graph starts) but never publishes a status
+    reader = ("import rclpy; from rclpy.node import Node; from msg_schemas.msg import GridState, TurbineGroupState; "
+              "from wfc_ros.ros.node_util import QOS_DATA; rclpy.init(); n = Node('mpc'); "
+              "n.create_subscription(GridState, '/grid/state', print, QOS_DATA); "
+              "[n.create_subscription(TurbineGroupState, f'/farm/group_{g}/state', print, QOS_DATA) for g in (1, 2, 3)]; "
+              "rclpy.spin(n)")
+    silent = ("mpc", [sys.executable, "-c", reader])
     with pytest.raises(RuntimeError, match="published no /mpc/status"):
         collect_run(sc, tmp_path, extra_nodes=[silent], timeout_s=120)

@@ -99,6 +99,7 @@ def test_a_worse_candidate_is_not_published(plant, monkeypatch):
     assert m is None and "worse" in reason and ident.model is good
 
 
+@pytest.mark.graph
 def test_identification_node_publishes_transient_local_models(tmp_path, paper_case):
     import rclpy
     from rclpy.context import Context

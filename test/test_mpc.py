@@ -155,6 +155,7 @@ def test_units_sharing_a_model_get_the_same_matrices(models):
     np.testing.assert_allclose(ra.p_ref_pu, rb.p_ref_pu, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     """The graph's case (150 turbines, 3 group models) over 30 s of the paper's load step.
     With unscaled droop rows (entries w_i/W = 1/150) OSQP needed up to 415 iterations here

@@ -120,6 +120,7 @@ def run_cli(*args, timeout=300):
 
 
 @pytest.mark.parametrize("kdf, nadir", [(0.2, 49.7), (0.3, 49.75)])
+@pytest.mark.graph
 def test_mpc_closed_loop_through_the_graph(tmp_path, kdf, nadir):
     out = tmp_path / f"mpc{kdf}"
     r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--out", str(out))
@@ -257,6 +258,7 @@ def _can_use_sched_fifo() -> bool:
     return True
 
 
+@pytest.mark.graph
 def test_mpc_node_process_runs_every_thread_under_sched_fifo(tmp_path):
     """The executable applies thread_priority (default 50) to all its threads."""
     import os
@@ -276,6 +278,7 @@ def test_mpc_node_process_runs_every_thread_under_sched_fifo(tmp_path):
         assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
 
 
+@pytest.mark.graph
 def test_mpc_node_process_at_thread_priority_zero_stays_at_normal_scheduling(tmp_path):
     import os
     from conftest import wait_for
@@ -288,6 +291,7 @@ def test_mpc_node_process_at_thread_priority_zero_stays_at_normal_scheduling(tmp
         assert ch.stop(timeout_s=20) == [] and proc.returncode == 0
 
 
+@pytest.mark.graph
 def test_mpc_node_process_without_the_permission_warns_and_runs(tmp_path):
     """CAP_SYS_NICE dropped: a warning naming what is needed, normal scheduling, still running."""
     import os

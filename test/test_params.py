@@ -66,6 +66,7 @@ def test_integer_for_float_accepted(tmp_path):
 
 @pytest.mark.parametrize("module,name", [("sim_nodes.grid_node", "grid"),
                                          ("sim_nodes.turbine_group_node", "turbine_group_1")])
+@pytest.mark.graph
 def test_node_refuses_bad_file_with_clear_message(tmp_path, module, name):
     p = write(tmp_path, f"{name}:\n  ros__parameters:\n    dt_s: -3.0\n")
     r = subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(p),
@@ -74,6 +75,7 @@ def test_node_refuses_bad_file_with_clear_message(tmp_path, module, name):
     assert str(p) in r.stderr and "dt_s" in r.stderr and "must be >= 0.001" in r.stderr
 
 
+@pytest.mark.graph
 def test_wfc_run_bad_scenario_exit_code(tmp_path):
     p = write(tmp_path, "grid:\n  ros__parameters:\n    duration_s: ten\n")
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "mppt", "--in-process",

@@ -27,15 +27,12 @@ Regularisation: the omega-increment term alone is positive definite in P, but it
 eigenvalues scale with (dt / 2H)^2 ~ 1e-4, and units with the same model and nearly the same
 state (turbines sharing their group's model) are almost interchangeable. rho_move smooths
 P_ref; rho_dev makes the split among such units unique (the equal one) and keeps OSQP's
-iterations bounded: with 150 turbines sharing their group models, max iterations 3000
-(rho_dev 0.01), 4000 (0.1), 50 (1, the default). The slack has a quadratic and a linear penalty, so the soft bounds are exact
-whenever they can be met.
+iterations bounded (docs/mpc.md). The slack has a quadratic and a linear penalty, so the soft
+bounds are exact whenever they can be met.
 
 Row scaling: the droop rows enter OSQP as DROOP_ROW_SCALE * w_i / mean(w), not w_i / W (the
-same equality). With entries 1/150 their multipliers were ~1e2-1e3 and OSQP needed up to 415
-iterations (> 50 ms) on the 150-turbine case once rate limits were active; at 30 it needs at most
-50 (35 with solver_eps 1e-3), every step polished, the same solutions (test_mpc.py). 3 groups:
-no change.
+same equality): entries of 1/150 make the multipliers large and OSQP slow once rate limits are
+active (test_mpc.py bounds the iterations on the 150-turbine case).
 
 Step cost: the omega rows hold only the blocks that act before their check point (causal), and
 the step's vectors come from per-model maps (E^T D F_z, E^T D f_v, ...) computed in set_model, so
@@ -67,10 +64,10 @@ MPC_PARAMS = (
           "move blocking: P_ref is held over blocks of these lengths (sum = horizon_steps)", "our choice", lo=1),
     Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
-    Param("rho_dev", 1.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "smallest of 0.01, 0.1, 1 that bounds OSQP iterations with 150 turbines (README)", lo=0.0),
+    Param("rho_dev", 1.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "smallest of 0.01, 0.1, 1 that bounds OSQP iterations with 150 turbines (docs/mpc.md)", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
-    Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (README)", lo=1e-12, hi=1e-2),
+    Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (docs/mpc.md)", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
 )
@@ -147,7 +144,7 @@ class FarmMpc:
         self.w = np.asarray(weights_mw, float)
         self.n = n = len(self.w)
         self.wn = self.w / self.w.sum()
-        self.eq_scale = DROOP_ROW_SCALE * n   # row scaling only: the same equality (README: conditioning)
+        self.eq_scale = DROOP_ROW_SCALE * n   # row scaling only: the same equality (docs/mpc.md: conditioning)
         bc = lambda x: np.broadcast_to(np.asarray(x, float), (n,)).copy()  # noqa: E731
         self.p_min, self.p_max = bc(p_min_pu), bc(p_max_pu)
         self.om_min, self.om_max = bc(omega_min_pu), bc(omega_max_pu)
