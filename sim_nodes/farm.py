@@ -35,31 +35,41 @@ def group_sample(arr: TurbineArray, sl: slice, v, pe_mean, p_ord, mode) -> dict:
 
 
 class GroupSim:
-    """One turbine group's plant: its units' state, and the step that its node and the
-    in-process farm both take (steps 1, 2 and 4 of the sequence above)."""
+    """Turbine groups of one DFIG make, integrated together: the step that a group's node
+    (one group) and the in-process farm (every group of that make) both take (steps 1, 2
+    and 4 of the sequence above)."""
 
-    def __init__(self, plant: GroupPlant, dt_s: float):
-        self.plant = plant
+    def __init__(self, plants, dt_s: float):
+        self.plants = [plants] if isinstance(plants, GroupPlant) else list(plants)
+        if len({p.dfig for p in self.plants}) != 1:
+            raise ValueError("the groups of one GroupSim must share their DFIG data")
         self.dt = dt_s
-        self.arr = TurbineArray(plant.dfig, plant.n_units)
+        self.slices, i = [], 0
+        for p in self.plants:
+            self.slices.append(slice(i, i + p.n_units))
+            i += p.n_units
+        self.arr = TurbineArray(self.plants[0].dfig, i)
         self.arr.set_step(dt_s)
-        self.sample: dict | None = None
 
-    def initialise(self, k: int) -> dict:
-        """Every unit at its MPPT equilibrium for the wind of step k."""
-        v = self.plant.wind.at_step(k)
+    def _wind(self, k: int) -> np.ndarray:
+        return np.concatenate([p.wind.at_step(k) for p in self.plants])
+
+    def initialise(self, k: int) -> list[dict]:
+        """Every unit at its MPPT equilibrium for the wind of step k; one sample per group."""
+        v = self._wind(k)
         self.arr.init_steady_state(v)
-        self.sample = group_sample(self.arr, ALL, v, self.arr.p_e, self.arr.p_e, np.zeros(self.plant.n_units))
-        return self.sample
+        pe, zero = self.arr.p_e, np.zeros(self.arr.n)
+        return [group_sample(self.arr, sl, v[sl], pe[sl], pe[sl], zero[sl]) for sl in self.slices]
 
-    def step(self, k: int, delta_f_hz: float) -> dict:
-        """Step k: orders from the central command for t_k (or the local mode), the units
-        integrated over [t_k, t_k+1] with the wind of step k held; the sample at t_k+1."""
-        mode, p_cmd, dp = self.plant.control.orders(k * self.dt, delta_f_hz)
-        v = self.plant.wind.at_step(k)
+    def step(self, k: int, delta_f_hz: float) -> list[dict]:
+        """Step k: each group's orders from its central command for t_k (or its local mode),
+        the units integrated over [t_k, t_k+1] with the wind of step k held; one sample at
+        t_k+1 per group."""
+        orders = [p.control.orders(k * self.dt, delta_f_hz) for p in self.plants]
+        mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
+        v = self._wind(k)
         pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
-        self.sample = group_sample(self.arr, ALL, v, pe_mean, p_ord, mode)
-        return self.sample
+        return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl]) for sl in self.slices]
 
 
 Controller = Callable[[int, float, float, dict], dict | None]
@@ -72,18 +82,29 @@ class FarmSim:
         self.sc = scenario
         self.dt = scenario.dt_s
         self.plants = [GroupPlant.build(g) for g in scenario.groups]
-        self.groups = [GroupSim(p, self.dt) for p in self.plants]
+        makes: dict = {}  # groups of one DFIG make are integrated together
+        for i, p in enumerate(self.plants):
+            makes.setdefault(p.dfig, []).append(i)
+        self.makes = [(idx, GroupSim([self.plants[i] for i in idx], self.dt)) for idx in makes.values()]
         self.n = sum(p.n_units for p in self.plants)
         self.rating = np.concatenate([np.full(p.n_units, p.unit_rating_mw) for p in self.plants])
         self.k = 0
-        samples = [g.initialise(0) for g in self.groups]
-        p_e0 = np.concatenate([g.arr.p_e for g in self.groups])
+        samples = self._by_group(lambda sim: sim.initialise(0))
+        p_e0 = np.concatenate([s["p_e_pu"] for s in samples])
         self.grid = Grid(scenario.grid).initialise(float(p_e0 @ self.rating))
         self.log = RunLog(self.dt)
         for p in self.plants:
             self.log.unit_rating_mw[p.group_id] = p.unit_rating_mw
             self.log.turbines_per_unit[p.group_id] = p.turbines_per_unit
         self._record(samples)
+
+    def _by_group(self, call) -> list[dict]:
+        """call(GroupSim) for every make, its samples put back in the scenario's group order."""
+        out = [None] * len(self.plants)
+        for idx, sim in self.makes:
+            for i, sample in zip(idx, call(sim)):
+                out[i] = sample
+        return out
 
     def _record(self, samples):
         self.log.add_grid(self.k * self.dt, self.grid.frequency_hz, self.grid.p_wind_mw)
@@ -94,11 +115,10 @@ class FarmSim:
         """One control step. ``commands``: {group_id: p_ref array} stamped t_k."""
         t = self.k * self.dt
         df = self.grid.delta_f_hz
-        samples = []
-        for p, g in zip(self.plants, self.groups):
+        for p in self.plants:
             if commands and p.group_id in commands:
                 p.control.accept_command(t, commands[p.group_id])
-            samples.append(g.step(self.k, df))
+        samples = self._by_group(lambda sim: sim.step(self.k, df))
         pe_mean = np.concatenate([s["p_e_mean_pu"] for s in samples])
         self.grid.integrate(self.dt, float(pe_mean @ self.rating))
         self.k += 1

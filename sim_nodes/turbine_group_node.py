@@ -94,7 +94,7 @@ class TurbineGroupNode(Node):
         return None
 
     def initialise(self, k: int):
-        self.last_sample = self.sim.initialise(k)
+        (self.last_sample,) = self.sim.initialise(k)
         self.k = k
 
     def announce(self):
@@ -143,7 +143,7 @@ class TurbineGroupNode(Node):
         t = self.k * self.values["dt_s"]
         if self.values["wait_for_command"] and not force and not self.plant.control.has_command_for(t):
             return
-        self.last_sample = self.sim.step(self.k, self.tick.delta_f_hz)
+        (self.last_sample,) = self.sim.step(self.k, self.tick.delta_f_hz)
         self.k += 1
         self.tick = None
         self.publish(self.k)
