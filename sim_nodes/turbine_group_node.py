@@ -29,7 +29,7 @@ NODE_NAME = "turbine_group"
 class TurbineGroupNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.values = v = declare_params(self, GROUP_NODE_PARAMS, self.on_param_change)
+        self.values = v = declare_params(self, GROUP_NODE_PARAMS, self.on_param_change, RUNTIME_PARAMS)
         self.plant = GroupPlant.build(v)
         self.sim = GroupSim(self.plant, v["dt_s"])
         self.gid = v["group_id"]
@@ -81,9 +81,6 @@ class TurbineGroupNode(Node):
 
     # -- parameters that may change at run time ------------------------------------------
     def on_param_change(self, new: dict):
-        fixed = set(new) - RUNTIME_PARAMS
-        if fixed:
-            return f"{', '.join(sorted(fixed))}: fixed at start-up (restart the node to change)"
         c = self.plant.control
         if "control_mode" in new:
             c.local_mode = new["control_mode"]

@@ -154,8 +154,8 @@ def test_duplicated_out_of_order_and_bad_frequency_samples_are_rejected_and_coun
     n.on_tick(wrong)
     n.on_tick(tick(2, -9.0))            # out of range
     assert [s.step for s in out["status"]] == [0, 1]
-    assert n.rejected_ticks.total == 5
-    assert "> 5 Hz" in n.rejected_ticks.last_reason  # the last one: the bound is named
+    assert n.ctrl.rejected_ticks.total == 5
+    assert "> 5 Hz" in n.ctrl.rejected_ticks.last_reason  # the last one: the bound is named
     diag = dict(n.diagnostics())
     assert diag["frequency input"].level_name == "WARN" and "5 frequency sample(s) rejected" in diag["frequency input"].message
     feed_step(n, 2, -0.1)

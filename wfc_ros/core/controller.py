@@ -16,6 +16,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.sdmd import SdmdModel
@@ -36,6 +37,17 @@ CONTROLLER_PARAMS = spec((
 
 # settings an operator may change while the controller runs (from the next step)
 RUNTIME_SETTINGS = ("policy", "kdf_pu_per_hz", "stale_after_s", "time_budget_s")
+
+# The MPC node's parameters: the controller's and those of its ROS side.
+MPC_NODE_RUNTIME_PARAMS = {*RUNTIME_SETTINGS, "frequency_timeout_s", "model_max_age_s"}
+
+MPC_NODE_PARAMS = spec(CONTROLLER_PARAMS.values(), (
+    Param("autostart", False, "", "configure and activate at start-up (false: wait for a lifecycle manager)", "ROS 2 managed nodes"),
+    Param("model_wait_s", 10.0, "s", "wall time to wait for every model before joining the grid's tick", "our choice", lo=0.0),
+    Param("frequency_timeout_s", 1.0, "s", "wall time without a frequency sample before the input is reported STALE", "our choice (10 steps)", lo=0.0, lo_open=True),
+    Param("model_max_age_s", 300.0, "s", "a model older than this (sim time since its newest sample) is reported WARN", "our choice (half the 10 min window)", lo=0.0, lo_open=True),
+    Param("thread_priority", 50, "", "SCHED_FIFO priority of the node process (executor: callbacks and the QP step; middleware threads); 0 = normal scheduling; refused without CAP_SYS_NICE or an rtprio limit: a warning, normal scheduling", "ros2_control controller_manager (same name and default)", lo=0, hi=99),
+))
 
 
 @dataclass
@@ -103,6 +115,11 @@ class FarmController:
         self.last_k: int | None = None
         self.warmed = False
         self.stale_groups: list = []
+        # for diagnostics: refusals, model stamps, and the steps of the current period
+        self.rejected_ticks = dg.PeriodCounter()
+        self.rejected_models = {g: dg.PeriodCounter() for g in self.gids}
+        self.model_stamp_s: dict[int, float] = {}
+        self.period = dg.StepPeriod()
 
     # -- settings ------------------------------------------------------------------------
     def set_settings(self, **new) -> None:
@@ -118,10 +135,11 @@ class FarmController:
     def has_all_models(self) -> bool:
         return all(g in self.models for g in self.gids)
 
-    def add_model(self, gid: int, models) -> None:
-        """A group's new model (or one per unit). Before the first step it reaches the QP at
-        once; later, after the next step's P_ref is out (apply_models)."""
+    def add_model(self, gid: int, models, stamp_s: float = 0.0) -> None:
+        """A group's new model (or one per unit; ``stamp_s``: its newest sample). Before the
+        first step it reaches the QP at once; later, after the next step's P_ref is out."""
         self.models[gid] = list(models) if isinstance(models, (list, tuple)) else [models]
+        self.model_stamp_s[gid] = float(stamp_s)
         self.pending.add(gid)
         if self.last_k is None:
             self.apply_models()
@@ -146,9 +164,17 @@ class FarmController:
         for old in [j for j in self.states[gid] if j < k - KEEP_STEPS]:
             del self.states[gid][old]
 
+    def reject_model(self, gid: int, reason: str) -> None:
+        """A model message that could not be read (counted for diagnostics)."""
+        self.rejected_models[gid].add(1, reason)
+
     def check_tick(self, k: int, frequency_hz: float, f_ref_hz: float, delta_f_hz: float) -> str:
-        return check_tick(frequency_hz, f_ref_hz, delta_f_hz, k, self.last_k, self.ticks,
-                          self.v["max_abs_delta_f_hz"])
+        """Why a frequency sample for step k must not be used ('' = usable); refusals are counted."""
+        why = check_tick(frequency_hz, f_ref_hz, delta_f_hz, k, self.last_k, self.ticks,
+                         self.v["max_abs_delta_f_hz"])
+        if why:
+            self.rejected_ticks.add(1, why)
+        return why
 
     def add_tick(self, k: int, delta_f_hz: float, stamp=None) -> None:
         """A frequency sample that passed check_tick; ``stamp`` is handed back with its step."""
@@ -196,6 +222,38 @@ class FarmController:
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
         return Step(k, policy, kdf, df, res, p, t0, list(self.stale_groups), stamp)
+
+    def record(self, step: Step, step_time_s: float) -> None:
+        """A step as it went out (its whole time, publication included), for diagnostics."""
+        self.period.add(step.result, step_time_s)
+
+    def statuses(self, active: bool, state_label: str, frequency_age_s: float | None,
+                 frequency_timeout_s: float, model_max_age_s: float, **values) -> list:
+        """/diagnostics of one period: the controller, the frequency input, each group's model
+        and state (level rules of wfc_ros.core.diagnostics); starts the next period."""
+        v = self.v
+        out = [("controller", self.period.status(active, state_label, policy=v["policy"],
+                                                 kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
+                                                 **values))]
+        self.period = dg.StepPeriod()
+        rt = self.rejected_ticks
+        freq = dg.input_status("frequency", frequency_age_s, frequency_timeout_s, rt.take(), rt.last_reason,
+                               rejected_total=rt.total)
+        if state_label == "unconfigured":
+            freq = dg.Status(dg.OK, "not subscribed (unconfigured)", freq.values)
+        out.append(("frequency input", freq))
+        for g in self.gids:
+            ms, rm = self.models.get(g), self.rejected_models[g]
+            age_s = None
+            if ms and self.last_k is not None:
+                age_s = self.last_k * v["dt_s"] - self.model_stamp_s.get(g, 0.0)
+            st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason,
+                                 alpha=f"{ms[0].alpha:.4g}" if ms else "-")
+            if g in self.stale_groups and st.level < dg.ERROR:
+                st = dg.Status(dg.STALE, f"state stale (older than stale_after_s {v['stale_after_s']:g} s): "
+                                         "droop allocation", st.values)
+            out.append((f"group_{g}", st))
+        return out
 
     # -- layout and warm-up ----------------------------------------------------------------
     def _ensure_mpc(self, states: dict) -> None:

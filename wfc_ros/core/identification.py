@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfc_ros.core.params import Param
+from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
 from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, select_alpha
 
@@ -39,6 +39,14 @@ IDENT_PARAMS = (
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
 )
+
+
+# The identification node's parameters: the identifier's and its ROS side's.
+IDENT_NODE_PARAMS = spec((
+    DT_S,
+    group_ids_param("turbine groups to identify"),
+    Param("initial_model_files", [""], "", "model JSON per group (group_ids order), published at start; [''] = none", "e.g. fitted on recorded history by `wfc identify`"),
+), IDENT_PARAMS)
 
 
 @dataclass

@@ -6,7 +6,7 @@ import numpy as np
 from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core.controller import GroupState, Step
 from wfc_ros.core.observables import OBSERVABLE_SETS
-from wfc_ros.core.runlog import GROUP_FIELDS
+from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
 from wfc_ros.core.sdmd import SdmdModel
 
 
@@ -131,3 +131,26 @@ STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status
 
 def status_dict(m: MpcStatus) -> dict:
     return {f: getattr(m, f) for f in STATUS_FIELDS}
+
+
+def log_from_messages(dt_s: float, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:
+    """The RunLog of steps 0..k_end from GridState (by step) and TurbineGroupState (by group,
+    step) messages; RuntimeError naming the first lost steps."""
+    log = RunLog(dt_s)
+    missing = [k for k in range(k_end + 1) if k not in grid_msgs]
+    if missing:
+        raise RuntimeError(f"lost grid samples at steps {missing[:10]}")
+    for k in range(k_end + 1):
+        m = grid_msgs[k]
+        log.add_grid(k * dt_s, m.frequency_hz, m.p_wind_mw)
+    for gid, msgs in group_msgs.items():
+        lost = [k for k in range(k_end + 1) if k not in msgs]
+        if lost:
+            raise RuntimeError(f"lost group {gid} samples at steps {lost[:10]}")
+        first = msgs[0]
+        log.unit_rating_mw[gid] = first.rated_power_mw
+        log.turbines_per_unit[gid] = first.turbines_per_unit
+        for k in range(k_end + 1):
+            m = msgs[k]
+            log.add_group(gid, {f: np.asarray(getattr(m, f), float) for f in GROUP_FIELDS})
+    return log

@@ -17,22 +17,15 @@ from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.core import diagnostics as dg
-from wfc_ros.core.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.core.identification import IDENT_NODE_PARAMS, GroupIdentifier
 from wfc_ros.ros.convert import from_time_msg, model_msg
 from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, declare_params, run_node
-from wfc_ros.core.params import DT_S, Param, ParamError, group_ids_param, spec
+from wfc_ros.core.params import ParamError
 from wfc_ros.core.sdmd import SdmdModel
 
 SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 
 NODE_NAME = "identification"
-
-IDENT_NODE_PARAMS = spec((
-    DT_S,
-    group_ids_param("turbine groups to identify"),
-    Param("initial_model_files", [""], "", "model JSON per group (group_ids order), published at start; [''] = none", "e.g. fitted on recorded history by `wfc identify`"),
-), IDENT_PARAMS)
-
 
 class IdentificationNode(Node):
     def __init__(self, **kwargs):

@@ -77,9 +77,10 @@ def prevalidate(argv, node_name: str, schema: Mapping[str, Param]) -> None:
 
 
 def declare_params(node: Node, schema: Mapping[str, Param],
-                   on_change: Callable[[dict], None] | None = None) -> dict:
+                   on_change: Callable[[dict], None] | None = None, runtime=None) -> dict:
     """Declare every parameter (dynamically typed, so 10 and 10.0 both work), validate the
-    values the node received, and reject invalid changes at run time with a reason."""
+    values the node received, and reject invalid changes at run time with a reason. With
+    ``runtime`` (names), a change of any other parameter is refused as fixed at start-up."""
     values = {}
     for name, p in schema.items():
         desc = ParameterDescriptor(
@@ -100,6 +101,10 @@ def declare_params(node: Node, schema: Mapping[str, Param],
                 new[prm.name] = schema[prm.name].check(prm.value)
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=f"{prm.name}: {exc}")
+        fixed = sorted(set(new) - set(runtime)) if runtime is not None else []
+        if fixed:
+            return SetParametersResult(successful=False, reason=f"{', '.join(fixed)}: fixed at start-up "
+                                                                "(restart the node to change)")
         if on_change and new:
             reason = on_change(new)
             if reason:
@@ -129,6 +134,17 @@ def guard_lifecycle_service(node) -> None:
                     resp.success = False
                     return resp
             srv.callback = guarded
+
+
+def apply_thread_priority(node, priority: int) -> str:
+    """set_thread_priority for a node's executable, logged; returns what the threads run under.
+    A node built inside another process does not call it, and leaves that process alone."""
+    applied, scheduling = set_thread_priority(priority)
+    if priority and not applied:
+        node.get_logger().warning(f"thread_priority {priority}: {scheduling}")
+    elif applied:
+        node.get_logger().info(f"scheduling: {scheduling}")
+    return scheduling
 
 
 def set_thread_priority(priority: int) -> tuple[bool, str]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -36,7 +35,7 @@ def _decoded(bag: BagContents, type_name: str):
 
 def run_log(bag: BagContents):
     """The RunLog of a recorded run (grid and group states; repeated stamps kept once)."""
-    from wfc_ros.tools.graph import log_from_messages
+    from wfc_ros.ros.convert import log_from_messages
     grid = {int(m.step): m for _, m in _decoded(bag, GRID_TYPE)}
     if not grid:
         raise ValueError(f"{bag.path}: no {GRID_TYPE} messages")
@@ -47,7 +46,7 @@ def run_log(bag: BagContents):
         k = round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / dt)
         groups.setdefault(int(m.group_id), {})[k] = m
     k_end = max(k for k in steps if all(k in g for g in groups.values()))
-    return log_from_messages(SimpleNamespace(dt_s=dt), grid, groups, k_end)
+    return log_from_messages(dt, grid, groups, k_end)
 
 
 def metrics(bag: BagContents) -> dict:

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
+from wfc_ros.core.runlog import RunLog
 from sim_nodes.scenario import Scenario, group_node_name, scenario_from_sections, scenario_sections
 from wfc_ros.core.params import ParamError, section_values
 from wfc_ros.ros.params_file import read_params_file, write_params_file
@@ -224,7 +224,7 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
         extra_nodes = [("recorder", node_command(NODE_MODULES["recorder"], str(rec_params), "recorder")),
                        *extra_nodes]
     from msg_schemas.msg import GridState, MpcStatus, TurbineGroupState
-    from wfc_ros.ros.convert import from_time_msg, status_dict
+    from wfc_ros.ros.convert import from_time_msg, log_from_messages, status_dict
     from wfc_ros.ros.node_util import QOS_DATA
 
     sections = scenario_sections(scenario)
@@ -291,30 +291,9 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
         ses.close()
     if with_mpc and not mpc_status:
         raise RuntimeError(f"the MPC node published no /mpc/status during the run; see {out_dir / 'logs' / 'mpc.log'}")
-    log = log_from_messages(scenario, grid_msgs, group_msgs, k_end)
+    log = log_from_messages(scenario.dt_s, grid_msgs, group_msgs, k_end)
     log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
     log.mpc_status = [mpc_status[k] for k in sorted(mpc_status)]
-    return log
-
-
-def log_from_messages(scenario: Scenario, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:
-    log = RunLog(scenario.dt_s)
-    missing = [k for k in range(k_end + 1) if k not in grid_msgs]
-    if missing:
-        raise RuntimeError(f"lost grid samples at steps {missing[:10]}")
-    for k in range(k_end + 1):
-        m = grid_msgs[k]
-        log.add_grid(k * scenario.dt_s, m.frequency_hz, m.p_wind_mw)
-    for gid, msgs in group_msgs.items():
-        lost = [k for k in range(k_end + 1) if k not in msgs]
-        if lost:
-            raise RuntimeError(f"lost group {gid} samples at steps {lost[:10]}")
-        first = msgs[0]
-        log.unit_rating_mw[gid] = first.rated_power_mw
-        log.turbines_per_unit[gid] = first.turbines_per_unit
-        for k in range(k_end + 1):
-            m = msgs[k]
-            log.add_group(gid, {f: np.asarray(getattr(m, f), float) for f in GROUP_FIELDS})
     return log
 
 
@@ -326,8 +305,8 @@ LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 def node_schemas() -> dict:
     """Every node's parameter schema, by params-file section (the groups share one)."""
     from sim_nodes.scenario import GRID_NODE_PARAMS, GROUP_NODE_PARAMS
-    from wfc_ros.ros.identification_node import IDENT_NODE_PARAMS
-    from wfc_ros.ros.mpc_node import MPC_NODE_PARAMS
+    from wfc_ros.core.identification import IDENT_NODE_PARAMS
+    from wfc_ros.core.controller import MPC_NODE_PARAMS
     from wfc_ros.ros.recorder_node import RECORDER_PARAMS
     return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
             "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
