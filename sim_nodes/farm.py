@@ -5,7 +5,8 @@ graph (grid node = lock-step master, one node per turbine group):
     1. each group picks its orders from (central command for t_k | local mode, delta_f_k)
     2. each group integrates its units over [t_k, t_k+1] with the wind of step k held
     3. the grid integrates over the same interval with the groups' mean electrical power
-    4. samples at t_k+1 are published / recorded
+    4. samples at t_k+1 are published / recorded: the state at t_k+1 and the hub wind measured
+       then, which is the wind of step k+1 (less ``wind_measurement_lag_steps``)
 """
 from __future__ import annotations
 
@@ -21,12 +22,14 @@ from wfc_ros.core.runlog import RunLog
 ALL = slice(None)
 
 
-def group_sample(arr: TurbineArray, sl: slice, v, pe_mean, p_ord, mode) -> dict:
-    """One group's measurements at the current instant (fields of TurbineGroupState)."""
+def group_sample(arr: TurbineArray, sl: slice, v, pe_mean, p_ord, mode, v_measured=None) -> dict:
+    """One group's measurements at the current instant (fields of TurbineGroupState): ``v`` the
+    hub wind now, ``v_measured`` what the anemometer reports (default: v)."""
     v = np.asarray(v, float)
+    v_meas = v if v_measured is None else np.asarray(v_measured, float)
     return {
         "omega_r_pu": arr.omega_r[sl].copy(), "omega_g_pu": arr.omega_g[sl].copy(),
-        "wind_speed_mps": v.copy(), "pitch_deg": arr.theta[sl].copy(),
+        "wind_speed_mps": v_meas.copy(), "pitch_deg": arr.theta[sl].copy(),
         "p_mech_pu": aero_power_pu(arr.p, arr.omega_r[sl], v, arr.theta[sl]),
         "p_e_pu": arr.p_e[sl].copy(), "p_e_mean_pu": np.array(pe_mean, float),
         "p_mppt_pu": p_mppt_pu(arr.omega_r[sl], arr.p.omega_rated_pu),
@@ -51,15 +54,17 @@ class GroupSim:
         self.arr = TurbineArray(self.plants[0].dfig, i)
         self.arr.set_step(dt_s)
 
-    def _wind(self, k: int) -> np.ndarray:
-        return np.concatenate([p.wind.at_step(k) for p in self.plants])
+    def _wind(self, k: int, measured: bool = False) -> np.ndarray:
+        """The hub wind of step k, or what the anemometers report at t_k (a lag of their own)."""
+        return np.concatenate([p.wind.at_step(k - (p.values.get("wind_measurement_lag_steps", 0) if measured else 0))
+                               for p in self.plants])
 
     def initialise(self, k: int) -> list[dict]:
         """Every unit at its MPPT equilibrium for the wind of step k; one sample per group."""
-        v = self._wind(k)
+        v, vm = self._wind(k), self._wind(k, measured=True)
         self.arr.init_steady_state(v)
         pe, zero = self.arr.p_e, np.zeros(self.arr.n)
-        return [group_sample(self.arr, sl, v[sl], pe[sl], pe[sl], zero[sl]) for sl in self.slices]
+        return [group_sample(self.arr, sl, v[sl], pe[sl], pe[sl], zero[sl], vm[sl]) for sl in self.slices]
 
     def step(self, k: int, delta_f_hz: float) -> list[dict]:
         """Step k: each group's orders from its central command for t_k (or its local mode),
@@ -67,9 +72,16 @@ class GroupSim:
         t_k+1 per group."""
         orders = [p.control.orders(k * self.dt, delta_f_hz) for p in self.plants]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
-        v = self._wind(k)
-        pe_mean, p_ord = self.arr.integrate(v, mode, p_cmd, dp)
-        return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl]) for sl in self.slices]
+        pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp)
+        v, vm = self._wind(k + 1), self._wind(k + 1, measured=True)   # the sample is at t_k+1
+        return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl], vm[sl]) for sl in self.slices]
+
+
+def run_context(scenario: Scenario) -> dict:
+    """What a run's metrics are measured against: the load step's time, the droop K_df."""
+    g = scenario.grid
+    return {"event_time_s": g["load_step_time_s"] if g["load_step_pu"] else None,
+            "kdf_pu_per_hz": scenario.groups[0]["kdf_pu_per_hz"]}
 
 
 Controller = Callable[[int, float, float, dict], dict | None]
@@ -92,7 +104,7 @@ class FarmSim:
         samples = self._by_group(lambda sim: sim.initialise(0))
         p_e0 = np.concatenate([s["p_e_pu"] for s in samples])
         self.grid = Grid(scenario.grid).initialise(float(p_e0 @ self.rating))
-        self.log = RunLog(self.dt)
+        self.log = RunLog(self.dt, **run_context(scenario))
         for p in self.plants:
             self.log.unit_rating_mw[p.group_id] = p.unit_rating_mw
             self.log.turbines_per_unit[p.group_id] = p.turbines_per_unit

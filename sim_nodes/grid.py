@@ -8,7 +8,9 @@ response model (Anderson & Mirheydar 1990).
              P_hydro = S_hydro (1 - s T4) / (1 + 0.5 s T4) gate          (water column)
 
 The system is sized from the wind farm's output at t = 0: the load is P_wind0 / penetration,
-the hydro unit supplies the rest at ``hydro_loading_pu`` of its rating.
+the hydro unit supplies the rest at ``hydro_loading_pu`` of its rating. Each control step is
+integrated by RK4 sub-steps, the gate limits applied in every stage, with a sub-step boundary at
+the load step.
 """
 from __future__ import annotations
 
@@ -29,12 +31,13 @@ GRID_PARAMS = (
     Param("gov_pmin_pu", 0.09, "pu", "gate lower limit", "OpenIPSL IEEEG2 defaults", lo=0.0, hi=0.5),
     Param("load_step_pu", 0.05, "pu", "load step as a share of the initial load", "paper IV.B (5 %)", lo=-0.5, hi=0.5),
     Param("load_step_time_s", 0.5, "s", "time of the load step", "paper IV.B (0.5 s)", lo=0.0),
-    Param("grid_substep_s", 0.005, "s", "integration sub-step of the grid", "our choice", lo=1e-4, hi=0.05),
+    Param("grid_substep_s", 0.005, "s", "integration sub-step of the grid", "our choice: RK4 at 5 ms is within 0.1 mHz of forward Euler at 0.1 ms (test_grid.py)", lo=1e-5, hi=0.05),
+    Param("grid_integrator", "rk4", "", "rk4: classical Runge-Kutta per sub-step, governor limits applied in every stage; euler: forward Euler (the reference at small sub-steps)", "our choice", choices=("rk4", "euler")),
 )
 
 
 class Grid:
-    """Scalar frequency model integrated over a control step with explicit sub-steps."""
+    """Scalar frequency model integrated over a control step in sub-steps."""
 
     def __init__(self, values: dict):
         self.v = {p.name: values.get(p.name, p.default) for p in GRID_PARAMS}
@@ -75,28 +78,52 @@ class Grid:
     def delta_f_hz(self) -> float:
         return self.v["f_ref_hz"] * self.w
 
+    def _rates(self, t: float, x, p_wind_mw: float, step_on: bool):
+        """d/dt of (w, x1, x3, x_water) and the hydro power [MW], gate limits applied."""
+        v = self.v
+        w, x1, x3, xw = x
+        t2, t3 = v["gov_t2_s"], v["gov_t3_s"]
+        # lead-lag (1 + s T2)/(1 + s T3) on x1 = w / (1 + s T1)
+        y = (t2 / t3) * x1 + (1.0 - t2 / t3) * x3
+        gate = min(max(self.gate0 - v["gov_k"] * y, v["gov_pmin_pu"]), v["gov_pmax_pu"])
+        p_h = self.s_hydro_mw * (3.0 * xw - 2.0 * gate)   # water column (1 - s T4)/(1 + 0.5 s T4)
+        load = self.p_load0_mw * (1.0 + (v["load_step_pu"] if step_on else 0.0)) * (1.0 + v["d_load_pu"] * w)
+        acc = (p_h + p_wind_mw - load) / (2.0 * v["h_system_s"] * self.s_hydro_mw)
+        return (acc, (w - x1) / v["gov_t1_s"], (x1 - x3) / t3, (gate - xw) / (0.5 * v["gov_t4_s"])), p_h
+
+    def _substeps(self, dt: float) -> list[tuple[float, float]]:
+        """(start, length) of the sub-steps of [t, t + dt]; one that would straddle the load
+        step is split there, so that the step acts exactly at its time."""
+        n = max(1, int(round(dt / self.v["grid_substep_s"])))
+        h = dt / n
+        ts = self.v["load_step_time_s"]
+        out = []
+        for i in range(n):
+            a, b = self.t + i * h, self.t + (i + 1) * h
+            if a + 1e-12 < ts < b - 1e-12:
+                out += [(a, ts - a), (ts, b - ts)]
+            else:
+                out.append((a, h))
+        return out
+
     def integrate(self, dt: float, p_wind_mw: float):
         """Advance dt with the wind farm's electrical power held at p_wind_mw."""
-        v = self.v
-        n = max(1, int(round(dt / v["grid_substep_s"])))
-        h = dt / n
-        k, t1, t2, t3, t4 = v["gov_k"], v["gov_t1_s"], v["gov_t2_s"], v["gov_t3_s"], v["gov_t4_s"]
-        two_h_s = 2.0 * v["h_system_s"] * self.s_hydro_mw
-        w, x1, x3, xw = self.w, self.x_lag1, self.x_lag3, self.x_water
-        t = self.t
-        for _ in range(n):
-            # lead-lag (1 + s T2)/(1 + s T3) on x1 = w / (1 + s T1)
-            y = (t2 / t3) * x1 + (1.0 - t2 / t3) * x3
-            gate = min(max(self.gate0 - k * y, v["gov_pmin_pu"]), v["gov_pmax_pu"])
-            p_h = self.s_hydro_mw * (3.0 * xw - 2.0 * gate)
-            acc = (p_h + p_wind_mw - self.p_load_mw(t, w)) / two_h_s
-            x1 += h * (w - x1) / t1
-            x3 += h * (x1 - x3) / t3
-            xw += h * (gate - xw) / (0.5 * t4)
-            w += h * acc
-            t += h
-        self.rocof_hz_per_s = (w - self.w) * v["f_ref_hz"] / dt
-        self.w, self.x_lag1, self.x_lag3, self.x_water = w, x1, x3, xw
-        self.t = t
-        self.p_hydro_mw = p_h
+        x = (self.w, self.x_lag1, self.x_lag3, self.x_water)
+        w0 = self.w
+        ts = self.v["load_step_time_s"]
+        rk4 = self.v["grid_integrator"] == "rk4"
+        for a, h in self._substeps(dt):
+            on = a + 0.5 * h >= ts   # the load over this sub-step (it never straddles the step)
+            k1, _ = self._rates(a, x, p_wind_mw, on)
+            if rk4:
+                k2, _ = self._rates(a + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k1)], p_wind_mw, on)
+                k3, _ = self._rates(a + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k2)], p_wind_mw, on)
+                k4, _ = self._rates(a + h, [xi + h * ki for xi, ki in zip(x, k3)], p_wind_mw, on)
+                x = tuple(xi + h / 6.0 * (p + 2.0 * q + 2.0 * r + s) for xi, p, q, r, s in zip(x, k1, k2, k3, k4))
+            else:
+                x = tuple(xi + h * ki for xi, ki in zip(x, k1))
+        self.t += dt
+        self.w, self.x_lag1, self.x_lag3, self.x_water = x
+        _, self.p_hydro_mw = self._rates(self.t, x, p_wind_mw, self.t >= ts - 1e-9)
+        self.rocof_hz_per_s = (self.w - w0) * self.v["f_ref_hz"] / dt
         self.p_wind_mw = p_wind_mw

@@ -18,6 +18,7 @@ WIND_PARAMS = (
     Param("hub_height_m", 80.0, "m", "hub height (GE 1.5 MW)", "GE 1.5sle data sheet", lo=10.0),
     Param("wind_period_s", 3600.0, "s", "length after which a synthesised series repeats", "our choice", lo=60.0),
     Param("wind_min_mps", 3.0, "m/s", "the series is floored here (cut-in)", "GE cut-in 3 m/s", lo=0.5),
+    Param("wind_measurement_lag_steps", 0, "steps", "the published hub wind of step k is the wind of step k - lag (0: the wind the rotor meets over [t_k, t_k+1], the pairing the models are fitted on)", "our choice; a lagging anemometer is modelled with 1 or more", lo=0, hi=100),
 )
 
 

@@ -99,3 +99,20 @@ def test_min_speed_protection_withdraws_support():
     for _ in range(300):
         arr.integrate(np.array([6.0]), np.array([MODE_DROOP]), np.zeros(1), np.array([0.3]))
     assert arr.omega_r[0] > P.omega_min_pu - 0.02
+
+
+@pytest.mark.parametrize("lag", [0, 1])
+def test_the_published_wind_is_the_step_own_wind_unless_a_lag_is_set(lag):
+    """Sample k carries the hub wind the rotor meets over [t_k, t_k+1] (the pairing the models
+    are fitted on), or the wind of step k - lag when the anemometer lags on purpose."""
+    from pathlib import Path
+    from sim_nodes.farm import FarmSim
+    from wfc_ros.tools.scenarios import load_scenario
+    sc = load_scenario(Path(__file__).parent.parent / "config" / "paper_case.yaml",
+                       {"duration_s": 1.0, "wind_measurement_lag_steps": lag})
+    sim = FarmSim(sc)
+    log = sim.run(1.0)
+    for p in sim.plants:
+        v = log.group_array(p.group_id, "wind_speed_mps")
+        for k in range(len(v)):
+            np.testing.assert_array_equal(v[k], p.wind.at_step(k - lag))

@@ -35,3 +35,27 @@ def test_more_wind_power_raises_frequency():
         a.integrate(0.1, 120.0)
         b.integrate(0.1, 130.0)
     assert b.frequency_hz > a.frequency_hz
+
+
+@pytest.mark.parametrize("loading", [0.3, 0.97])  # the paper case; a gate that hits its upper limit
+def test_rk4_steps_are_within_0_1_mhz_of_a_0_1_ms_euler_reference(loading):
+    """Every grid output of the default integrator (RK4, 5 ms sub-steps) against forward Euler
+    at 0.1 ms, over 60 s with the paper's load step and a wind power that moves every step."""
+    import math
+    vals = {"hydro_loading_pu": loading}
+    fast = Grid(vals).initialise(120.0)
+    ref = Grid({**vals, "grid_integrator": "euler", "grid_substep_s": 1e-4}).initialise(120.0)
+    worst = {"frequency_hz": 0.0, "delta_f_hz": 0.0, "rocof_hz_per_s": 0.0, "p_hydro_mw": 0.0}
+    saturated = False
+    for k in range(600):
+        p_wind = 120.0 - 6.0 * min(k / 100.0, 1.0) + 2.0 * math.sin(0.37 * k)
+        fast.integrate(0.1, p_wind)
+        ref.integrate(0.1, p_wind)
+        for name in worst:
+            worst[name] = max(worst[name], abs(getattr(fast, name) - getattr(ref, name)))
+        y = (5.0 / 1.0) * fast.x_lag1 + (1.0 - 5.0) * fast.x_lag3
+        saturated |= fast.gate0 - 20.0 * y >= fast.v["gov_pmax_pu"]
+    assert worst["frequency_hz"] < 1e-4 and worst["delta_f_hz"] < 1e-4
+    assert worst["rocof_hz_per_s"] < 1e-4    # Hz/s over a 0.1 s step
+    assert worst["p_hydro_mw"] < 1e-3 * fast.s_hydro_mw
+    assert saturated == (loading > 0.9)

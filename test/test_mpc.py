@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, droop_allocation
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult, droop_allocation
 from wfc_ros.core.params import spec, validate
 from wfc_ros.core.sdmd import SdmdModel, fit
 from wfc_ros.tools.table1 import draw_scenarios, simulate
@@ -177,3 +177,22 @@ def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     assert max(r.iterations for r in res) <= 100
     assert np.mean([r.polished for r in res]) > 0.95
     assert max(abs(r.tracking_error_pu) for r in res) < 1e-9
+
+
+def test_the_cost_split_adds_up_to_the_objective(models):
+    """cost_terms (eq. 22, rho_move, rho_dev, slack) at the solution equal OSQP's objective
+    plus the constant terms it leaves out (those of omega_0, the previous P_ref and P_MPPT)."""
+    ms, meas = models
+    mpc = make(ms)
+    w, v, pm, pp = measurement(meas)
+    r = mpc.step(w, v, pm, pp, -0.1, 0.2)
+    c = r.cost_terms
+    assert all(x >= -1e-9 for x in c.values()) and c["omega"] > 0 and c["dev"] > 0
+    val = validate({}, SCHEMA, "t")
+    # the constant OSQP drops: omega term's free part, rho_move pp^2 and rho_dev sum len pm^2
+    z = r._prediction
+    P0 = np.zeros_like(z[5])
+    free = MpcResult(r.p_ref_pu, r.status, 0, 0.0, 0.0, 0.0, "", False, _prediction=(*z[:5], P0),
+                     _costs=(w, pp, pm, np.zeros(len(w)), val, mpc.block_len)).cost_terms
+    total = sum(c.values())
+    assert total == pytest.approx(r.objective + free["omega"] + free["move"] + free["dev"], rel=1e-6)

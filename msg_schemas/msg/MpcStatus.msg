@@ -15,3 +15,10 @@ bool fallback                    # true: the droop allocation was published inst
 string fallback_reason           # why (missing model, stale measurement, solver, time budget)
 bool saturated                   # the P bounds could not deliver -K_df delta_f
 uint32 units                     # units allocated (groups, or turbines in per-turbine mode)
+# The objective's parts at the QP solution (NaN when not solved): eq. (22), the rotor-speed
+# increments weighted by weight_omega; rho_move on P_ref moves; rho_dev on P_ref - P_MPPT; the
+# rotor-speed bound slack penalties. They add up to the objective less its constant terms.
+float64 cost_omega
+float64 cost_move
+float64 cost_dev
+float64 cost_slack

@@ -1,4 +1,4 @@
-"""Run metrics: frequency nadir and rotor speed distortion (eq. 31)."""
+"""Run metrics: frequency nadir, rotor speed distortion (eq. 31) and the delivered response."""
 from __future__ import annotations
 
 import numpy as np
@@ -21,36 +21,86 @@ def rotor_speed_distortion(omega_pu: np.ndarray, dt_s: float, signed: bool = Fal
     return float(np.mean(d if signed else np.abs(d)))
 
 
-def run_metrics(log) -> dict:
-    """Metrics of a RunLog (sim_nodes.farm.RunLog); units are weighted by the DFIGs they hold,
-    so the aggregated and the per-turbine farms report comparable figures."""
-    f_min, t_min = nadir(log.t_s, log.frequency_hz)
-    per_group, per_group_signed, weights_all, gam_all, sgam_all = {}, {}, [], [], []
-    omega_min = np.inf
+RESPONSE_CHECK_S = (5.0, 10.0, 30.0)   # delivered_ratio_<n>s: this long after the event
+
+
+def _gamma(log, first: int, last: int | None = None) -> dict:
+    """eq. (31), absolute form, over samples first..last (units weighted by the DFIGs they
+    hold), its signed form, per group, and the detrended form: |delta omega| about each unit's
+    own linear trend over the window, which tells distortion from a steady deceleration."""
+    per_group, weights, gam, sgam, dgam = {}, [], [], [], []
     for gid in sorted(log.groups):
-        w = log.group_array(gid, "omega_r_pu")  # (samples, units)
+        w = log.group_array(gid, "omega_r_pu")[first:last]   # (samples, units)
+        if len(w) < 3:
+            return {}
         d = np.diff(w, axis=0) / log.dt_s
+        trend = np.polyfit(np.arange(len(w)) * log.dt_s, w, 1)[0]   # slope of each unit
         gam_units = np.mean(np.abs(d), axis=0)
-        sgam_units = np.mean(d, axis=0)
-        tpu = log.turbines_per_unit.get(gid, 1)
         per_group[str(gid)] = float(np.mean(gam_units))
-        per_group_signed[str(gid)] = float(np.mean(sgam_units))
-        weights_all.append(np.full(w.shape[1], tpu, float))
-        gam_all.append(gam_units)
-        sgam_all.append(sgam_units)
-        omega_min = min(omega_min, float(w.min()))
-    wts = np.concatenate(weights_all)
+        weights.append(np.full(w.shape[1], log.turbines_per_unit.get(gid, 1), float))
+        gam.append(gam_units)
+        sgam.append(np.mean(d, axis=0))
+        dgam.append(np.mean(np.abs(d - trend), axis=0))
+    wts = np.concatenate(weights)
+    avg = lambda x: float(np.average(np.concatenate(x), weights=wts))  # noqa: E731
+    return {"all": avg(gam), "signed": avg(sgam), "detrended": avg(dgam), "per_group": per_group}
+
+
+def farm_rating_mw(log) -> float:
+    return float(sum(log.unit_rating_mw[g] * log.group_array(g, "omega_r_pu").shape[1] for g in log.groups))
+
+
+def response(log, kdf_pu_per_hz: float | None = None) -> dict:
+    """Support as a TSO meters it: the farm's output against its output just before the event
+    (delivered), beside what the droop requirement asks, -K_df delta_f W (required)."""
+    t = np.asarray(log.t_s, float)
+    p = np.asarray(log.p_wind_mw, float)
+    f = np.asarray(log.frequency_hz, float)
+    kdf = log.kdf_pu_per_hz if kdf_pu_per_hz is None else kdf_pu_per_hz
+    te = log.event_time_s
+    if te is None or kdf is None or not np.any(t < te - 1e-9):
+        return {}
+    i0 = int(np.searchsorted(t, te - 1e-9)) - 1             # the last sample before the event
+    f_ref = f[0]                                             # the run starts at nominal frequency
+    delivered = p - p[i0]
+    required = -kdf * (f - f_ref) * farm_rating_mw(log)
+    out = {"response_reference": "farm output at the last sample before the event",
+           "response_t_s": t[i0:].tolist(), "delivered_response_mw": delivered[i0:].tolist(),
+           "required_response_mw": required[i0:].tolist()}
+    for dt_after in RESPONSE_CHECK_S:
+        j = int(np.searchsorted(t, te + dt_after - 1e-9))
+        key = f"delivered_ratio_{dt_after:g}s"
+        ok = j < len(t) and abs(required[j]) > 1e-9
+        out[key] = float(delivered[j] / required[j]) if ok else None
+    return out
+
+
+def run_metrics(log) -> dict:
+    """Metrics of a RunLog (wfc_ros.core.runlog): the nadir (flagged when it is the run's last
+    sample: not reached), rotor speed distortion from the event on (eq. 31; before the event
+    kept apart), and the delivered response. Units are weighted by the DFIGs they hold, so the
+    aggregated and the per-turbine farms report comparable figures."""
+    f_min, t_min = nadir(log.t_s, log.frequency_hz)
     f = np.asarray(log.frequency_hz)
+    t = np.asarray(log.t_s, float)
+    i_event = 0 if log.event_time_s is None else int(np.searchsorted(t, log.event_time_s - 1e-9))
+    post, pre = _gamma(log, max(i_event - 1, 0)), (_gamma(log, 0, i_event) if i_event > 2 else {})
+    omega_min = min(float(log.group_array(g, "omega_r_pu").min()) for g in log.groups)
     return {
         "nadir_hz": f_min,
         "nadir_time_s": t_min,
-        "rotor_speed_distortion_pu_per_s": float(np.average(np.concatenate(gam_all), weights=wts)),
-        "rotor_speed_distortion_signed_pu_per_s": float(np.average(np.concatenate(sgam_all), weights=wts)),
-        "rotor_speed_distortion_per_group_pu_per_s": per_group,
+        "nadir_at_end": bool(int(np.argmin(f)) == len(f) - 1),
+        "rotor_speed_distortion_pu_per_s": post["all"],
+        "rotor_speed_distortion_signed_pu_per_s": post["signed"],
+        "rotor_speed_distortion_detrended_pu_per_s": post["detrended"],
+        "rotor_speed_distortion_per_group_pu_per_s": post["per_group"],
+        "rotor_speed_distortion_pre_event_pu_per_s": pre.get("all"),
+        "rotor_speed_distortion_from_s": float(t[max(i_event - 1, 0)]),
         "final_frequency_hz": float(f[-1]),
         "min_rotor_speed_pu": omega_min,
-        "duration_s": float(log.t_s[-1] - log.t_s[0]),
-        "steps": len(log.t_s) - 1,
+        "duration_s": float(t[-1] - t[0]),
+        "steps": len(t) - 1,
+        **response(log),
     }
 
 
@@ -68,8 +118,15 @@ def mpc_summary(status: list) -> dict:
         return {"steps": 0}
     err = np.array([abs(r[0]) for r in rows if not r[1] and not r[5]])
     step = np.array([r[3] for r in rows])
+    terms = ("omega", "move", "dev", "slack")
+    costs = np.array([[s.get(f"cost_{t}", np.nan) for t in terms] if as_dicts else
+                      [s.cost_terms[t] for t in terms] for s in status], float)
+    costs = costs[np.all(np.isfinite(costs), axis=1) & (costs.sum(axis=1) > 0)]
+    shares = costs / costs.sum(axis=1, keepdims=True) if len(costs) else costs
     return {"steps": len(rows), "fallbacks": int(sum(r[1] for r in rows)),
+            "droop_tracking_error_against": "P_MPPT(omega) of each step (the requirement the QP enforces)",
             "fallback_reasons": sorted({r[2] for r in rows if r[1]}),
             "saturated_steps": int(sum(r[5] for r in rows)),
             "max_droop_tracking_error_pu": float(err.max()) if err.size else None,
-            "step_time_median_s": float(np.median(step)), "step_time_p99_s": float(np.percentile(step, 99))}
+            "step_time_median_s": float(np.median(step)), "step_time_p99_s": float(np.percentile(step, 99)),
+            "cost_share_mean": {t: float(shares[:, i].mean()) for i, t in enumerate(terms)} if len(costs) else None}

@@ -95,6 +95,7 @@ class MpcResult:
     saturated: bool
     polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
     _prediction: tuple | None = field(default=None, repr=False)  # (Fz, fv, GM, z0, v, P) when solved
+    _costs: tuple | None = field(default=None, repr=False)       # (omega0, p_prev, p_mppt, slack, values, block_len)
 
     @property
     def predicted_omega_pu(self) -> np.ndarray | None:
@@ -103,6 +104,21 @@ class MpcResult:
             return None
         Fz, fv, GM, z0, v, P = self._prediction
         return np.einsum("ntk,nk->nt", Fz, z0) + fv * v[:, None] + np.einsum("itb,ib->it", GM, P)
+
+    @property
+    def cost_terms(self) -> dict:
+        """The objective's parts at the solution: eq. (22) (rotor-speed increments), rho_move,
+        rho_dev and the slack penalties; NaN when not solved. Computed on demand, off the step."""
+        if self._prediction is None or self._costs is None:
+            return {k: float("nan") for k in ("omega", "move", "dev", "slack")}
+        omega0, pp, pm, slack, v, blen = self._costs
+        P = self._prediction[5]
+        inc = np.diff(np.column_stack([omega0, self.predicted_omega_pu]), axis=1)
+        moves = np.diff(np.column_stack([pp, P]), axis=1)
+        return {"omega": float(v["weight_omega"] * np.sum(inc * inc)),
+                "move": float(v["rho_move"] * np.sum(moves * moves)),
+                "dev": float(v["rho_dev"] * np.sum(blen[None, :] * (P - pm[:, None]) ** 2)),
+                "slack": float(v["slack_quadratic"] * np.sum(slack * slack) + v["slack_linear"] * np.sum(slack))}
 
 
 class _UnitMaps(NamedTuple):
@@ -399,7 +415,8 @@ class FarmMpc:
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
                          polished=int(info.status_polish) == 1,
-                         _prediction=(Fz, fv, GM, z0, vv, P.copy()))
+                         _prediction=(Fz, fv, GM, z0, vv, P.copy()),
+                         _costs=(omega, pp, pm, x[n * nb:].copy(), v, self.block_len))
 
     def _stacked(self):
         """Per-unit matrices stacked over units (rebuilt when a model changes)."""

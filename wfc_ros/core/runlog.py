@@ -19,6 +19,8 @@ class RunLog:
     groups: dict = field(default_factory=dict)      # gid -> {field: list of arrays}
     unit_rating_mw: dict = field(default_factory=dict)  # gid -> MW per unit
     turbines_per_unit: dict = field(default_factory=dict)
+    event_time_s: float | None = None     # the disturbance (load step), where the metrics start
+    kdf_pu_per_hz: float | None = None    # the droop requirement the run is metered against
 
     def add_grid(self, t: float, f: float, p_wind: float):
         self.t_s.append(t)

@@ -121,12 +121,14 @@ def status_msg(step: Step, stamp, step_time_s: float) -> MpcStatus:
     st.fallback_reason = res.fallback
     st.saturated = res.saturated
     st.units = len(res.p_ref_pu)
+    c = res.cost_terms
+    st.cost_omega, st.cost_move, st.cost_dev, st.cost_slack = c["omega"], c["move"], c["dev"], c["slack"]
     return st
 
 
 STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
                  "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
-                 "fallback_reason", "saturated", "units")
+                 "fallback_reason", "saturated", "units", "cost_omega", "cost_move", "cost_dev", "cost_slack")
 
 
 def status_dict(m: MpcStatus) -> dict:

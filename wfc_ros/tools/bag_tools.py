@@ -46,7 +46,15 @@ def run_log(bag: BagContents):
         k = round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / dt)
         groups.setdefault(int(m.group_id), {})[k] = m
     k_end = max(k for k in steps if all(k in g for g in groups.values()))
-    return log_from_messages(dt, grid, groups, k_end)
+    log = log_from_messages(dt, grid, groups, k_end)
+    # the event: the first jump of the load by more than 0.5 % (a load step; frequency
+    # dependence alone moves it far less per step); K_df: the MPC's, when it ran
+    load = [grid[k].p_load_mw for k in range(k_end + 1)]
+    jumps = [k for k in range(1, k_end + 1) if abs(load[k] - load[k - 1]) > 5e-3 * abs(load[0])]
+    log.event_time_s = jumps[0] * dt if jumps else None
+    status = _decoded(bag, STATUS_TYPE)
+    log.kdf_pu_per_hz = float(status[0][1].kdf_pu_per_hz) if status else None
+    return log
 
 
 def metrics(bag: BagContents) -> dict:

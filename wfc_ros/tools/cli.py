@@ -117,9 +117,12 @@ def cmd_paper(args) -> int:
                                           in_process=args.in_process, no_bag=False, out=str(sub))
             cmd_run(run_args)
             m = json.loads((sub / "metrics.json").read_text())
-            rows.append({"policy": policy, "kdf_pu_per_hz": kdf, "nadir_hz": m["nadir_hz"],
-                         "nadir_time_s": m["nadir_time_s"],
-                         "rotor_speed_distortion_pu_per_s": m["rotor_speed_distortion_pu_per_s"],
+            rows.append({"policy": policy, "kdf_pu_per_hz": kdf,
+                         **{k: m.get(k) for k in ("nadir_hz", "nadir_time_s", "nadir_at_end",
+                                                  "rotor_speed_distortion_pu_per_s",
+                                                  "rotor_speed_distortion_pre_event_pu_per_s",
+                                                  "rotor_speed_distortion_detrended_pu_per_s",
+                                                  "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s")},
                          "path": m["path"], "mpc": m.get("mpc")})
             runs[(policy, kdf)] = sub
     print(write_report(rows, runs, out))

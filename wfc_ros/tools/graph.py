@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from wfc_ros.core.runlog import RunLog
+from sim_nodes.farm import run_context
 from sim_nodes.scenario import Scenario, group_node_name, scenario_from_sections, scenario_sections
 from wfc_ros.core.params import ParamError, section_values
 from wfc_ros.ros.params_file import read_params_file, write_params_file
@@ -292,6 +293,7 @@ def collect_run(scenario: Scenario, out_dir: Path, extra_nodes=(), timeout_s: fl
     if with_mpc and not mpc_status:
         raise RuntimeError(f"the MPC node published no /mpc/status during the run; see {out_dir / 'logs' / 'mpc.log'}")
     log = log_from_messages(scenario.dt_s, grid_msgs, group_msgs, k_end)
+    log.event_time_s, log.kdf_pu_per_hz = run_context(scenario).values()
     log.step_wall_s = np.diff([arrival[k] for k in range(k_end + 1)])
     log.mpc_status = [mpc_status[k] for k in sorted(mpc_status)]
     return log

@@ -21,6 +21,15 @@ def read_timeseries(path: Path) -> dict:
     return {name: data[:, i] for i, name in enumerate(head)}
 
 
+def nadir_text(r: dict) -> str:
+    """The nadir, or the lowest frequency so far when it is the run's last sample."""
+    return f"{r['nadir_hz']:.3f}" + (" (last sample: not reached)" if r.get("nadir_at_end") else "")
+
+
+def ratio(x) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
 def tables(rows: list) -> str:
     """Markdown Tables II and III from run rows (policy, kdf, nadir, gamma, ...)."""
     out = []
@@ -30,8 +39,8 @@ def tables(rows: list) -> str:
             continue
         base = next(r for r in sub if r["policy"] == "mppt")["rotor_speed_distortion_pu_per_s"]
         out += [f"Table {name}: K_df = {kdf} pu/Hz", "",
-                "| policy | nadir (Hz) | paper nadir | gamma (pu/s) | vs MPPT | paper gamma | paper vs MPPT | MPC fallbacks | max droop tracking error (pu) |",
-                "|---|---|---|---|---|---|---|---|---|"]
+                "| policy | nadir (Hz) | paper nadir | gamma (pu/s) | vs MPPT | paper gamma | paper vs MPPT | gamma detrended (pu/s) | delivered / required at 5 s, 10 s | MPC fallbacks | max droop tracking error (pu) |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
         for pol in ("mppt", "mpc", "droop"):
             r = next((x for x in sub if x["policy"] == pol), None)
             if r is None:
@@ -41,8 +50,11 @@ def tables(rows: list) -> str:
             g = r["rotor_speed_distortion_pu_per_s"]
             mpc = r.get("mpc") or {}
             err = mpc.get("max_droop_tracking_error_pu")
-            out.append(f"| {POLICY_NAMES[pol]} | {r['nadir_hz']:.3f} | {pn if pn else '-'} | {g:.3e} | "
+            gd = r.get("rotor_speed_distortion_detrended_pu_per_s")
+            out.append(f"| {POLICY_NAMES[pol]} | {nadir_text(r)} | {pn if pn else '-'} | {g:.3e} | "
                        f"{100 * (g / base - 1):+.2f} % | {pg:.2e} | {100 * (pg / 2.25e-3 - 1):+.2f} % | "
+                       f"{f'{gd:.3e}' if gd is not None else '-'} | {ratio(r.get('delivered_ratio_5s'))}, "
+                       f"{ratio(r.get('delivered_ratio_10s'))} | "
                        f"{mpc.get('fallbacks', '-')} | {f'{err:.1e}' if err is not None else '-'} |")
         out.append("")
     return "\n".join(out)
@@ -63,11 +75,22 @@ def figures(runs: dict, out: Path) -> list:
             continue
         gids = sorted({int(c[1:].split("_")[0]) for c in next(iter(ts.values())) if c.startswith("g") and "_omega_r_pu" in c})
         panels = [("frequency_hz", "frequency [Hz]", "frequency")] + [("p_wind_mw", "farm power [MW]", "farm_power")]
+        panels += [("delivered", "farm response [MW]", "response")]
         panels += [(f"g{g}_omega_r_pu", f"group {g} rotor speed [pu]", f"rotor_speed_g{g}") for g in gids]
         for col, ylabel, stem in panels:
             fig, ax = plt.subplots(figsize=(6, 3.2))
             for pol, d in ts.items():
                 c, ls = styles[pol]
+                if col == "delivered":  # as a TSO meters it: against the output before the event
+                    m = json.loads((Path(runs[(pol, kdf)]) / "metrics.json").read_text())
+                    if "response_t_s" not in m:
+                        continue
+                    ax.plot(m["response_t_s"], m["delivered_response_mw"], color=c, ls=ls,
+                            label=f"{POLICY_NAMES[pol]} delivered")
+                    if pol == "droop":
+                        ax.plot(m["response_t_s"], m["required_response_mw"], color="0.5", lw=3, alpha=0.4,
+                                label="required -K_df df W (droop run)")
+                    continue
                 ax.plot(d["t_s"], d[col], color=c, ls=ls, label=POLICY_NAMES[pol])
             ax.set_xlabel("time [s]")
             ax.set_ylabel(ylabel)
@@ -112,7 +135,10 @@ def write_report(rows: list, runs: dict, out: Path) -> str:
     md = ["# Paper case study: MPPT, MPC and local droop at K_df 0.2 and 0.3", "",
           "Every run went through the ROS graph unless its path says in-process "
           f"({', '.join(sorted({r.get('path', '?') for r in rows}))}). Seed, scenario and parameters: "
-          "each run's folder (params.yaml, metrics.json, bag/).", "", tables(rows),
+          "each run's folder (params.yaml, metrics.json, bag/).", "",
+          "gamma is eq. (31) with absolute increments from the load step on; detrended: about each "
+          "unit's own linear trend over that window. Delivered / required: the farm's output against "
+          "its output before the event, over -K_df delta_f W, 5 s and 10 s after the event.", "", tables(rows),
           "## Targets", "", targets(rows)]
     figs = figures(runs, out)
     md += ["## Figures (the set of the paper's Figs. 11-20)", ""]
