@@ -53,6 +53,11 @@ DFIG_PARAMS = (
     Param("pitch_rate_deg_per_s", 10.0, "deg/s", "pitch rate limit", "GE 2003", lo=0.1),
     Param("pitch_max_deg", 27.0, "deg", "pitch angle upper limit", "GE 2003", lo=1.0, hi=90.0),
     Param("substep_s", 0.01, "s", "integration sub-step inside a control step (torsional mode ~1.8 Hz)", "our choice, see test_dfig", lo=1e-4, hi=0.05),
+    Param("speed_control", "static", "", "MPPT speed controller: static (the power order as a function of omega_r, on which the paper's case is calibrated); ge (GE's: speed reference omega_ref(P_e), lagged, and a PI torque loop on omega_g, which also drives the pitch's speed error)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model", choices=("static", "ge")),
+    Param("torque_kp_pu_per_pu", 3.0, "pu/pu", "torque loop proportional gain Kptrq on omega_g - omega_ref", "GE 2003 (Kptrq); OpenIPSL GE_WT", lo=0.0),
+    Param("torque_ki_pu_per_pu_s", 0.6, "pu/(pu s)", "torque loop integral gain Kitrq", "GE 2003 (Kitrq); OpenIPSL GE_WT", lo=0.0),
+    Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
+    Param("speed_ref_knee_p_pu", 0.75, "pu", "omega_ref = -0.67 P^2 + 1.42 P + 0.51 below this power, omega_rated above", "GE 2003", lo=0.1, hi=1.0),
 )
 
 
@@ -80,6 +85,11 @@ class DfigParams:
     pitch_rate_deg_per_s: float = 10.0
     pitch_max_deg: float = 27.0
     substep_s: float = 0.01
+    speed_control: str = "static"
+    torque_kp_pu_per_pu: float = 3.0
+    torque_ki_pu_per_pu_s: float = 0.6
+    speed_ref_lag_s: float = 5.0
+    speed_ref_knee_p_pu: float = 0.75
 
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
@@ -102,10 +112,11 @@ def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
     return np.maximum(cp, 0.0)
 
 
-# MPPT characteristic. The GE torque controller tracks omega_ref(P) = -0.67 P^2 + 1.42 P + 0.51
-# (P < 0.75). We use its inverse as the static power order P_MPPT(omega) up to omega = 1.17 pu,
-# and a straight speed-regulation ramp from there to 1 pu at the rated 1.2 pu, which is
-# where the GE PI loop settles between 0.69 and 1 pu. Our choice.
+# MPPT characteristic. GE's torque controller (speed_control "ge") tracks
+# omega_ref(P_e) = -0.67 P^2 + 1.42 P + 0.51 (P < 0.75), lagged 5 s, with a PI loop on
+# omega_g; above 0.75 pu the loop holds the rated 1.2 pu. The static map (speed_control
+# "static", the default) orders P_MPPT(omega_r): the inverse of omega_ref up to 1.17 pu, then a
+# straight ramp to 1 pu at 1.2 pu. Table I's dispatcher uses the static map as its rule.
 _MPPT_A, _MPPT_B, _MPPT_C = -0.67, 1.42, 0.51
 MPPT_KNEE_OMEGA_PU = 1.17
 
@@ -116,6 +127,13 @@ def _ge_inverse(omega):
 
 
 MPPT_KNEE_P_PU = float(_ge_inverse(MPPT_KNEE_OMEGA_PU))
+
+
+def ge_speed_reference(p_e_pu, p: "DfigParams"):
+    """GE's speed reference [pu] for electrical power P_e: -0.67 P^2 + 1.42 P + 0.51 below
+    speed_ref_knee_p_pu, the rated speed above (before its lag)."""
+    pe = np.asarray(p_e_pu, float)
+    return np.where(pe >= p.speed_ref_knee_p_pu, p.omega_rated_pu, (_MPPT_A * pe + _MPPT_B) * pe + _MPPT_C)
 
 
 def p_mppt_pu(omega_r_pu: np.ndarray, omega_rated_pu: float = 1.2) -> np.ndarray:
@@ -169,6 +187,7 @@ class TurbineArray:
         z = np.zeros(n)
         self.omega_r, self.omega_g, self.delta = z.copy(), z.copy(), z.copy()
         self.p_e, self.theta, self.pitch_int = z.copy(), z.copy(), z.copy()
+        self.omega_ref, self.torque_int = z.copy(), z.copy()   # GE speed controller
         # energy accounting over integrate() calls [pu s]
         self.e_mech = z.copy()
         self.e_elec = z.copy()
@@ -183,6 +202,7 @@ class TurbineArray:
         self._phi, self._gam = phi, gam
         self._k_pe = 1.0 - math.exp(-h / self.p.t_power_s)
         self._k_th = 1.0 - math.exp(-h / self.p.pitch_lag_s)
+        self._k_ref = 1.0 - math.exp(-h / self.p.speed_ref_lag_s)
 
     def set_step(self, dt: float):
         if abs(dt - self.dt) > 1e-12:
@@ -193,14 +213,20 @@ class TurbineArray:
         """Put every unit at its MPPT equilibrium for wind v (pitching above rated)."""
         v = np.broadcast_to(np.asarray(v_mps, float), (self.n,)).copy()
         p = self.p
-        lo, hi = np.full(self.n, 0.52), np.full(self.n, p.omega_rated_pu)
-        # bisection on P_m(omega, v, 0) - P_MPPT(omega) (decreasing through the equilibrium)
+        ge = p.speed_control == "ge"
+        w_knee = float(ge_speed_reference(p.speed_ref_knee_p_pu - 1e-12, p)) if ge else p.omega_rated_pu
+        lo, hi = np.full(self.n, 0.52), np.full(self.n, w_knee)
+        # bisection on P_m(omega, v, 0) - P_MPPT(omega) (decreasing through the equilibrium);
+        # GE: P_MPPT(omega) is the inverse of omega_ref below the knee, omega_rated above
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            g = aero_power_pu(p, mid, v, np.zeros(self.n)) - p_mppt_pu(mid, p.omega_rated_pu)
+            g = aero_power_pu(p, mid, v, np.zeros(self.n)) - (_ge_inverse(mid) if ge else p_mppt_pu(mid, p.omega_rated_pu))
             lo = np.where(g > 0, mid, lo)
             hi = np.where(g > 0, hi, mid)
         omega = 0.5 * (lo + hi)
+        if ge:  # the torque loop holds the rated speed once the power reaches the knee
+            omega = np.where(aero_power_pu(p, np.full(self.n, w_knee), v, np.zeros(self.n))
+                             >= p.speed_ref_knee_p_pu, p.omega_rated_pu, omega)
         theta = np.zeros(self.n)
         above = aero_power_pu(p, np.full(self.n, p.omega_rated_pu), v, theta) > 1.0
         if np.any(above):
@@ -213,7 +239,11 @@ class TurbineArray:
                 tlo = np.where(g > 0, mid, tlo)
                 thi = np.where(g > 0, thi, mid)
             theta = np.where(above, 0.5 * (tlo + thi), 0.0)
-        pe = np.minimum(p_mppt_pu(omega, p.omega_rated_pu), 1.0)
+        if ge:
+            pe = np.where(omega >= p.omega_rated_pu, aero_power_pu(p, omega, v, np.zeros(self.n)), _ge_inverse(omega))
+            pe = np.minimum(pe, 1.0)
+        else:
+            pe = np.minimum(p_mppt_pu(omega, p.omega_rated_pu), 1.0)
         pe = np.where(above, 1.0, pe)
         self.omega_r = omega.copy()
         self.omega_g = omega.copy()
@@ -221,6 +251,8 @@ class TurbineArray:
         self.p_e = pe.copy()
         self.theta = theta.copy()
         self.pitch_int = theta.copy()  # e = 0 and P_ord = 1 above rated: command = integral
+        self.omega_ref = omega.copy()     # speed error zero, so the torque integral carries t_e
+        self.torque_int = pe / omega
         return self
 
     # --- one control step --------------------------------------------------------------
@@ -242,20 +274,29 @@ class TurbineArray:
         th_rate = p.pitch_rate_deg_per_s * h
         wr, wg, dl = self.omega_r, self.omega_g, self.delta
         pe, th, pint = self.p_e, self.theta, self.pitch_int
+        wref, tint = self.omega_ref, self.torque_int
+        ge = p.speed_control == "ge"
         pe_sum = np.zeros(self.n)
         v3 = v * v * v
         for _ in range(self.n_sub):
             lam = p.tip_speed_coeff * wr / v
             pm = p.aero_power_coeff * cp_ge(lam, th) * v3
-            pmppt = p_mppt_pu(wr, p.omega_rated_pu)
+            if ge:  # GE torque loop: PI on omega_g - omega_ref(P_e), omega_ref lagged
+                wref = wref + (ge_speed_reference(pe, p) - wref) * self._k_ref
+                err = wg - wref
+                tint = _clip(tint + h * p.torque_ki_pu_per_pu_s * err, p.p_min_pu / wg, p.p_max_pu / wg)
+                pmppt = _clip(wg * (p.torque_kp_pu_per_pu * err + tint), p.p_min_pu, p.p_max_pu)
+            else:
+                err = wr - p.omega_rated_pu
+                pmppt = p_mppt_pu(wr, p.omega_rated_pu)
             p_ord = np.where(central, p_cmd_pu, pmppt + droop_off)
             # below omega_min a unit withdraws support beyond MPPT (protects the rotor)
             p_ord = np.where(wr < p.omega_min_pu, np.minimum(p_ord, pmppt), p_ord)
             p_ord = _clip(p_ord, p.p_min_pu, p.p_max_pu)
             # converter: first-order lag with rate limit (eq. 8)
             pe = pe + _clip((p_ord - pe) * self._k_pe, -rate, rate)
-            # pitch (Fig. 3): PI on speed error + PI compensation on P_ord - 1, anti-windup
-            err = wr - p.omega_rated_pu
+            # pitch (Fig. 3): PI on the speed error (GE: omega_g - omega_ref) + PI compensation
+            # on P_ord - 1, anti-windup
             pint = _clip(pint + h * (p.pitch_ki_deg_per_pu_s * err
                                        + p.pitch_kic_deg_per_pu_s * (p_ord - 1.0)),
                            0.0, p.pitch_max_deg)
@@ -276,7 +317,16 @@ class TurbineArray:
             pe_sum += pe
         self.omega_r, self.omega_g, self.delta = wr, wg, dl
         self.p_e, self.theta, self.pitch_int = pe, th, pint
+        self.omega_ref, self.torque_int = wref, tint
         return pe_sum / self.n_sub, p_ord
+
+    def p_mppt(self) -> np.ndarray:
+        """The MPPT power order [pu] the speed controller gives now (GE: its torque loop)."""
+        p = self.p
+        if p.speed_control != "ge":
+            return p_mppt_pu(self.omega_r, p.omega_rated_pu)
+        wg = self.omega_g
+        return _clip(wg * (p.torque_kp_pu_per_pu * (wg - self.omega_ref) + self.torque_int), p.p_min_pu, p.p_max_pu)
 
     # --- observation ------------------------------------------------------------------
     def p_mech(self, v_mps):

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from sim_nodes.dfig import TurbineArray, aero_power_pu, p_mppt_pu
+from sim_nodes.dfig import TurbineArray, aero_power_pu
 from sim_nodes.grid import Grid
 from sim_nodes.scenario import GroupPlant, Scenario
 from wfc_ros.core.runlog import RunLog
@@ -32,7 +32,7 @@ def group_sample(arr: TurbineArray, sl: slice, v, pe_mean, p_ord, mode, v_measur
         "wind_speed_mps": v_meas.copy(), "pitch_deg": arr.theta[sl].copy(),
         "p_mech_pu": aero_power_pu(arr.p, arr.omega_r[sl], v, arr.theta[sl]),
         "p_e_pu": arr.p_e[sl].copy(), "p_e_mean_pu": np.array(pe_mean, float),
-        "p_mppt_pu": p_mppt_pu(arr.omega_r[sl], arr.p.omega_rated_pu),
+        "p_mppt_pu": arr.p_mppt()[sl],
         "p_ref_pu": np.array(p_ord, float), "mode": np.array(mode, float),
     }
 

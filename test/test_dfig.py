@@ -32,9 +32,11 @@ def test_mppt_curve_is_the_ge_characteristic():
     assert p_mppt_pu(np.array([1.2]))[0] == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize("control", ["static", "ge"])
 @pytest.mark.parametrize("v", [6.0, 7.5, 9.0, 10.5, 11.4, 13.0, 16.0, 20.0, 24.0])
-def test_steady_state_across_wind_range(v):
-    arr = TurbineArray(P, 1).init_steady_state(np.array([v]))
+def test_steady_state_across_wind_range(v, control):
+    from dataclasses import replace
+    arr = TurbineArray(replace(P, speed_control=control), 1).init_steady_state(np.array([v]))
     w0 = arr.omega_r.copy()
     run(arr, [np.array([v])] * 300, MODE_MPPT)  # 30 s
     assert abs(arr.omega_r[0] - w0[0]) / 30.0 < 1e-5
@@ -42,16 +44,32 @@ def test_steady_state_across_wind_range(v):
     assert arr.p_mech(np.array([v]))[0] == pytest.approx(arr.p_e[0], abs=1e-4)
 
 
-def test_pitch_only_above_rated():
+@pytest.mark.parametrize("control", ["static", "ge"])
+def test_pitch_only_above_rated(control):
+    """Static map: the pitch never moves below rated. GE: pitch and torque loops share the
+    speed error omega_g - omega_ref (OpenIPSL Turbine_Model), so below rated the pitch stays at
+    0 in a steady wind and moves only in gusts that take omega_g above its lagged reference."""
+    from dataclasses import replace
+    p = replace(P, speed_control=control)
     rng = np.random.default_rng(3)
     below = 8.0 + 1.0 * np.sin(np.arange(600) * 0.05) + 0.3 * rng.standard_normal(600)
     above = 15.0 + 1.0 * np.sin(np.arange(600) * 0.05)
-    arr = TurbineArray(P, 2).init_steady_state(np.array([below[0], above[0]]))
-    rec = []
-    run(arr, np.column_stack([below, above]), MODE_MPPT, record=rec)
-    theta = np.array([r[2] for r in rec])
-    assert theta[:, 0].max() == 0.0
+    arr = TurbineArray(p, 2).init_steady_state(np.array([below[0], above[0]]))
+    theta, over = [], []
+    for v in np.column_stack([below, above]):
+        over.append(arr.omega_g[0] > arr.omega_ref[0] if control == "ge" else False)
+        arr.integrate(v, np.full(2, MODE_MPPT), np.zeros(2), np.zeros(2))
+        theta.append(arr.theta.copy())
+    theta = np.array(theta)
     assert theta[:, 1].min() > 1.0
+    if control == "static":
+        assert theta[:, 0].max() == 0.0
+    else:
+        starts = [k for k in range(1, len(theta)) if theta[k, 0] > 0 and theta[k - 1, 0] == 0]
+        assert all(over[k] for k in starts)
+        steady = TurbineArray(p, 1).init_steady_state(np.array([8.0]))
+        run(steady, [np.array([8.0])] * 300, MODE_MPPT)
+        assert steady.theta[0] == 0.0
 
 
 def test_energy_balance_of_drive_train():
