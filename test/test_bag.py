@@ -220,8 +220,8 @@ def test_identify_from_a_recorded_bag(recorded, tmp_path):
     assert r.returncode == 2 and "no messages on /farm/group_9/state" in r.stderr
 
 
-@pytest.mark.parametrize("name, nadir, gamma", [("mppt_kdf0.2", 49.274, 2.302e-3), ("droop_kdf0.2", 49.730, 3.731e-3),
-                                                ("mpc_kdf0.2", 49.725, 3.325e-3)])
+@pytest.mark.parametrize("name, nadir, gamma", [("mppt_kdf0.2", 49.276, 2.302e-3), ("droop_kdf0.2", 49.730, 3.729e-3),
+                                                ("mpc_kdf0.2", 49.726, 3.321e-3)])
 def test_reference_bags(name, nadir, gamma):
     """The committed bags open with both readers and hold the results bags/README.md lists."""
     from pathlib import Path

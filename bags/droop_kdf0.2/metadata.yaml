@@ -2,14 +2,14 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1589953397
+    nanoseconds: 4998756620
   starting_time:
-    nanoseconds_since_epoch: 1797272534078477021
-  message_count: 518
+    nanoseconds_since_epoch: 1797387677075933267
+  message_count: 533
   topics_with_message_count:
   - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -28,9 +28,9 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 106
+    message_count: 16
   - topic_metadata:
-      name: /farm/group_3/state
+      name: /farm/group_1/state
       type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 107
+    message_count: 108
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -74,6 +74,50 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 104
+  - topic_metadata:
       name: /grid/state
       type: msg_schemas/msg/GridState
       serialization_format: cdr
@@ -95,28 +139,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 101
-  - topic_metadata:
-      name: /farm/group_1/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -124,10 +146,10 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797272534078477021
+      nanoseconds_since_epoch: 1797387677075933267
     duration:
-      nanoseconds: 1589953397
-    message_count: 518
+      nanoseconds: 4998756620
+    message_count: 533
   custom_data:
     writer: wfc_ros
     messages_lost: '0'

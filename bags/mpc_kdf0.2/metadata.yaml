@@ -2,11 +2,33 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4265058358
+    nanoseconds: 11412707882
   starting_time:
-    nanoseconds_since_epoch: 1797272549915304283
-  message_count: 915
+    nanoseconds_since_epoch: 1797387701253106242
+  message_count: 991
   topics_with_message_count:
+  - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 62
   - topic_metadata:
       name: /farm/group_1/model
       type: msg_schemas/msg/KoopmanModel
@@ -116,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 103
+    message_count: 107
   - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -160,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 103
+    message_count: 106
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -204,29 +226,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
-      name: /grid/state
-      type: msg_schemas/msg/GridState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 101
+    message_count: 107
   - topic_metadata:
       name: /mpc/status
       type: msg_schemas/msg/MpcStatus
@@ -250,6 +250,28 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
+      name: /mpc/transition_event
+      type: lifecycle_msgs/msg/TransitionEvent
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 0
+  - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
       serialization_format: cdr
@@ -270,7 +292,29 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 98
+    message_count: 101
+  - topic_metadata:
+      name: /grid/state
+      type: msg_schemas/msg/GridState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 101
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -278,11 +322,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797272549915304283
+      nanoseconds_since_epoch: 1797387701253106242
     duration:
-      nanoseconds: 4265058358
-    message_count: 915
+      nanoseconds: 11412707882
+    message_count: 991
   custom_data:
     writer: wfc_ros
-    messages_lost: '0'
+    messages_lost: '16'
   ros_distro: jazzy
