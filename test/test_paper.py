@@ -18,7 +18,9 @@ def test_paper_writes_tables_and_figures(tmp_path):
         if x["policy"] == "mpc":
             assert x["mpc"]["fallbacks"] == 0 and x["mpc"]["max_droop_tracking_error_pu"] < 1e-6
     pngs = sorted(p.name for p in tmp_path.glob("fig_*.png"))
-    assert len(pngs) == 10 and all((tmp_path / p).stat().st_size > 5000 for p in pngs)
+    # the set of Figs. 11-20 and, per K_df, the response as a TSO meters it
+    assert len(pngs) == 12 and all((tmp_path / p).stat().st_size > 5000 for p in pngs)
+    assert {"fig_response_kdf0.2.png", "fig_response_kdf0.3.png"} <= set(pngs)
     assert all(f"![{p}]({p})" in md for p in pngs)  # one report, figures embedded
     # the targets, each stated met or missed from the measured rows (not a fixed text)
     assert "## Targets" in md
