@@ -2,7 +2,7 @@
 form and its nadir for each candidate, in-process, on the paper's scenario with seeds other
 than the evaluation seed 1. Models are fitted once per seed and shared by the candidates.
 
-    python bench/select_rho_dev.py [--seeds 2 3 4 5 6] [--rho 0.1 0.3 1 3 10]
+    python bench/select_rho_dev.py [--seeds 2 3 4 5 6] [--rho 0.1 0.3 1 3 10] [--set speed_control=static]
 """
 import argparse
 import sys
@@ -31,12 +31,16 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[2, 3, 4, 5, 6])
     ap.add_argument("--rho", type=float, nargs="+", default=[0.1, 0.3, 1.0, 3.0, 10.0])
     ap.add_argument("--kdf", type=float, default=0.2)
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="scenario overrides for every plant node (YAML values), e.g. speed_control=static")
     a = ap.parse_args()
+    import yaml
+    overrides = {k: yaml.safe_load(v) for k, v in (x.split("=", 1) for x in a.set)}
     if 1 in a.seeds:
         ap.error("seed 1 is the evaluation seed: choose rho_dev on other seeds")
     rows = {r: [] for r in a.rho}
     for seed in a.seeds:
-        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {"seed": seed}), a.kdf)
+        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {**overrides, "seed": seed}), a.kdf)
         models = history_models(sc)
         for r in a.rho:
             sim = FarmSim(mpc_scenario(sc, a.kdf))
@@ -46,7 +50,8 @@ def main():
             rows[r].append((m["rotor_speed_distortion_pu_per_s"], m["rotor_speed_distortion_detrended_pu_per_s"],
                             m["nadir_hz"], s["fallbacks"], s["cost_share_mean"]["dev"] if s["cost_share_mean"] else np.nan))
             print(f"seed {seed} rho_dev {r:g}: gamma {rows[r][-1][0]:.4e}", file=sys.stderr, flush=True)
-    print(f"\nrho_dev on development seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s; mean +/- 95 % interval)\n")
+    print(f"\nrho_dev on development seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s, {overrides or 'the scenario as it is'}; "
+          "mean +/- 95 % interval)\n")
     ref = np.array(rows[1.0], float) if 1.0 in rows else None
     print("| rho_dev | gamma (pu/s) | gamma - gamma(rho_dev 1), paired | gamma detrended (pu/s) | nadir (Hz) | rho_dev share of the cost | fallbacks |")
     print("|---|---|---|---|---|---|---|")
