@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 6004697596
+    nanoseconds: 4998756620
   starting_time:
-    nanoseconds_since_epoch: 1797389292791590884
-  message_count: 553
+    nanoseconds_since_epoch: 1797387677075933267
+  message_count: 533
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 25
+    message_count: 16
   - topic_metadata:
       name: /farm/group_1/state
       type: msg_schemas/msg/TurbineGroupState
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 113
+    message_count: 108
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -74,50 +74,6 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /grid/state
-      type: msg_schemas/msg/GridState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 101
-  - topic_metadata:
-      name: /farm/group_3/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 110
-  - topic_metadata:
       name: /farm/group_2/state
       type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
@@ -139,6 +95,50 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 103
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 104
+  - topic_metadata:
+      name: /grid/state
+      type: msg_schemas/msg/GridState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 101
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -146,11 +146,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797389292791590884
+      nanoseconds_since_epoch: 1797387677075933267
     duration:
-      nanoseconds: 6004697596
-    message_count: 553
+      nanoseconds: 4998756620
+    message_count: 533
   custom_data:
     writer: wfc_ros
-    messages_lost: '5'
+    messages_lost: '0'
   ros_distro: jazzy

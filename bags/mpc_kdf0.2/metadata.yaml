@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 9476231760
+    nanoseconds: 11412707882
   starting_time:
-    nanoseconds_since_epoch: 1797389323532283380
-  message_count: 984
+    nanoseconds_since_epoch: 1797387701253106242
+  message_count: 991
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,9 +28,53 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 55
+    message_count: 62
   - topic_metadata:
       name: /farm/group_1/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_2/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_3/model
       type: msg_schemas/msg/KoopmanModel
       serialization_format: cdr
       offered_qos_profiles:
@@ -74,14 +118,14 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_2/model
-      type: msg_schemas/msg/KoopmanModel
+      name: /farm/group_1/state
+      type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: transient_local
+        durability: volatile
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -94,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 1
+    message_count: 107
   - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -118,14 +162,14 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_3/model
-      type: msg_schemas/msg/KoopmanModel
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: transient_local
+        durability: volatile
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -138,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 1
+    message_count: 106
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -161,6 +205,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 101
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 107
   - topic_metadata:
       name: /mpc/status
       type: msg_schemas/msg/MpcStatus
@@ -205,72 +271,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 0
-  - topic_metadata:
-      name: /farm/group_1/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 114
-  - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 104
-  - topic_metadata:
-      name: /farm/group_3/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 102
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -322,11 +322,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797389323532283380
+      nanoseconds_since_epoch: 1797387701253106242
     duration:
-      nanoseconds: 9476231760
-    message_count: 984
+      nanoseconds: 11412707882
+    message_count: 991
   custom_data:
     writer: wfc_ros
-    messages_lost: '15'
+    messages_lost: '16'
   ros_distro: jazzy
