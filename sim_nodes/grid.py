@@ -63,6 +63,10 @@ class Grid:
         self.p_wind_mw = p_wind0_mw
         self.rocof_hz_per_s = 0.0
         self.initialised = True
+        t2, t3 = v["gov_t2_s"], v["gov_t3_s"]
+        self._c = (t2 / t3, 1.0 - t2 / t3, v["gov_k"], self.gate0, v["gov_pmin_pu"], v["gov_pmax_pu"],
+                   self.s_hydro_mw, self.p_load0_mw * (1.0 + v["load_step_pu"]), self.p_load0_mw, v["d_load_pu"],
+                   2.0 * v["h_system_s"] * self.s_hydro_mw, v["gov_t1_s"], t3, 0.5 * v["gov_t4_s"])
         return self
 
     def p_load_mw(self, t: float, w: float) -> float:
@@ -78,18 +82,16 @@ class Grid:
     def delta_f_hz(self) -> float:
         return self.v["f_ref_hz"] * self.w
 
-    def _rates(self, t: float, x, p_wind_mw: float, step_on: bool):
+    def _rates(self, x, p_wind_mw: float, step_on: bool):
         """d/dt of (w, x1, x3, x_water) and the hydro power [MW], gate limits applied."""
-        v = self.v
+        lead, lag, k, gate0, pmin, pmax, s_mw, load_on, load_off, d_load, two_hs, t1, t3, half_t4 = self._c
         w, x1, x3, xw = x
-        t2, t3 = v["gov_t2_s"], v["gov_t3_s"]
-        # lead-lag (1 + s T2)/(1 + s T3) on x1 = w / (1 + s T1)
-        y = (t2 / t3) * x1 + (1.0 - t2 / t3) * x3
-        gate = min(max(self.gate0 - v["gov_k"] * y, v["gov_pmin_pu"]), v["gov_pmax_pu"])
-        p_h = self.s_hydro_mw * (3.0 * xw - 2.0 * gate)   # water column (1 - s T4)/(1 + 0.5 s T4)
-        load = self.p_load0_mw * (1.0 + (v["load_step_pu"] if step_on else 0.0)) * (1.0 + v["d_load_pu"] * w)
-        acc = (p_h + p_wind_mw - load) / (2.0 * v["h_system_s"] * self.s_hydro_mw)
-        return (acc, (w - x1) / v["gov_t1_s"], (x1 - x3) / t3, (gate - xw) / (0.5 * v["gov_t4_s"])), p_h
+        y = lead * x1 + lag * x3       # lead-lag (1 + s T2)/(1 + s T3) on x1 = w / (1 + s T1)
+        gate = min(max(gate0 - k * y, pmin), pmax)
+        p_h = s_mw * (3.0 * xw - 2.0 * gate)   # water column (1 - s T4)/(1 + 0.5 s T4)
+        load = (load_on if step_on else load_off) * (1.0 + d_load * w)
+        acc = (p_h + p_wind_mw - load) / two_hs
+        return (acc, (w - x1) / t1, (x1 - x3) / t3, (gate - xw) / half_t4), p_h
 
     def _substeps(self, dt: float) -> list[tuple[float, float]]:
         """(start, length) of the sub-steps of [t, t + dt]; one that would straddle the load
@@ -112,18 +114,23 @@ class Grid:
         w0 = self.w
         ts = self.v["load_step_time_s"]
         rk4 = self.v["grid_integrator"] == "rk4"
+        rates = self._rates
         for a, h in self._substeps(dt):
             on = a + 0.5 * h >= ts   # the load over this sub-step (it never straddles the step)
-            k1, _ = self._rates(a, x, p_wind_mw, on)
+            (d1, d2, d3, d4), _ = rates(x, p_wind_mw, on)
             if rk4:
-                k2, _ = self._rates(a + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k1)], p_wind_mw, on)
-                k3, _ = self._rates(a + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k2)], p_wind_mw, on)
-                k4, _ = self._rates(a + h, [xi + h * ki for xi, ki in zip(x, k3)], p_wind_mw, on)
-                x = tuple(xi + h / 6.0 * (p + 2.0 * q + 2.0 * r + s) for xi, p, q, r, s in zip(x, k1, k2, k3, k4))
+                x1, x2, x3, x4 = x
+                hh = 0.5 * h
+                (e1, e2, e3, e4), _ = rates((x1 + hh * d1, x2 + hh * d2, x3 + hh * d3, x4 + hh * d4), p_wind_mw, on)
+                (f1, f2, f3, f4), _ = rates((x1 + hh * e1, x2 + hh * e2, x3 + hh * e3, x4 + hh * e4), p_wind_mw, on)
+                (g1, g2, g3, g4), _ = rates((x1 + h * f1, x2 + h * f2, x3 + h * f3, x4 + h * f4), p_wind_mw, on)
+                h6 = h / 6.0
+                x = (x1 + h6 * (d1 + 2.0 * e1 + 2.0 * f1 + g1), x2 + h6 * (d2 + 2.0 * e2 + 2.0 * f2 + g2),
+                     x3 + h6 * (d3 + 2.0 * e3 + 2.0 * f3 + g3), x4 + h6 * (d4 + 2.0 * e4 + 2.0 * f4 + g4))
             else:
-                x = tuple(xi + h * ki for xi, ki in zip(x, k1))
+                x = (x[0] + h * d1, x[1] + h * d2, x[2] + h * d3, x[3] + h * d4)
         self.t += dt
         self.w, self.x_lag1, self.x_lag3, self.x_water = x
-        _, self.p_hydro_mw = self._rates(self.t, x, p_wind_mw, self.t >= ts - 1e-9)
+        _, self.p_hydro_mw = rates(x, p_wind_mw, self.t >= ts - 1e-9)
         self.rocof_hz_per_s = (self.w - w0) * self.v["f_ref_hz"] / dt
         self.p_wind_mw = p_wind_mw
