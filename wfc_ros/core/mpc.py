@@ -55,7 +55,7 @@ import osqp
 import scipy.sparse as sp
 
 from wfc_ros.core.params import Param
-from wfc_ros.core.observables import lift_units
+from wfc_ros.core.observables import lift_grouped, unit_groups
 from wfc_ros.core.sdmd import SdmdModel
 
 MPC_PARAMS = (
@@ -340,8 +340,8 @@ class FarmMpc:
         pp = np.clip(pp, self.p_min, self.p_max)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
-        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, sets = self._stacked()
-        z0 = lift_units(omega, vv, alpha, sets)
+        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, groups = self._stacked()
+        z0 = lift_grouped(omega, vv, alpha, groups)
         Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
         qP = 2.0 * v["weight_omega"] * Etd
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
@@ -424,7 +424,7 @@ class FarmMpc:
             um = self._unit_mats
             self._stacks = (*(np.stack([getattr(u, f) for u in um]) for f in STEP_MAPS),
                             np.array([m.alpha for m in self.models]),
-                            np.array([m.observables for m in self.models]))
+                            unit_groups([m.observables for m in self.models]))
         return self._stacks
 
     def _enforce_first_step(self, p0, target, pp):

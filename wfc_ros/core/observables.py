@@ -55,11 +55,25 @@ def observable_set(name: str) -> ObservableSet:
         raise ValueError(f"unknown observable set {name!r}; known: {sorted(OBSERVABLE_SETS)}") from None
 
 
+def unit_groups(sets) -> list:
+    """[(ObservableSet, index)] of units that share a set (index a slice when all do): the
+    grouping lift_grouped uses, computed once per model change, not per step."""
+    sets = np.asarray(sets)
+    names = np.unique(sets)
+    if len(names) == 1:
+        return [(OBSERVABLE_SETS[str(names[0])], slice(None))]
+    return [(OBSERVABLE_SETS[str(n)], np.flatnonzero(sets == n)) for n in names]
+
+
+def lift_grouped(omega, v, alpha, groups) -> np.ndarray:
+    """lift() of one sample per unit, each unit with its own alpha, units grouped by set."""
+    omega, v, alpha = np.asarray(omega), np.asarray(v), np.asarray(alpha)
+    z = np.empty((len(omega), N_LIFT))
+    for obs, i in groups:
+        z[i] = obs.lift(omega[i], v[i], alpha[i])
+    return z
+
+
 def lift_units(omega, v, alpha, sets) -> np.ndarray:
     """lift() of one sample per unit, each unit with its own alpha and observable set name."""
-    sets = np.asarray(sets)
-    z = np.empty((len(sets), N_LIFT))
-    for name in np.unique(sets):
-        i = sets == name
-        z[i] = OBSERVABLE_SETS[str(name)].lift(np.asarray(omega)[i], np.asarray(v)[i], np.asarray(alpha)[i])
-    return z
+    return lift_grouped(omega, v, alpha, unit_groups(sets))
