@@ -53,15 +53,22 @@ class GroupSim:
             i += p.n_units
         self.arr = TurbineArray(self.plants[0].dfig, i)
         self.arr.set_step(dt_s)
+        self.lags = [p.values.get("wind_measurement_lag_steps", 0) for p in self.plants]
 
-    def _wind(self, k: int, measured: bool = False) -> np.ndarray:
-        """The hub wind of step k, or what the anemometers report at t_k (a lag of their own)."""
-        return np.concatenate([p.wind.at_step(k - (p.values.get("wind_measurement_lag_steps", 0) if measured else 0))
-                               for p in self.plants])
+    def _wind(self, k: int) -> np.ndarray:
+        """The hub wind of step k."""
+        return np.concatenate([p.wind.at_step(k) for p in self.plants])
+
+    def _winds(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(the hub wind at t_k, what the anemometers report then: the wind of step k - lag)."""
+        v = self._wind(k)
+        if not any(self.lags):
+            return v, v
+        return v, np.concatenate([p.wind.at_step(k - lag) for p, lag in zip(self.plants, self.lags)])
 
     def initialise(self, k: int) -> list[dict]:
         """Every unit at its MPPT equilibrium for the wind of step k; one sample per group."""
-        v, vm = self._wind(k), self._wind(k, measured=True)
+        v, vm = self._winds(k)
         self.arr.init_steady_state(v)
         pe, zero = self.arr.p_e, np.zeros(self.arr.n)
         return [group_sample(self.arr, sl, v[sl], pe[sl], pe[sl], zero[sl], vm[sl]) for sl in self.slices]
@@ -73,7 +80,7 @@ class GroupSim:
         orders = [p.control.orders(k * self.dt, delta_f_hz) for p in self.plants]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
         pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp)
-        v, vm = self._wind(k + 1), self._wind(k + 1, measured=True)   # the sample is at t_k+1
+        v, vm = self._winds(k + 1)   # the sample is at t_k+1
         return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl], vm[sl]) for sl in self.slices]
 
 

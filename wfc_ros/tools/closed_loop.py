@@ -55,10 +55,9 @@ class InProcessMpc:
 
     def __call__(self, k, t, f, sim):
         for p in sim.plants:
-            last = {name: series[-1] for name, series in sim.log.groups[p.group_id].items()}
-            d = p.dfig
+            g, d = sim.log.groups[p.group_id], p.dfig   # the group's sample at t_k
             self.ctrl.add_state(p.group_id, k, GroupState(
-                last["omega_r_pu"], last["wind_speed_mps"], last["p_mppt_pu"], last["p_ref_pu"],
+                g["omega_r_pu"][-1], g["wind_speed_mps"][-1], g["p_mppt_pu"][-1], g["p_ref_pu"][-1],
                 p.unit_rating_mw, d.p_min_pu, d.p_max_pu, d.omega_min_pu, d.omega_max_pu))
         self.ctrl.add_tick(k, sim.grid.delta_f_hz)
         (step,) = self.ctrl.take_steps()
