@@ -22,6 +22,8 @@ from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics
                                    apply_thread_priority, guard_lifecycle_service, run_node)
 
 NODE_NAME = "mpc"
+
+
 class MpcNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)

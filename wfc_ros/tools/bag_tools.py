@@ -52,8 +52,8 @@ def run_log(bag: BagContents):
     load = [grid[k].p_load_mw for k in range(k_end + 1)]
     jumps = [k for k in range(1, k_end + 1) if abs(load[k] - load[k - 1]) > 5e-3 * abs(load[0])]
     log.event_time_s = jumps[0] * dt if jumps else None
-    status = _decoded(bag, STATUS_TYPE)
-    log.kdf_pu_per_hz = float(status[0][1].kdf_pu_per_hz) if status else None
+    first = next((m for m in bag.messages if m.type == STATUS_TYPE), None)
+    log.kdf_pu_per_hz = float(deserialize(first).kdf_pu_per_hz) if first is not None else None
     return log
 
 
