@@ -1,0 +1,59 @@
+"""MPPT, local droop and the MPC over many winds: nadir, gamma (eq. 31 from the event on) and
+its detrended form, with paired differences against MPPT, in-process on the paper's scenario.
+
+    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2]
+"""
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sim_nodes.farm import FarmSim  # noqa: E402
+from wfc_ros.core.metrics import run_metrics  # noqa: E402
+from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
+from wfc_ros.tools.history import history_models  # noqa: E402
+from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
+
+KEYS = ("nadir_hz", "rotor_speed_distortion_pu_per_s", "rotor_speed_distortion_detrended_pu_per_s")
+
+
+def ci95(x):
+    x = np.asarray(x, float)
+    return x.mean(), 1.96 * x.std(ddof=1) / np.sqrt(len(x))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 11)))
+    ap.add_argument("--kdf", type=float, default=0.2)
+    a = ap.parse_args()
+    res = {p: [] for p in ("mppt", "droop", "mpc")}
+    for seed in a.seeds:
+        for pol in ("mppt", "droop"):
+            sc = load_scenario(ROOT / "config" / "paper_case.yaml",
+                               {"seed": seed, "control_mode": pol, "kdf_pu_per_hz": a.kdf})
+            res[pol].append([run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))[k] for k in KEYS])
+        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {"seed": seed}), a.kdf)
+        sim = FarmSim(sc)
+        m = run_metrics(sim.run(sc.grid["duration_s"], InProcessMpc(sim, history_models(sc), a.kdf)))
+        res["mpc"].append([m[k] for k in KEYS])
+        print(f"seed {seed} done", file=sys.stderr, flush=True)
+    base = np.array(res["mppt"])
+    print(f"\nPolicies over seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s; mean +/- 95 % interval; "
+          "paired differences against MPPT)\n")
+    print("| policy | nadir (Hz) | gamma (pu/s) | gamma - MPPT's | gamma detrended (pu/s) | detrended - MPPT's |")
+    print("|---|---|---|---|---|---|")
+    for pol, rows in res.items():
+        r = np.array(rows)
+        (n, nh), (g, gh), (d, dh) = (ci95(r[:, i]) for i in range(3))
+        (pg, pgh), (pd, pdh) = ci95(r[:, 1] - base[:, 1]), ci95(r[:, 2] - base[:, 2])
+        print(f"| {pol} | {n:.3f} +/- {nh:.3f} | {g:.3e} +/- {gh:.1e} | {pg:+.2e} +/- {pgh:.1e} | "
+              f"{d:.3e} +/- {dh:.1e} | {pd:+.2e} +/- {pdh:.1e} |")
+
+
+if __name__ == "__main__":
+    main()
