@@ -53,7 +53,7 @@ DFIG_PARAMS = (
     Param("pitch_rate_deg_per_s", 10.0, "deg/s", "pitch rate limit", "GE 2003", lo=0.1),
     Param("pitch_max_deg", 27.0, "deg", "pitch angle upper limit", "GE 2003", lo=1.0, hi=90.0),
     Param("substep_s", 0.01, "s", "integration sub-step inside a control step (torsional mode ~1.8 Hz)", "our choice, see test_dfig", lo=1e-4, hi=0.05),
-    Param("speed_control", "static", "", "MPPT speed controller: static (the power order as a function of omega_r, on which the paper's case is calibrated); ge (GE's: speed reference omega_ref(P_e), lagged, and a PI torque loop on omega_g, which also drives the pitch's speed error)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model", choices=("static", "ge")),
+    Param("speed_control", "ge", "", "MPPT speed controller: ge (GE's: speed reference omega_ref(P_e), lagged 5 s, and a PI torque loop on omega_g, which also drives the pitch's speed error); static (the power order as a function of omega_r, on which the paper's case was first calibrated)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model", choices=("static", "ge")),
     Param("torque_kp_pu_per_pu", 3.0, "pu/pu", "torque loop proportional gain Kptrq on omega_g - omega_ref", "GE 2003 (Kptrq); OpenIPSL GE_WT", lo=0.0),
     Param("torque_ki_pu_per_pu_s", 0.6, "pu/(pu s)", "torque loop integral gain Kitrq", "GE 2003 (Kitrq); OpenIPSL GE_WT", lo=0.0),
     Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
@@ -85,7 +85,7 @@ class DfigParams:
     pitch_rate_deg_per_s: float = 10.0
     pitch_max_deg: float = 27.0
     substep_s: float = 0.01
-    speed_control: str = "static"
+    speed_control: str = "ge"
     torque_kp_pu_per_pu: float = 3.0
     torque_ki_pu_per_pu_s: float = 0.6
     speed_ref_lag_s: float = 5.0
@@ -112,11 +112,11 @@ def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
     return np.maximum(cp, 0.0)
 
 
-# MPPT characteristic. GE's torque controller (speed_control "ge") tracks
+# MPPT characteristic. GE's torque controller (speed_control "ge", the default) tracks
 # omega_ref(P_e) = -0.67 P^2 + 1.42 P + 0.51 (P < 0.75), lagged 5 s, with a PI loop on
 # omega_g; above 0.75 pu the loop holds the rated 1.2 pu. The static map (speed_control
-# "static", the default) orders P_MPPT(omega_r): the inverse of omega_ref up to 1.17 pu, then a
-# straight ramp to 1 pu at 1.2 pu. Table I's dispatcher uses the static map as its rule.
+# "static") orders P_MPPT(omega_r): the inverse of omega_ref up to 1.17 pu, then a
+# straight ramp to 1 pu at 1.2 pu.
 _MPPT_A, _MPPT_B, _MPPT_C = -0.67, 1.42, 0.51
 MPPT_KNEE_OMEGA_PU = 1.17
 

@@ -25,8 +25,16 @@ def test_mppt_nadir(runs):
     assert runs["mppt"]["nadir_hz"] == pytest.approx(49.3, abs=0.05)
 
 
-def test_droop_nadir(runs):
-    assert runs["droop0.2"]["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+def test_droop_lifts_the_nadir(runs):
+    assert runs["droop0.2"]["nadir_hz"] > runs["mppt"]["nadir_hz"]
+
+
+def test_droop_nadir_on_the_static_mppt_map_is_the_papers(paper_case):
+    """The paper's local-droop nadir (49.7 Hz) holds on the static MPPT map, on which the case
+    was first calibrated. With GE's speed controller, the default, the torque loop takes the
+    droop offset back within seconds and the nadir is lower (docs/results.md)."""
+    m = metrics(paper_case, control_mode="droop", speed_control="static")
+    assert m["nadir_hz"] == pytest.approx(49.7, abs=0.05)
 
 
 def test_higher_droop_gain_higher_nadir(runs):
@@ -55,4 +63,4 @@ def test_per_turbine_mode_150_units(paper_case):
     m = run_metrics(log)
     assert log.group_array(1, "omega_r_pu").shape == (101, 50)
     # same group means and droop: the farm-level response is close to the aggregated one
-    assert m["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+    assert m["nadir_hz"] == pytest.approx(metrics(paper_case, control_mode="droop")["nadir_hz"], abs=0.05)

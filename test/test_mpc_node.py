@@ -119,15 +119,19 @@ def run_cli(*args, timeout=300):
                           timeout=timeout)
 
 
-@pytest.mark.parametrize("kdf, nadir", [(0.2, 49.7), (0.3, 49.75)])
+@pytest.mark.parametrize("kdf", [0.2, 0.3])
 @pytest.mark.graph
-def test_mpc_closed_loop_through_the_graph(tmp_path, kdf, nadir):
+def test_mpc_closed_loop_through_the_graph(tmp_path, kdf):
+    """The MPC delivers the droop requirement: its nadir is local droop's (within 0.05 Hz, the
+    paper's tolerance), with no fallback, and the graph run equals the in-process one."""
     out = tmp_path / f"mpc{kdf}"
     r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--out", str(out))
     assert r.returncode == 0, r.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["path"] == "ros-graph" and m["policy"] == "mpc"
-    assert abs(m["nadir_hz"] - nadir) <= 0.05
+    droop = tmp_path / "droop"
+    assert run_cli("run", "--policy", "droop", "--kdf", str(kdf), "--in-process", "--out", str(droop)).returncode == 0
+    assert abs(m["nadir_hz"] - json.loads((droop / "metrics.json").read_text())["nadir_hz"]) <= 0.05
     s = m["mpc"]
     assert s["steps"] >= 100 and s["fallbacks"] == 0  # every step (the grid's last tick may be served too)
     assert s["max_droop_tracking_error_pu"] < 1e-6

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4998756620
+    nanoseconds: 5000183566
   starting_time:
-    nanoseconds_since_epoch: 1797387677075933267
-  message_count: 533
+    nanoseconds_since_epoch: 1797393026174850214
+  message_count: 557
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 16
+    message_count: 20
   - topic_metadata:
       name: /farm/group_1/state
       type: msg_schemas/msg/TurbineGroupState
@@ -50,7 +50,29 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 108
+    message_count: 115
+  - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 117
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -74,28 +96,6 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
       name: /farm/group_3/state
       type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 104
+    message_count: 103
   - topic_metadata:
       name: /grid/state
       type: msg_schemas/msg/GridState
@@ -146,10 +146,10 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797387677075933267
+      nanoseconds_since_epoch: 1797393026174850214
     duration:
-      nanoseconds: 4998756620
-    message_count: 533
+      nanoseconds: 5000183566
+    message_count: 557
   custom_data:
     writer: wfc_ros
     messages_lost: '0'

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 11412707882
+    nanoseconds: 10419027014
   starting_time:
-    nanoseconds_since_epoch: 1797387701253106242
-  message_count: 991
+    nanoseconds_since_epoch: 1797393046617586964
+  message_count: 987
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,53 +28,9 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 62
+    message_count: 63
   - topic_metadata:
       name: /farm/group_1/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
-  - topic_metadata:
-      name: /farm/group_2/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
-  - topic_metadata:
-      name: /farm/group_3/model
       type: msg_schemas/msg/KoopmanModel
       serialization_format: cdr
       offered_qos_profiles:
@@ -138,7 +94,29 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 107
+    message_count: 106
+  - topic_metadata:
+      name: /farm/group_2/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
   - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -162,14 +140,14 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
+      name: /farm/group_3/model
+      type: msg_schemas/msg/KoopmanModel
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -182,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 106
+    message_count: 1
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -226,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 107
+    message_count: 106
   - topic_metadata:
       name: /mpc/status
       type: msg_schemas/msg/MpcStatus
@@ -271,6 +249,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 0
+  - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -322,11 +322,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797387701253106242
+      nanoseconds_since_epoch: 1797393046617586964
     duration:
-      nanoseconds: 11412707882
-    message_count: 991
+      nanoseconds: 10419027014
+    message_count: 987
   custom_data:
     writer: wfc_ros
-    messages_lost: '16'
+    messages_lost: '9'
   ros_distro: jazzy

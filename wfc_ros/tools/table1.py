@@ -6,7 +6,8 @@ control for 10 min + 10 s. Each method is fitted on the first 6000 samples and p
 the next 100 with the known future inputs; eq. (30) and the per-step RMS are reported.
 
 Dispatch model (our choice; the paper shows its history in Fig. 7 without saying how it
-was made): the unit follows MPPT, curtailed by set-points held 2-6 min (40 % of the time,
+was made): the unit follows the MPPT order of its own speed controller (GE's torque loop by
+default, TurbineArray.p_mppt), curtailed by set-points held 2-6 min (40 % of the time,
 0.4-1.0 pu), plus its droop response -K_df * delta_f to a grid frequency made of
 Ornstein-Uhlenbeck noise (sigma 0.03 Hz, 20 s) and load events of 0.1-0.4 Hz every 1-4 min.
 """
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray, p_mppt_pu
+from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
 from wfc_ros.core.edmd import N_CENTERS, fit_edmd
 from wfc_ros.core.sdmd import N_LIFT, eq30_rmse, fit, select_alpha
@@ -99,8 +100,9 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
 
 
 def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
-    """Units under central control with P_ref = min(P_MPPT(omega), cap) + dp, from the MPPT
-    steady state of the first wind sample; returns (omega_r, P_ref), each (steps, units)."""
+    """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
+    unit's own speed controller, from the MPPT steady state of the first wind sample; returns
+    (omega_r, P_ref), each (steps, units)."""
     steps, n = v_mps.shape
     arr = TurbineArray(p, n)
     arr.set_step(dt_s)
@@ -110,7 +112,7 @@ def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
     mode = np.full(n, MODE_CENTRAL)
     zero = np.zeros(n)
     for k in range(steps):
-        pr = np.clip(np.minimum(p_mppt_pu(arr.omega_r, p.omega_rated_pu), cap_pu[k]) + dp_pu[k],
+        pr = np.clip(np.minimum(arr.p_mppt(), cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
         omega[k] = arr.omega_r
         p_ref[k] = pr
