@@ -58,6 +58,8 @@ DFIG_PARAMS = (
     Param("torque_ki_pu_per_pu_s", 0.6, "pu/(pu s)", "torque loop integral gain Kitrq", "GE 2003 (Kitrq); OpenIPSL GE_WT", lo=0.0),
     Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
     Param("speed_ref_knee_p_pu", 0.75, "pu", "omega_ref = -0.67 P^2 + 1.42 P + 0.51 below this power, omega_rated above", "GE 2003", lo=0.1, hi=1.0),
+    Param("reserve_pu", 0.0, "", "share of the available power held back as reserve (deloading; 0: MPPT). The unit orders (1 - reserve) P_avail: it over-speeds, and pitches where the speed would pass omega_max_pu", "RfG (EU 2016/631) FSM needs a reserve; value per scenario", lo=0.0, hi=0.5),
+    Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v), the MPPT steady-state power at the measured hub wind", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
 )
 
 
@@ -90,6 +92,8 @@ class DfigParams:
     torque_ki_pu_per_pu_s: float = 0.6
     speed_ref_lag_s: float = 5.0
     speed_ref_knee_p_pu: float = 0.75
+    reserve_pu: float = 0.0
+    p_avail_filter_s: float = 5.0
 
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
@@ -188,6 +192,8 @@ class TurbineArray:
         self.omega_r, self.omega_g, self.delta = z.copy(), z.copy(), z.copy()
         self.p_e, self.theta, self.pitch_int = z.copy(), z.copy(), z.copy()
         self.omega_ref, self.torque_int = z.copy(), z.copy()   # GE speed controller
+        self.p_avail, self.p_deload = z.copy(), z.copy()        # available power, deloaded order
+        self._build_avail_table()
         # energy accounting over integrate() calls [pu s]
         self.e_mech = z.copy()
         self.e_elec = z.copy()
@@ -203,54 +209,95 @@ class TurbineArray:
         self._k_pe = 1.0 - math.exp(-h / self.p.t_power_s)
         self._k_th = 1.0 - math.exp(-h / self.p.pitch_lag_s)
         self._k_ref = 1.0 - math.exp(-h / self.p.speed_ref_lag_s)
+        self._k_avail = 1.0 - math.exp(-dt / self.p.p_avail_filter_s)
 
     def set_step(self, dt: float):
         if abs(dt - self.dt) > 1e-12:
             self._build(dt)
 
     # --- initial condition -------------------------------------------------------------
-    def init_steady_state(self, v_mps: np.ndarray):
-        """Put every unit at its MPPT equilibrium for wind v (pitching above rated)."""
-        v = np.broadcast_to(np.asarray(v_mps, float), (self.n,)).copy()
+    def _mppt_equilibrium(self, v: np.ndarray):
+        """(omega, theta, p_e) of the MPPT equilibrium at wind v (pitching above rated)."""
         p = self.p
+        n = v.size
         ge = p.speed_control == "ge"
         w_knee = float(ge_speed_reference(p.speed_ref_knee_p_pu - 1e-12, p)) if ge else p.omega_rated_pu
-        lo, hi = np.full(self.n, 0.52), np.full(self.n, w_knee)
+        lo, hi = np.full(n, 0.52), np.full(n, w_knee)
         # bisection on P_m(omega, v, 0) - P_MPPT(omega) (decreasing through the equilibrium);
         # GE: P_MPPT(omega) is the inverse of omega_ref below the knee, omega_rated above
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            g = aero_power_pu(p, mid, v, np.zeros(self.n)) - (_ge_inverse(mid) if ge else p_mppt_pu(mid, p.omega_rated_pu))
+            g = aero_power_pu(p, mid, v, np.zeros(n)) - (_ge_inverse(mid) if ge else p_mppt_pu(mid, p.omega_rated_pu))
             lo = np.where(g > 0, mid, lo)
             hi = np.where(g > 0, hi, mid)
         omega = 0.5 * (lo + hi)
         if ge:  # the torque loop holds the rated speed once the power reaches the knee
-            omega = np.where(aero_power_pu(p, np.full(self.n, w_knee), v, np.zeros(self.n))
+            omega = np.where(aero_power_pu(p, np.full(n, w_knee), v, np.zeros(n))
                              >= p.speed_ref_knee_p_pu, p.omega_rated_pu, omega)
-        theta = np.zeros(self.n)
-        above = aero_power_pu(p, np.full(self.n, p.omega_rated_pu), v, theta) > 1.0
-        if np.any(above):
-            omega = np.where(above, p.omega_rated_pu, omega)
-            tlo, thi = np.zeros(self.n), np.full(self.n, p.pitch_max_deg)
-            w = np.full(self.n, p.omega_rated_pu)
-            for _ in range(60):
-                mid = 0.5 * (tlo + thi)
-                g = aero_power_pu(p, w, v, mid) - 1.0
-                tlo = np.where(g > 0, mid, tlo)
-                thi = np.where(g > 0, thi, mid)
-            theta = np.where(above, 0.5 * (tlo + thi), 0.0)
+        above = aero_power_pu(p, np.full(n, p.omega_rated_pu), v, np.zeros(n)) > 1.0
+        omega = np.where(above, p.omega_rated_pu, omega)
+        theta = np.where(above, self._pitch_for(v, np.ones(n)), 0.0)
         if ge:
-            pe = np.where(omega >= p.omega_rated_pu, aero_power_pu(p, omega, v, np.zeros(self.n)), _ge_inverse(omega))
+            pe = np.where(omega >= p.omega_rated_pu, aero_power_pu(p, omega, v, np.zeros(n)), _ge_inverse(omega))
             pe = np.minimum(pe, 1.0)
         else:
             pe = np.minimum(p_mppt_pu(omega, p.omega_rated_pu), 1.0)
-        pe = np.where(above, 1.0, pe)
+        return omega, theta, np.where(above, 1.0, pe)
+
+    def _pitch_for(self, v: np.ndarray, p_target: np.ndarray, omega: float | None = None) -> np.ndarray:
+        """Pitch angle at which P_m(omega, v, theta) = p_target (0 if none is needed); omega
+        defaults to omega_rated."""
+        p = self.p
+        w = np.full(v.size, p.omega_rated_pu if omega is None else omega)
+        tlo, thi = np.zeros(v.size), np.full(v.size, p.pitch_max_deg)
+        for _ in range(60):
+            mid = 0.5 * (tlo + thi)
+            g = aero_power_pu(p, w, v, mid) - p_target
+            tlo = np.where(g > 0, mid, tlo)
+            thi = np.where(g > 0, thi, mid)
+        return np.where(aero_power_pu(p, w, v, np.zeros(v.size)) > p_target, 0.5 * (tlo + thi), 0.0)
+
+    def _build_avail_table(self):
+        """P_avail(v): the MPPT steady-state power on a wind grid (the estimator's curve)."""
+        v = np.arange(3.0, 30.0001, 0.05)
+        self._avail_v = v
+        self._avail_p = self._mppt_equilibrium(v)[2]
+
+    def available_power(self, v_mps) -> np.ndarray:
+        """The available power [pu] at hub wind v: what MPPT would produce there, steady."""
+        return np.interp(np.asarray(v_mps, float), self._avail_v, self._avail_p)
+
+    def init_steady_state(self, v_mps: np.ndarray):
+        """Put every unit at its equilibrium for wind v: MPPT, or with reserve_pu > 0 the
+        deloaded one (over-speed where the rotor can hold (1 - reserve) P_avail below
+        omega_max, pitch at omega_max where it cannot)."""
+        v = np.broadcast_to(np.asarray(v_mps, float), (self.n,)).copy()
+        p = self.p
+        omega, theta, pe = self._mppt_equilibrium(v)
+        self.p_avail = self.available_power(v)
+        self.p_deload = (1.0 - p.reserve_pu) * self.p_avail
+        if p.reserve_pu > 0.0:
+            # bisection on P_m(omega, v, 0) - P_del over [omega_mppt, omega_max]: P_m > P_del at
+            # the MPPT speed and falls on the over-speed side of the cp curve
+            target, w_top = self.p_deload, p.omega_max_pu
+            lo, hi = omega.copy(), np.full(self.n, w_top)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                g = aero_power_pu(p, mid, v, np.zeros(self.n)) - target
+                lo = np.where(g > 0, mid, lo)
+                hi = np.where(g > 0, hi, mid)
+            held = aero_power_pu(p, np.full(self.n, w_top), v, np.zeros(self.n)) <= target
+            omega = np.where(held, 0.5 * (lo + hi), w_top)
+            theta = np.where(held, 0.0, self._pitch_for(v, target, w_top))
+            pe = target.copy()
         self.omega_r = omega.copy()
         self.omega_g = omega.copy()
         self.delta = (pe / omega) / p.k_shaft_pu_per_rad  # shaft carries t_e at rest
         self.p_e = pe.copy()
         self.theta = theta.copy()
-        self.pitch_int = theta.copy()  # e = 0 and P_ord = 1 above rated: command = integral
+        # e = 0 at rest; MPPT above rated has P_ord = 1 (no compensation), a deloaded unit has
+        # none: the command is the integral
+        self.pitch_int = theta.copy()
         self.omega_ref = omega.copy()     # speed error zero, so the torque integral carries t_e
         self.torque_int = pe / omega
         return self
@@ -260,14 +307,21 @@ class TurbineArray:
         """Advance one control step dt with sub-steps.
 
         v_mps: hub wind held over the step. mode: MODE_* per unit. p_cmd_pu: central
-        P_ref per unit (used where mode == MODE_CENTRAL). dp_droop_pu: local droop offset
-        -K_df * delta_f per unit (used where mode == MODE_DROOP).
+        P_ref per unit (used where mode == MODE_CENTRAL). dp_droop_pu: the local frequency
+        response offset per unit (droop, LFSM-O; used where mode != MODE_CENTRAL), added to
+        the MPPT order or, with a reserve, to the deloaded order (1 - reserve) P_avail.
         Returns (mean electrical power over the step, power order at the end).
         """
         p = self.p
         v = np.asarray(v_mps, float)
         central = mode == MODE_CENTRAL
-        droop_off = np.where(mode == MODE_DROOP, dp_droop_pu, 0.0)
+        droop_off = np.where(central, 0.0, dp_droop_pu)
+        deload = p.reserve_pu > 0.0
+        # available power: the MPPT steady state at the measured wind, filtered; the deloaded
+        # order is its (1 - reserve) share
+        self.p_avail = self.p_avail + (self.available_power(v) - self.p_avail) * self._k_avail
+        self.p_deload = (1.0 - p.reserve_pu) * self.p_avail
+        p_del = self.p_deload
         phi, gam = self._phi, self._gam
         h = self.h
         rate = p.p_rate_pu_per_s * h
@@ -289,18 +343,25 @@ class TurbineArray:
             else:
                 err = wr - p.omega_rated_pu
                 pmppt = p_mppt_pu(wr, p.omega_rated_pu)
-            p_ord = np.where(central, p_cmd_pu, pmppt + droop_off)
-            # below omega_min a unit withdraws support beyond MPPT (protects the rotor)
+            base = p_del if deload else pmppt
+            p_ord = np.where(central, p_cmd_pu, base + droop_off)
+            # below omega_min a unit withdraws its support and orders no more than MPPT, whose
+            # order falls with the speed (protects the rotor; a deloaded order would not)
             p_ord = np.where(wr < p.omega_min_pu, np.minimum(p_ord, pmppt), p_ord)
             p_ord = _clip(p_ord, p.p_min_pu, p.p_max_pu)
             # converter: first-order lag with rate limit (eq. 8)
             pe = pe + _clip((p_ord - pe) * self._k_pe, -rate, rate)
             # pitch (Fig. 3): PI on the speed error (GE: omega_g - omega_ref) + PI compensation
-            # on P_ord - 1, anti-windup
-            pint = _clip(pint + h * (p.pitch_ki_deg_per_pu_s * err
-                                       + p.pitch_kic_deg_per_pu_s * (p_ord - 1.0)),
+            # on P_ord - 1, anti-windup. A deloaded unit's order is below 1 by design: its pitch
+            # is a speed limiter at omega_max (it over-speeds up to there), without the compensation.
+            if deload:
+                err = wg - p.omega_max_pu
+                comp = 0.0
+            else:
+                comp = p_ord - 1.0
+            pint = _clip(pint + h * (p.pitch_ki_deg_per_pu_s * err + p.pitch_kic_deg_per_pu_s * comp),
                            0.0, p.pitch_max_deg)
-            th_cmd = _clip(p.pitch_kp_deg_per_pu * err + p.pitch_kpc_deg_per_pu * (p_ord - 1.0)
+            th_cmd = _clip(p.pitch_kp_deg_per_pu * err + p.pitch_kpc_deg_per_pu * comp
                              + pint, 0.0, p.pitch_max_deg)
             th = _clip(th + _clip((th_cmd - th) * self._k_th, -th_rate, th_rate),
                          0.0, p.pitch_max_deg)

@@ -34,6 +34,7 @@ def group_sample(arr: TurbineArray, sl: slice, v, pe_mean, p_ord, mode, v_measur
         "p_e_pu": arr.p_e[sl].copy(), "p_e_mean_pu": np.array(pe_mean, float),
         "p_mppt_pu": arr.p_mppt()[sl],
         "p_ref_pu": np.array(p_ord, float), "mode": np.array(mode, float),
+        "p_avail_pu": arr.p_avail[sl].copy(), "p_deload_pu": arr.p_deload[sl].copy(),
     }
 
 

@@ -1,6 +1,13 @@
 """A turbine group's local controller: MPPT or local droop, overridden by a fresh central
 P_ref, with every command validated before it can reach the converter.
 
+Local frequency response (the offset added to the MPPT or deloaded order):
+- droop mode: frequency sensitive mode (RfG art. 15(2)(d)), dP = -K_df * delta_f beyond an
+  adjustable deadband, with an insensitivity: the response moves only when delta_f has moved by
+  more than it. Symmetric, so a load drop lowers the output too.
+- MPPT mode: none, or with ``lfsm_o`` the limited frequency sensitive mode for over-frequency
+  (RfG art. 13(2)): dP = -K_o (delta_f - threshold) above the threshold.
+
 A command is used for control step k (time t_k) when its stamp is within
 ``command_timeout_s`` before t_k (and not in the future); otherwise the units fall back to
 the local mode. NaN or infinite entries are rejected (that unit runs its local mode) and
@@ -22,6 +29,18 @@ def droop_delta_p_pu(kdf_pu_per_hz: float, delta_f_hz: float) -> float:
     return -kdf_pu_per_hz * delta_f_hz
 
 
+def beyond_deadband(delta_f_hz: float, deadband_hz: float) -> float:
+    """The frequency deviation the response acts on: delta_f less the deadband, 0 inside it."""
+    if abs(delta_f_hz) <= deadband_hz:
+        return 0.0
+    return delta_f_hz - deadband_hz if delta_f_hz > 0 else delta_f_hz + deadband_hz
+
+
+def lfsm_o_delta_p_pu(kdf_o_pu_per_hz: float, threshold_hz: float, delta_f_hz: float) -> float:
+    """LFSM-O: dP = -K_o (delta_f - threshold) above the threshold, 0 below."""
+    return -kdf_o_pu_per_hz * max(delta_f_hz - threshold_hz, 0.0)
+
+
 @dataclass
 class CommandCounters:
     rejected: int = 0  # NaN / inf entries
@@ -38,6 +57,11 @@ class LocalControl:
     p_min_pu: float = 0.1
     p_max_pu: float = 1.12
     command_timeout_s: float = 0.35
+    fsm_deadband_hz: float = 0.0
+    fsm_insensitivity_hz: float = 0.0
+    lfsm_o: bool = False
+    lfsm_o_threshold_hz: float = 0.2
+    lfsm_o_kdf_pu_per_hz: float = 0.4
     counters: CommandCounters = field(default_factory=CommandCounters)
 
     def __post_init__(self):
@@ -47,6 +71,7 @@ class LocalControl:
         self._cmd_valid = None      # bool mask: entry usable
         self._cmd_stamp = None      # [s]
         self.ever_commanded = False
+        self._df_held = 0.0         # the deviation the droop last moved on (insensitivity)
 
     def accept_command(self, stamp_s: float, p_ref_pu) -> str | None:
         """Validate and store a central command. Returns a reason string if it was refused."""
@@ -80,5 +105,15 @@ class LocalControl:
             p_cmd = self._cmd
         elif self.ever_commanded:
             self.counters.stale += 1
-        dp = np.full(self.n_units, droop_delta_p_pu(self.kdf_pu_per_hz, delta_f_hz))
-        return mode, p_cmd, dp
+        return mode, p_cmd, np.full(self.n_units, self.local_response_pu(delta_f_hz))
+
+    def local_response_pu(self, delta_f_hz: float) -> float:
+        """The local mode's frequency response offset per unit at delta_f (module doc)."""
+        if self.local_mode == "droop":
+            df = beyond_deadband(delta_f_hz, self.fsm_deadband_hz)
+            if abs(df - self._df_held) > self.fsm_insensitivity_hz or df == 0.0:
+                self._df_held = df
+            return droop_delta_p_pu(self.kdf_pu_per_hz, self._df_held)
+        if self.lfsm_o:
+            return lfsm_o_delta_p_pu(self.lfsm_o_kdf_pu_per_hz, self.lfsm_o_threshold_hz, delta_f_hz)
+        return 0.0

@@ -35,6 +35,11 @@ GROUP_NODE_PARAMS = spec(SIM_PARAMS, (
     Param("per_turbine", False, "", "model every DFIG (true) or the group as one aggregated unit", ""),
     Param("control_mode", "mppt", "", "local mode used without a fresh central command", "paper IV.B", choices=("mppt", "droop")),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "local droop gain K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
+    Param("fsm_deadband_hz", 0.0, "Hz", "droop deadband: no response while the frequency deviation is within it", "RfG art. 15(2)(d): adjustable 0-0.5 Hz; paper case 0", lo=0.0, hi=0.5),
+    Param("fsm_insensitivity_hz", 0.0, "Hz", "droop insensitivity: the response moves only when delta_f has moved by more than this", "RfG art. 15(2)(d): at most 0.01 Hz; paper case 0", lo=0.0, hi=0.01),
+    Param("lfsm_o", False, "", "in MPPT mode, answer over-frequency (LFSM-O): dP = -lfsm_o_kdf (delta_f - threshold) above the threshold", "RfG art. 13(2)"),
+    Param("lfsm_o_threshold_hz", 0.2, "Hz", "LFSM-O threshold above nominal", "RfG art. 13(2): 50.2-50.5 Hz", lo=0.2, hi=0.5),
+    Param("lfsm_o_kdf_pu_per_hz", 0.4, "pu/Hz", "LFSM-O gain per unit of rating; 0.4 pu/Hz is a 5 % droop at 50 Hz", "RfG art. 13(2): droop 2-12 %", lo=1.0 / 6.0, hi=1.0),
     Param("command_timeout_s", 0.35, "s", "a central P_ref older than this (sim time) is stale: local mode", "our choice (3 steps)", lo=0.0),
     Param("wait_for_command", False, "", "in lock-step, wait for the central P_ref of each step", ""),
     Param("command_wait_s", 1.0, "s", "wall time to wait for that command before using the local mode", "our choice", lo=0.0),
@@ -69,7 +74,9 @@ class GroupPlant:
         tpu = 1 if per else values["n_turbines"]
         control = LocalControl(n_units=n_units, local_mode=values["control_mode"],
                                kdf_pu_per_hz=values["kdf_pu_per_hz"], p_min_pu=dfig.p_min_pu,
-                               p_max_pu=dfig.p_max_pu, command_timeout_s=values["command_timeout_s"])
+                               p_max_pu=dfig.p_max_pu, command_timeout_s=values["command_timeout_s"],
+                               **{k: values[k] for k in ("fsm_deadband_hz", "fsm_insensitivity_hz", "lfsm_o",
+                                                         "lfsm_o_threshold_hz", "lfsm_o_kdf_pu_per_hz")})
         wind = WindField(values, values["dt_s"], values["seed"], values["group_id"], n_units)
         return cls(values, dfig, control, wind, n_units, tpu, values["turbine_rating_mw"] * tpu)
 

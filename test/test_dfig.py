@@ -80,7 +80,7 @@ def test_energy_balance_of_drive_train():
     modes = [MODE_MPPT, MODE_DROOP, MODE_CENTRAL, MODE_CENTRAL]
     for k in range(300):
         cmd = np.array([0, 0, 0.5 + 0.2 * np.sin(k / 7), 0.3])
-        arr.integrate(v[k], np.array(modes), cmd, np.full(4, 0.05))
+        arr.integrate(v[k], np.array(modes), cmd, np.array([0.0, 0.05, 0.05, 0.05]))
     residual = arr.stored_energy() - e0 - (arr.e_mech - arr.e_elec - arr.e_damp)
     assert np.all(np.abs(residual) <= 1e-3 * arr.e_mech)
 

@@ -5,8 +5,9 @@ from sim_nodes.local_control import LocalControl
 
 
 def make(**kw):
-    return LocalControl(n_units=3, local_mode="droop", kdf_pu_per_hz=0.2, p_min_pu=0.1,
-                        p_max_pu=1.12, command_timeout_s=0.35, **kw)
+    kw.setdefault("local_mode", "droop")
+    return LocalControl(n_units=3, kdf_pu_per_hz=0.2, p_min_pu=0.1, p_max_pu=1.12,
+                        command_timeout_s=0.35, **kw)
 
 
 def test_local_droop_sign():
@@ -66,3 +67,25 @@ def test_mppt_local_mode():
     c = LocalControl(n_units=2, local_mode="mppt")
     mode, _, _ = c.orders(0.0, -1.0)
     assert (mode == MODE_MPPT).all()
+
+
+def test_droop_deadband_and_insensitivity():
+    c = make(fsm_deadband_hz=0.05, fsm_insensitivity_hz=0.01)
+    assert c.orders(0.0, -0.04)[2][0] == 0.0                    # inside the deadband
+    np.testing.assert_allclose(c.orders(0.1, -0.15)[2], 0.02)   # 0.2 * (0.15 - 0.05)
+    # a move of 5 mHz (below the 10 mHz insensitivity) leaves the response where it was
+    np.testing.assert_allclose(c.orders(0.2, -0.155)[2], 0.02)
+    np.testing.assert_allclose(c.orders(0.3, -0.17)[2], 0.024)
+    np.testing.assert_allclose(c.orders(0.4, +0.15)[2], -0.02)  # symmetric: over-frequency lowers P
+    assert c.orders(0.5, 0.0)[2][0] == 0.0
+
+
+def test_lfsm_o_answers_over_frequency_only_above_its_threshold():
+    plain = make(local_mode="mppt")
+    assert plain.orders(0.0, 0.5)[2][0] == 0.0                  # MPPT gives no response by default
+    c = make(local_mode="mppt", lfsm_o=True, lfsm_o_threshold_hz=0.2, lfsm_o_kdf_pu_per_hz=0.4)
+    assert c.orders(0.0, 0.19)[2][0] == 0.0
+    assert c.orders(0.0, -0.5)[2][0] == 0.0                     # under-frequency: nothing (no reserve)
+    mode, _, dp = c.orders(0.0, 0.45)
+    assert (mode == MODE_MPPT).all()
+    np.testing.assert_allclose(dp, -0.1)                        # -0.4 * (0.45 - 0.2)

@@ -52,3 +52,22 @@ def test_delivered_response_is_metered_against_the_output_before_the_event():
     assert short["delivered_ratio_5s"] == pytest.approx(0.5, abs=1e-9)
     assert short["delivered_ratio_10s"] is None       # 10.5 s is past the end of a 10 s run
     assert short["required_response_mw"][-1] == pytest.approx(required)
+
+
+def test_frequency_recovery_metrics_on_a_known_signal():
+    """A damped swing about 49.9 Hz: half-period decay 0.4, so the swing ratio is 0.4; the
+    second dip is the first minimum after the recovery peak; the settling time is when the
+    envelope falls inside 20 mHz."""
+    from wfc_ros.core.metrics import frequency_metrics
+    t = 0.1 * np.arange(1201)
+    zeta_decay = np.log(0.4) / 10.0                     # amplitude x0.4 every 10 s (half period)
+    s = np.clip(t - 0.5, 0, None)
+    f = np.where(t < 0.5, 50.0, 49.9 - 0.5 * np.exp(zeta_decay * s) * np.cos(np.pi * s / 10.0))
+    m = frequency_metrics(t, f, 0.5)
+    assert m["max_swing_ratio"] == pytest.approx(0.4, abs=0.01)
+    assert m["qss_frequency_hz"] == pytest.approx(49.9, abs=1e-3)
+    second = (s > 12.0) & (s < 28.0)                   # the minimum after the peak near s = 10 s
+    assert m["second_dip_hz"] == pytest.approx(f[second].min(), abs=1e-9)
+    # envelope 0.5 * 0.4^(s/10) < 0.02 from s = 35.1 s on; the cosine's zero crossings make it earlier
+    assert 20.0 < m["settling_time_s"] <= 35.2
+    assert m["max_rocof_hz_per_s"] == pytest.approx(6.0)   # the 0.6 Hz jump at the event, in 0.1 s

@@ -30,6 +30,8 @@ float64[] p_e_mean_pu         # mean electrical power over the last step [pu]
 float64[] p_mppt_pu           # local MPPT power order at the sample instant [pu]
 float64[] p_ref_pu            # power order applied during the last step [pu]
 uint8[] mode                  # local mode in effect during the last step (MODE_*)
+float64[] p_avail_pu          # available power: the MPPT steady state at the measured wind, filtered [pu]
+float64[] p_deload_pu         # deloaded order (1 - reserve) * p_avail_pu; = p_avail_pu without a reserve [pu]
 
 uint32 commands_rejected      # P_ref values that were NaN or infinite (not applied), since start
 uint32 commands_clamped       # P_ref values outside [p_min_pu, p_max_pu] (clamped), since start

@@ -50,9 +50,27 @@ def farm_rating_mw(log) -> float:
     return float(sum(log.unit_rating_mw[g] * log.group_array(g, "omega_r_pu").shape[1] for g in log.groups))
 
 
+RATIO_MIN_SHARE = 0.05      # delivered / required only while the requirement is this share of its peak
+
+
+def deloaded_farm_mw(log) -> np.ndarray | None:
+    """The farm's deloaded set-point [MW] per sample when its units hold a reserve, else None."""
+    total, held = 0.0, False
+    for gid in log.groups:
+        pd, pa = log.group_array(gid, "p_deload_pu"), log.group_array(gid, "p_avail_pu")
+        if not (np.all(np.isfinite(pd)) and np.all(np.isfinite(pa))):
+            return None
+        held |= bool(np.any(pd < pa - 1e-9))
+        total = total + pd.sum(axis=1) * log.unit_rating_mw[gid]
+    return total if held else None
+
+
 def response(log, kdf_pu_per_hz: float | None = None) -> dict:
-    """Support as a TSO meters it: the farm's output against its output just before the event
-    (delivered), beside what the droop requirement asks, -K_df delta_f W (required)."""
+    """Support as a TSO meters it, beside what the droop requirement asks, -K_df delta_f W
+    (required). Delivered is the farm's output against its deloaded set-point (the available
+    power less the reserve) when it holds a reserve, else against its output just before the
+    event. Their ratio is None once the requirement has faded below 5 % of its peak (nothing
+    is asked then)."""
     t = np.asarray(log.t_s, float)
     p = np.asarray(log.p_wind_mw, float)
     f = np.asarray(log.frequency_hz, float)
@@ -62,17 +80,89 @@ def response(log, kdf_pu_per_hz: float | None = None) -> dict:
         return {}
     i0 = int(np.searchsorted(t, te - 1e-9)) - 1             # the last sample before the event
     f_ref = f[0]                                             # the run starts at nominal frequency
-    delivered = p - p[i0]
+    base = deloaded_farm_mw(log)
+    if base is None:
+        delivered, reference = p - p[i0], "farm output at the last sample before the event"
+    else:
+        delivered, reference = p - base, "farm deloaded set-point (available power less the reserve)"
     required = -kdf * (f - f_ref) * farm_rating_mw(log)
-    out = {"response_reference": "farm output at the last sample before the event",
+    out = {"response_reference": reference,
            "response_t_s": t[i0:].tolist(), "delivered_response_mw": delivered[i0:].tolist(),
            "required_response_mw": required[i0:].tolist()}
+    peak = float(np.max(np.abs(required[i0:])))
     for dt_after in RESPONSE_CHECK_S:
         j = int(np.searchsorted(t, te + dt_after - 1e-9))
         key = f"delivered_ratio_{dt_after:g}s"
-        ok = j < len(t) and abs(required[j]) > 1e-9
+        ok = j < len(t) and peak > 0 and abs(required[j]) >= RATIO_MIN_SHARE * peak
         out[key] = float(delivered[j] / required[j]) if ok else None
     return out
+
+
+SETTLE_BAND_HZ = 0.02      # settling: within +/- 20 mHz of the quasi-steady state
+SWING_MIN_HZ = 0.01        # a turn of the frequency smaller than this is noise, not a swing
+QSS_MIN_WINDOW_S = 30.0    # a quasi-steady state needs this much of the run after the event
+
+
+def swings(f: np.ndarray, tol: float = SWING_MIN_HZ) -> list[tuple[int, bool]]:
+    """(index, is_maximum) of the alternating extrema of f, each turn larger than tol (a
+    zigzag filter)."""
+    ext, i_ext, up = [], 0, None
+    for i in range(1, len(f)):
+        if up is None:
+            if abs(f[i] - f[0]) > tol:
+                up = f[i] > f[0]
+                i_ext = i
+            continue
+        if (f[i] > f[i_ext]) if up else (f[i] < f[i_ext]):
+            i_ext = i
+        elif abs(f[i] - f[i_ext]) > tol:
+            ext.append((i_ext, up))
+            up, i_ext = not up, i
+    return ext
+
+
+def frequency_metrics(t_s, frequency_hz, event_time_s: float | None) -> dict:
+    """How the frequency comes back after the event: peak, rate of change, quasi-steady state
+    (the mean of the last quarter of the post-event window, at least QSS_MIN_WINDOW_S long),
+    the time after which it stays within SETTLE_BAND_HZ of it, the largest ratio of a swing
+    about it to the swing before, and the second dip: the lowest frequency after the first
+    recovery from the nadir (None if it never turns)."""
+    t, f = np.asarray(t_s, float), np.asarray(frequency_hz, float)
+    i0 = 0 if event_time_s is None else int(np.searchsorted(t, event_time_s - 1e-9))
+    tp, fp = t[i0:], f[i0:]
+    out = {"peak_hz": float(f.max()), "peak_time_s": float(t[int(np.argmax(f))]),
+           "max_rocof_hz_per_s": float(np.max(np.abs(np.diff(f[max(i0 - 1, 0):]))) / (t[1] - t[0])) if len(fp) > 1 else None,
+           "qss_frequency_hz": None, "settling_time_s": None, "max_swing_ratio": None, "second_dip_hz": None}
+    ext = swings(fp)
+    i_nadir = int(np.argmin(fp))
+    later_highs = [i for i, is_max in ext if is_max and i > i_nadir]
+    if later_highs:
+        out["second_dip_hz"] = float(fp[later_highs[0]:].min())
+    if len(tp) and tp[-1] - tp[0] >= QSS_MIN_WINDOW_S:
+        qss = float(np.mean(fp[tp >= tp[-1] - 0.25 * (tp[-1] - tp[0])]))
+        out["qss_frequency_hz"] = qss
+        outside = np.nonzero(np.abs(fp - qss) > SETTLE_BAND_HZ)[0]
+        if not outside.size:
+            out["settling_time_s"] = 0.0
+        elif outside[-1] < len(fp) - 1:
+            out["settling_time_s"] = float(tp[outside[-1] + 1] - tp[0])
+        dev = [abs(fp[i] - qss) for i, _ in ext]
+        ratios = [b / a for a, b in zip(dev, dev[1:]) if a > SETTLE_BAND_HZ]
+        out["max_swing_ratio"] = float(max(ratios)) if ratios else 0.0
+    return out
+
+
+def energy_not_produced_mwh(log) -> float | None:
+    """The energy the farm did not produce against its available power over the run [MWh]:
+    the cost of a reserve (and of kinetic energy taken and not given back)."""
+    total = 0.0
+    for gid in log.groups:
+        pa = log.group_array(gid, "p_avail_pu")[:-1]
+        pe = log.group_array(gid, "p_e_mean_pu")[1:]   # the mean over step k is sampled at t_k+1
+        if not np.all(np.isfinite(pa)):
+            return None
+        total += float(np.sum(pa - pe)) * log.unit_rating_mw[gid]
+    return total * log.dt_s / 3600.0
 
 
 def run_metrics(log) -> dict:
@@ -100,6 +190,8 @@ def run_metrics(log) -> dict:
         "min_rotor_speed_pu": omega_min,
         "duration_s": float(t[-1] - t[0]),
         "steps": len(t) - 1,
+        "energy_not_produced_mwh": energy_not_produced_mwh(log),
+        **frequency_metrics(t, f, log.event_time_s),
         **response(log),
     }
 

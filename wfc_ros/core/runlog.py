@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 GROUP_FIELDS = ("omega_r_pu", "omega_g_pu", "wind_speed_mps", "pitch_deg", "p_mech_pu", "p_e_pu",
-                "p_e_mean_pu", "p_mppt_pu", "p_ref_pu", "mode")
+                "p_e_mean_pu", "p_mppt_pu", "p_ref_pu", "mode", "p_avail_pu", "p_deload_pu")
 
 
 @dataclass

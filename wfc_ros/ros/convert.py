@@ -82,6 +82,17 @@ def state_msg(plant, sample: dict, stamp_ns: int) -> TurbineGroupState:
     return m
 
 
+def group_fields(msg) -> dict:
+    """Every GROUP_FIELDS array of a TurbineGroupState; a field that a bag recorded before it
+    existed comes back as NaN, one per unit."""
+    n = len(msg.omega_r_pu)
+    out = {}
+    for f in GROUP_FIELDS:
+        x = getattr(msg, f, None)
+        out[f] = np.full(n, np.nan) if x is None or len(x) != n else np.asarray(x, float)
+    return out
+
+
 def group_state(msg: TurbineGroupState) -> GroupState:
     """What the farm controller reads of a TurbineGroupState."""
     return GroupState(*(np.asarray(getattr(msg, f), float)
@@ -154,5 +165,5 @@ def log_from_messages(dt_s: float, grid_msgs: dict, group_msgs: dict, k_end: int
         log.turbines_per_unit[gid] = first.turbines_per_unit
         for k in range(k_end + 1):
             m = msgs[k]
-            log.add_group(gid, {f: np.asarray(getattr(m, f), float) for f in GROUP_FIELDS})
+            log.add_group(gid, group_fields(m))
     return log
