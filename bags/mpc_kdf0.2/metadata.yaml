@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 10419027014
+    nanoseconds: 12301548855
   starting_time:
-    nanoseconds_since_epoch: 1797393046617586964
-  message_count: 987
+    nanoseconds_since_epoch: 1797395166443824738
+  message_count: 994
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 63
+    message_count: 67
   - topic_metadata:
       name: /farm/group_1/model
       type: msg_schemas/msg/KoopmanModel
@@ -51,6 +51,72 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 1
+  - topic_metadata:
+      name: /farm/group_2/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_3/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 104
   - topic_metadata:
       name: /farm/group_1/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -94,29 +160,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 106
-  - topic_metadata:
-      name: /farm/group_2/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
+    message_count: 107
   - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -140,14 +184,14 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_3/model
-      type: msg_schemas/msg/KoopmanModel
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: transient_local
+        durability: volatile
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -160,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 1
+    message_count: 107
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -183,28 +227,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 101
-  - topic_metadata:
-      name: /farm/group_3/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 106
   - topic_metadata:
       name: /mpc/status
       type: msg_schemas/msg/MpcStatus
@@ -249,28 +271,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 0
-  - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -322,11 +322,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797393046617586964
+      nanoseconds_since_epoch: 1797395166443824738
     duration:
-      nanoseconds: 10419027014
-    message_count: 987
+      nanoseconds: 12301548855
+    message_count: 994
   custom_data:
     writer: wfc_ros
-    messages_lost: '9'
+    messages_lost: '15'
   ros_distro: jazzy

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4392970803
+    nanoseconds: 8002005263
   starting_time:
-    nanoseconds_since_epoch: 1797393018186902006
-  message_count: 542
+    nanoseconds_since_epoch: 1797395119347148467
+  message_count: 551
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,31 +28,9 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 20
+    message_count: 29
   - topic_metadata:
       name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
-      name: /farm/group_3/state
       type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
@@ -118,6 +96,28 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 103
   - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
+  - topic_metadata:
       name: /grid/state
       type: msg_schemas/msg/GridState
       serialization_format: cdr
@@ -146,11 +146,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797393018186902006
+      nanoseconds_since_epoch: 1797395119347148467
     duration:
-      nanoseconds: 4392970803
-    message_count: 542
+      nanoseconds: 8002005263
+    message_count: 551
   custom_data:
     writer: wfc_ros
-    messages_lost: '0'
+    messages_lost: '7'
   ros_distro: jazzy
