@@ -62,6 +62,8 @@ class GroupState:
     p_max_pu: float
     omega_min_pu: float
     omega_max_pu: float
+    p_avail_pu: np.ndarray | None = None    # available power and deloaded order (None: not published)
+    p_deload_pu: np.ndarray | None = None
 
     @property
     def n_units(self) -> int:
@@ -211,13 +213,14 @@ class FarmController:
         self._ensure_mpc(states)
         v = self.v
         omega, wind, pm, pref = self._stacked(states)
+        pm, p_hi = self._headroom(states, pm)
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
         if policy == "mppt":
-            res = mpc.allocate_baseline("mppt", pm, df, kdf)
+            res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
         elif policy == "droop" or stale:
-            res = mpc.allocate_baseline("droop", pm, df, kdf, stale)
+            res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_hi_pu=p_hi)
         else:
-            res = mpc.step(omega, wind, pm, pref, df, kdf)
+            res = mpc.step(omega, wind, pm, pref, df, kdf, p_hi_pu=p_hi)
         res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
@@ -295,11 +298,25 @@ class FarmController:
         return tuple(np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])
                      for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu"))
 
+    def _headroom(self, states: dict, pm: np.ndarray):
+        """(baseline, upper bound) per unit. A unit that holds a reserve (p_deload < p_avail)
+        has the droop requirement taken on its deloaded order, and P_ref at most its available
+        power; any other unit keeps P_MPPT and no bound beyond p_max (None if no unit holds one)."""
+        pa, pd = ([np.asarray(getattr(states[g], f), float) if getattr(states[g], f) is not None
+                   else np.full(states[g].n_units, np.nan) for g in self.gids] for f in ("p_avail_pu", "p_deload_pu"))
+        pa, pd = np.concatenate(pa), np.concatenate(pd)
+        held = np.isfinite(pa) & np.isfinite(pd) & (pd < pa - 1e-9)
+        if not held.any():
+            return pm, None
+        return np.where(held, pd, pm), np.where(held, pa, np.inf)
+
     def _warm_up(self, states: dict) -> None:
         """One solve on the first measurements (delta_f = 0, not commanded): the first real
         step then starts warm instead of from zero (a cold start of 150 units took > 50 ms)."""
         if self.mpc is None or not self.mpc.ready or self.v["policy"] != "mpc":
             return
         self.warmed = True
-        r = self.mpc.step(*self._stacked(states), 0.0, self.v["kdf_pu_per_hz"])
+        omega, wind, pm, pref = self._stacked(states)
+        pm, p_hi = self._headroom(states, pm)
+        r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi)
         self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

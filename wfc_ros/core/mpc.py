@@ -327,15 +327,27 @@ class FarmMpc:
             self._stacked()
 
     # -- one control step ----------------------------------------------------------------
-    def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz) -> MpcResult:
+    def _p_max(self, p_hi_pu):
+        """This step's upper P_ref bound: p_max, or lower where a unit's headroom ends."""
+        if p_hi_pu is None:
+            return self.p_max
+        hi = np.asarray(p_hi_pu, float)
+        return np.maximum(np.minimum(self.p_max, np.where(np.isfinite(hi), hi, self.p_max)), self.p_min)
+
+    def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz,
+             p_hi_pu=None) -> MpcResult:
+        """One QP step. p_mppt_pu: each unit's baseline (P_MPPT, or its deloaded order); the
+        droop requirement is taken on it. p_hi_pu: per-unit upper bounds for this step (the
+        available power of units that hold a reserve), within [p_min, p_max]."""
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
         t0 = time.perf_counter()
+        p_max = self._p_max(p_hi_pu)
         if not self.ready:
             missing = [i for i, m in enumerate(self.models) if m is None]
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0, p_max=p_max)
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0, p_max=p_max)
         n, nb, v = self.n, self.nb, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
@@ -351,7 +363,8 @@ class FarmMpc:
         req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
         steps = np.arange(1, nb + 1)[:, None]
         lo_b = np.maximum(self.p_min, pp - self.rate * steps)       # (nb, N)
-        hi_b = np.minimum(self.p_max, pp + self.rate * steps)
+        # a unit above a fallen bound comes down as fast as its rate limit allows
+        hi_b = np.maximum(np.minimum(p_max, pp + self.rate * steps), lo_b)
         req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
         saturated = bool(abs(req_b[0] - req) > 1e-12)
         lo = np.empty(self.m)
@@ -359,7 +372,7 @@ class FarmMpc:
         lo[:nb] = hi[:nb] = req_b * self.eq_scale
         a, b = self.row_bound
         blo = np.tile(self.p_min, (nb, 1))   # (nb, N) bounds of each block's P
-        bhi = np.tile(self.p_max, (nb, 1))
+        bhi = np.maximum(np.tile(p_max, (nb, 1)), lo_b)
         # a saturated block has a single feasible point (every unit at its limit): pin it
         # through the bounds and free its droop row, instead of a degenerate equality
         sat_hi = req > hi_b @ self.wn - 1e-12
@@ -404,14 +417,14 @@ class FarmMpc:
             iters += int(info.iter)
         status = str(info.status)
         if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters, p_max)
         x = res.x
         P = x[:n * nb].reshape(n, nb)
-        p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp)
+        p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp, hi_b[0])
         elapsed = time.perf_counter() - t0
         if elapsed > v["time_budget_s"]:
             return self._fallback(pm, delta_f_hz, kdf_pu_per_hz,
-                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters)
+                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters, p_max)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
                          polished=int(info.status_polish) == 1,
@@ -427,11 +440,11 @@ class FarmMpc:
                             unit_groups([m.observables for m in self.models]))
         return self._stacks
 
-    def _enforce_first_step(self, p0, target, pp):
-        """Clip to bounds and rate limits, then shift the free units so that the weighted sum
-        equals the (saturated) requirement to machine precision."""
+    def _enforce_first_step(self, p0, target, pp, hi):
+        """Clip to bounds and rate limits (hi: the first block's upper bound), then shift the
+        free units so that the weighted sum equals the (saturated) requirement to machine
+        precision."""
         lo = np.maximum(self.p_min, pp - self.rate)
-        hi = np.minimum(self.p_max, pp + self.rate)
         p0 = np.clip(p0, lo, hi)
         for _ in range(5):
             r = target - float(self.wn @ p0)
@@ -444,20 +457,23 @@ class FarmMpc:
             p0 = np.clip(p0, lo, hi)
         return p0
 
-    def _fallback(self, pm, df, kdf, reason, t0, status="not solved", iters=0):
-        p = droop_allocation(pm, df, kdf, self.p_min, self.p_max)
+    def _fallback(self, pm, df, kdf, reason, t0, status="not solved", iters=0, p_max=None):
+        p = droop_allocation(pm, df, kdf, self.p_min, self.p_max if p_max is None else p_max)
         err = float(self.wn @ (p - pm) + kdf * df)
         return MpcResult(p, status, int(iters), time.perf_counter() - t0, float("nan"), err, reason,
                          bool(abs(err) > 1e-12))
 
     # -- the operator's non-QP policies and the last safety net ---------------------------
-    def allocate_baseline(self, policy: str, p_mppt_pu, delta_f_hz, kdf_pu_per_hz, reason: str = "") -> MpcResult:
-        """'mppt': P_ref = P_MPPT (clipped); 'droop': droop_allocation. Same status fields as step()."""
+    def allocate_baseline(self, policy: str, p_mppt_pu, delta_f_hz, kdf_pu_per_hz, reason: str = "",
+                          p_hi_pu=None) -> MpcResult:
+        """'mppt': P_ref = the baseline (clipped); 'droop': droop_allocation. Same status fields
+        as step(); p_hi_pu as there."""
         pm = np.asarray(p_mppt_pu, float)
+        p_max = self._p_max(p_hi_pu)
         if policy == "mppt":
-            p = np.clip(pm, self.p_min, self.p_max)
+            p = np.clip(pm, self.p_min, p_max)
         elif policy == "droop":
-            p = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, self.p_max)
+            p = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, p_max)
         else:
             raise ValueError(f"not a baseline policy: {policy!r}")
         return MpcResult(p, "not solved", 0, 0.0, float("nan"), float(self.wn @ (p - pm) + kdf_pu_per_hz * delta_f_hz),

@@ -95,9 +95,12 @@ def group_fields(msg) -> dict:
 
 def group_state(msg: TurbineGroupState) -> GroupState:
     """What the farm controller reads of a TurbineGroupState."""
+    extra = [np.asarray(x, float) if x is not None and len(x) == len(msg.omega_r_pu) else None
+             for x in (getattr(msg, "p_avail_pu", None), getattr(msg, "p_deload_pu", None))]
     return GroupState(*(np.asarray(getattr(msg, f), float)
                         for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu")),
-                      msg.rated_power_mw, msg.p_min_pu, msg.p_max_pu, msg.omega_min_pu, msg.omega_max_pu)
+                      msg.rated_power_mw, msg.p_min_pu, msg.p_max_pu, msg.omega_min_pu, msg.omega_max_pu,
+                      *extra)
 
 
 # -- controller outputs ------------------------------------------------------------------

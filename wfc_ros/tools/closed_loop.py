@@ -58,7 +58,8 @@ class InProcessMpc:
             g, d = sim.log.groups[p.group_id], p.dfig   # the group's sample at t_k
             self.ctrl.add_state(p.group_id, k, GroupState(
                 g["omega_r_pu"][-1], g["wind_speed_mps"][-1], g["p_mppt_pu"][-1], g["p_ref_pu"][-1],
-                p.unit_rating_mw, d.p_min_pu, d.p_max_pu, d.omega_min_pu, d.omega_max_pu))
+                p.unit_rating_mw, d.p_min_pu, d.p_max_pu, d.omega_min_pu, d.omega_max_pu,
+                g["p_avail_pu"][-1], g["p_deload_pu"][-1]))
         self.ctrl.add_tick(k, sim.grid.delta_f_hz)
         (step,) = self.ctrl.take_steps()
         self.results.append(step.result)

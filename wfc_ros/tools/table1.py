@@ -101,8 +101,8 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
 
 def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
     """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
-    unit's own speed controller, from the MPPT steady state of the first wind sample; returns
-    (omega_r, P_ref), each (steps, units)."""
+    unit's own speed controller (its deloaded order when it holds a reserve), from the steady
+    state of the first wind sample; returns (omega_r, P_ref), each (steps, units)."""
     steps, n = v_mps.shape
     arr = TurbineArray(p, n)
     arr.set_step(dt_s)
@@ -112,7 +112,8 @@ def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
     mode = np.full(n, MODE_CENTRAL)
     zero = np.zeros(n)
     for k in range(steps):
-        pr = np.clip(np.minimum(arr.p_mppt(), cap_pu[k]) + dp_pu[k],
+        base = arr.p_deload if p.reserve_pu > 0.0 else arr.p_mppt()
+        pr = np.clip(np.minimum(base, cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
         omega[k] = arr.omega_r
         p_ref[k] = pr

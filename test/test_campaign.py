@@ -1,0 +1,90 @@
+"""`wfc campaign` (issue 14): its files, the contract keys of campaign.json, the statistics,
+and its refusals, on a small spec."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+SPEC = ROOT / "test" / "data" / "campaign_small.yaml"
+CONTRACT_METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
+                    "settling_time_s", "rotor_speed_distortion_pu_per_s", "min_rotor_speed_pu",
+                    "energy_not_produced_mwh", "max_droop_tracking_error_pu", "fallbacks",
+                    "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s",
+                    "rotor_speed_distortion_detrended_pu_per_s")
+
+
+def wfc(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    out = tmp_path_factory.mktemp("campaign")
+    r = wfc("campaign", SPEC, "--seeds", 2, "--jobs", 2, "--out", out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "[campaign] seed" in r.stderr             # progress
+    return out, json.loads((out / "campaign.json").read_text())
+
+
+def test_files_and_contract_keys(campaign):
+    out, res = campaign
+    assert (out / "campaign.md").read_text().startswith("# Campaign")
+    assert (out / "box_under_15s.png").stat().st_size > 10_000
+    for policy in ("mppt", "droop", "mpc"):
+        for k in CONTRACT_METRICS:
+            stat = res["results"]["under_15s"][policy][k]
+            assert set(stat) == {"mean", "ci95", "n"}, (policy, k)
+    for k in CONTRACT_METRICS:
+        assert set(res["paired"]["under_15s"]["mpc_vs_droop"][k]) == {"mean_diff", "ci95", "n"}
+    assert len(res["runs"]) == 6 and {r["seed"] for r in res["runs"]} == {1, 2}
+
+
+def test_statistics_are_those_of_the_runs(campaign):
+    _, res = campaign
+    runs = {(r["policy"], r["seed"]): r for r in res["runs"]}
+    x = [runs[("droop", s)]["nadir_hz"] for s in (1, 2)]
+    stat = res["results"]["under_15s"]["droop"]["nadir_hz"]
+    half = 12.706 * np.std(x, ddof=1) / math.sqrt(2)            # Student t, 1 degree of freedom
+    assert stat["n"] == 2 and stat["mean"] == pytest.approx(np.mean(x))
+    assert stat["ci95"] == pytest.approx([np.mean(x) - half, np.mean(x) + half], rel=1e-4)
+    d = [runs[("mpc", s)]["rotor_speed_distortion_pu_per_s"] - runs[("droop", s)]["rotor_speed_distortion_pu_per_s"]
+         for s in (1, 2)]
+    assert res["paired"]["under_15s"]["mpc_vs_droop"]["rotor_speed_distortion_pu_per_s"]["mean_diff"] == \
+        pytest.approx(np.mean(d))
+    # undefined metrics are left out, not counted as zero: MPPT has no MPC fallbacks
+    assert res["results"]["under_15s"]["mppt"]["fallbacks"]["n"] == 0
+
+
+def test_the_reserve_and_the_mpc_in_the_runs(campaign):
+    _, res = campaign
+    r = res["results"]["under_15s"]
+    assert r["droop"]["nadir_hz"]["mean"] > r["mppt"]["nadir_hz"]["mean"] + 0.3
+    assert r["mpc"]["fallbacks"]["mean"] == 0 and r["mpc"]["max_droop_tracking_error_pu"]["mean"] < 1e-9
+    assert r["droop"]["energy_not_produced_mwh"]["mean"] > 0
+
+
+def test_ci95_of_a_known_sample():
+    from wfc_ros.tools.campaign import ci95
+    mean, ci = ci95([1.0, 2.0, 3.0])
+    assert mean == 2.0 and ci == pytest.approx([2.0 - 4.3027 / math.sqrt(3), 2.0 + 4.3027 / math.sqrt(3)], rel=1e-4)
+    assert ci95([5.0]) == (5.0, None)
+
+
+def test_bad_specs_and_arguments(tmp_path):
+    r = wfc("campaign", tmp_path / "missing.yaml", "--out", tmp_path)
+    assert r.returncode == 2 and "cannot read the spec" in r.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("policies: [mppt, fuzzy]\nscenarios: {a: {file: config/paper_case.yaml}}\n")
+    r = wfc("campaign", bad, "--out", tmp_path)
+    assert r.returncode == 2 and "unknown policies ['fuzzy']" in r.stderr
+    bad.write_text("scenarios: {a: {file: config/nope.yaml}}\n")
+    r = wfc("campaign", bad, "--out", tmp_path)
+    assert r.returncode == 2 and "no file config/nope.yaml" in r.stderr
+    r = wfc("campaign", SPEC, "--seeds", 0, "--out", tmp_path)
+    assert r.returncode == 2 and "--seeds" in r.stderr

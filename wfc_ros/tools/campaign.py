@@ -1,0 +1,289 @@
+"""`wfc campaign`: scenarios x policies x seeds, with 95 % intervals and paired differences.
+
+A spec (YAML) names its scenarios (a scenario file and the values set on it), the policies and
+the droop gain. Policies:
+- mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
+- droop: local droop with the scenario's reserve;
+- mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve.
+Each seed is one task: its runs share the SDMD models fitted on the pre-run history of each
+plant (a plant is the groups' parameters: the same for every scenario that differs only in its
+grid), so models are fitted once per seed and plant and reused across policies and events.
+Tasks run in parallel processes (``--jobs``); ``--graph`` runs every run through the ROS graph
+instead, one at a time.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+POLICIES = ("mppt", "droop", "mpc")
+
+# the metrics every run reports (campaign.json contract), then the extra ones kept beside them
+METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
+           "settling_time_s", "rotor_speed_distortion_pu_per_s", "min_rotor_speed_pu",
+           "energy_not_produced_mwh", "max_droop_tracking_error_pu", "fallbacks",
+           "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s",
+           "rotor_speed_distortion_detrended_pu_per_s", "peak_hz", "saturated_steps")
+
+
+class SpecError(ValueError):
+    pass
+
+
+def load_spec(path) -> dict:
+    """Read and check a campaign spec; scenario files are resolved against the spec's folder
+    first, then the working directory."""
+    import yaml
+    path = Path(path)
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise SpecError(f"{path}: cannot read the spec: {e}") from e
+    if not isinstance(spec, dict) or not isinstance(spec.get("scenarios"), dict) or not spec["scenarios"]:
+        raise SpecError(f"{path}: a spec needs a 'scenarios' mapping (name: {{file, set}})")
+    policies = spec.get("policies", list(POLICIES))
+    bad = [p for p in policies if p not in POLICIES]
+    if bad:
+        raise SpecError(f"{path}: unknown policies {bad}; known: {list(POLICIES)}")
+    scen = {}
+    for name, s in spec["scenarios"].items():
+        if not isinstance(s, dict) or "file" not in s:
+            raise SpecError(f"{path}: scenario {name!r} needs a 'file'")
+        f = Path(s["file"])
+        for cand in (path.parent / f, Path.cwd() / f, path.parent.parent.parent / f):
+            if cand.exists():
+                f = cand
+                break
+        else:
+            raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
+        scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
+                      "reserve_pu": float(s.get("reserve_pu", 0.0))}
+    return {"scenarios": scen, "policies": list(policies),
+            "kdf_pu_per_hz": float(spec.get("kdf_pu_per_hz", 0.2)),
+            "history_s": float(spec.get("history_s", 600.0)), "path": str(path)}
+
+
+def _policy_overrides(policy: str, scenario: dict, seed: int, kdf: float) -> dict:
+    reserve = 0.0 if policy == "mppt" else scenario["reserve_pu"]
+    return {**scenario["set"], "seed": seed, "kdf_pu_per_hz": kdf, "reserve_pu": reserve,
+            "control_mode": "mppt" if policy == "mppt" else "droop"}
+
+
+def run_seed(spec: dict, seed: int) -> list[dict]:
+    """Every (scenario, policy) run of one seed, in-process; models fitted once per plant."""
+    from sim_nodes.farm import FarmSim
+    from wfc_ros.core.metrics import mpc_summary, run_metrics
+    from wfc_ros.tools.closed_loop import InProcessMpc
+    from wfc_ros.tools.history import history_models
+    from wfc_ros.tools.scenarios import load_scenario, mpc_scenario
+
+    kdf, rows, models = spec["kdf_pu_per_hz"], [], {}
+    for name, scen in spec["scenarios"].items():
+        for policy in spec["policies"]:
+            t0 = time.perf_counter()
+            sc = load_scenario(scen["file"], _policy_overrides(policy, scen, seed, kdf))
+            fit_s = 0.0
+            if policy == "mpc":
+                sc = mpc_scenario(sc, kdf)
+                key = json.dumps(sc.groups, sort_keys=True, default=str)
+                if key not in models:
+                    tf = time.perf_counter()
+                    models[key] = history_models(sc, spec["history_s"])
+                    fit_s = time.perf_counter() - tf
+                sim = FarmSim(sc)
+                ctrl = InProcessMpc(sim, models[key], kdf)
+                tr = time.perf_counter()
+                log = sim.run(sc.grid["duration_s"], ctrl)
+                m = run_metrics(log)
+                s = mpc_summary(ctrl.results)
+                m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],
+                          "fallbacks": s["fallbacks"], "saturated_steps": s["saturated_steps"]})
+            else:
+                tr = time.perf_counter()
+                log = FarmSim(sc).run(sc.grid["duration_s"])
+                m = run_metrics(log)
+            run_s = time.perf_counter() - tr
+            rows.append({"scenario": name, "policy": policy, "seed": seed, "fit_s": fit_s, "run_s": run_s,
+                         "wall_s": time.perf_counter() - t0,
+                         **{k: m.get(k) for k in METRICS}})
+    return rows
+
+
+def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
+    """The same runs through the ROS graph (the nodes as processes), one at a time."""
+    from wfc_ros.core.metrics import mpc_summary, run_metrics
+    from wfc_ros.tools.closed_loop import run_mpc_graph
+    from wfc_ros.tools.graph import collect_run
+    from wfc_ros.tools.scenarios import load_scenario
+
+    kdf, rows = spec["kdf_pu_per_hz"], []
+    for name, scen in spec["scenarios"].items():
+        for policy in spec["policies"]:
+            t0 = time.perf_counter()
+            sc = load_scenario(scen["file"], _policy_overrides(policy, scen, seed, kdf))
+            sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
+            sub.mkdir(parents=True, exist_ok=True)
+            if policy == "mpc":
+                log = run_mpc_graph(sc, sub, kdf)
+                m = run_metrics(log)
+                s = mpc_summary(log.mpc_status)
+                m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],
+                          "fallbacks": s["fallbacks"], "saturated_steps": s["saturated_steps"]})
+            else:
+                m = run_metrics(collect_run(sc, sub))
+            rows.append({"scenario": name, "policy": policy, "seed": seed, "fit_s": 0.0,
+                         "run_s": time.perf_counter() - t0, "wall_s": time.perf_counter() - t0,
+                         **{k: m.get(k) for k in METRICS}})
+    return rows
+
+
+def ci95(x) -> tuple[float, list | None]:
+    """Mean and Student-t 95 % interval (None with fewer than two values)."""
+    from scipy import stats
+    x = np.asarray(x, float)
+    mean = float(np.mean(x))
+    if x.size < 2:
+        return mean, None
+    h = float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
+    return mean, [mean - h, mean + h]
+
+
+def summarise(rows: list[dict], spec: dict) -> dict:
+    """results.<scenario>.<policy>.<metric> = {mean, ci95, n}; paired.<scenario>.mpc_vs_droop.
+    <metric> = {mean_diff, ci95, n} (MPC minus droop, paired by seed). A metric that is None
+    in a run (not defined there) is left out of its statistics; n says how many were used."""
+    results, paired = {}, {}
+    for name in spec["scenarios"]:
+        results[name] = {}
+        for policy in spec["policies"]:
+            rs = [r for r in rows if r["scenario"] == name and r["policy"] == policy]
+            results[name][policy] = {}
+            for k in METRICS:
+                vals = [float(r[k]) for r in rs if r.get(k) is not None and math.isfinite(float(r[k]))]
+                mean, ci = ci95(vals) if vals else (None, None)
+                results[name][policy][k] = {"mean": mean, "ci95": ci, "n": len(vals)}
+        if "mpc" in spec["policies"] and "droop" in spec["policies"]:
+            by = {(r["policy"], r["seed"]): r for r in rows if r["scenario"] == name}
+            seeds = sorted({r["seed"] for r in rows if r["scenario"] == name})
+            paired[name] = {"mpc_vs_droop": {}}
+            for k in METRICS:
+                d = [float(by[("mpc", s)][k]) - float(by[("droop", s)][k]) for s in seeds
+                     if ("mpc", s) in by and ("droop", s) in by
+                     and by[("mpc", s)].get(k) is not None and by[("droop", s)].get(k) is not None]
+                mean, ci = ci95(d) if d else (None, None)
+                paired[name]["mpc_vs_droop"][k] = {"mean_diff": mean, "ci95": ci, "n": len(d)}
+    return {"results": results, "paired": paired}
+
+
+def _fmt(stat: dict, key="mean") -> str:
+    m, ci = stat.get(key), stat.get("ci95")
+    if m is None:
+        return "-"
+    s = f"{m:.4g}"
+    return s + (f" +/- {0.5 * (ci[1] - ci[0]):.2g}" if ci else "")
+
+
+def markdown(summary: dict, spec: dict, meta: dict) -> str:
+    lines = [f"# Campaign: {Path(spec['path']).name}", "",
+             f"{meta['seeds']} seeds ({meta['path']}), K_df {spec['kdf_pu_per_hz']} pu/Hz; "
+             f"mean +/- half-width of the 95 % interval (Student t); wall time {meta['wall_s']:.0f} s.", ""]
+    for name, by_policy in summary["results"].items():
+        pols = list(by_policy)
+        lines += [f"## {name}", "", "| metric | " + " | ".join(pols) + " | MPC - droop (paired) |",
+                  "|---|" + "---|" * (len(pols) + 1)]
+        for k in METRICS:
+            pair = summary["paired"].get(name, {}).get("mpc_vs_droop", {}).get(k)
+            lines.append(f"| `{k}` | " + " | ".join(_fmt(by_policy[p][k]) for p in pols) + " | "
+                         + (_fmt(pair, "mean_diff") if pair else "-") + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+BOX_METRICS = ("nadir_hz", "peak_hz", "rotor_speed_distortion_pu_per_s", "delivered_ratio_30s",
+               "min_rotor_speed_pu", "energy_not_produced_mwh")
+
+
+def box_plots(rows: list[dict], spec: dict, out: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    paths = []
+    for name in spec["scenarios"]:
+        fig, axes = plt.subplots(1, len(BOX_METRICS), figsize=(3.0 * len(BOX_METRICS), 3.4))
+        for ax, k in zip(axes, BOX_METRICS):
+            data, labels = [], []
+            for p in spec["policies"]:
+                vals = [r[k] for r in rows if r["scenario"] == name and r["policy"] == p and r.get(k) is not None]
+                if vals:
+                    data.append(vals)
+                    labels.append(p)
+            if data:
+                ax.boxplot(data, tick_labels=labels)
+            ax.set_title(k.replace("_", " "), fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(True, alpha=0.3)
+        fig.suptitle(f"{name}: {len({r['seed'] for r in rows})} seeds", fontsize=9)
+        fig.tight_layout()
+        p = out / f"box_{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def run_campaign(spec: dict, seeds: list[int], out: Path, jobs: int = 1, graph: bool = False,
+                 progress=None) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+    say = progress or (lambda msg: None)
+    total = len(seeds)
+    if graph:
+        for i, s in enumerate(seeds):
+            rows += run_seed_graph(spec, s, out)
+            say(f"[campaign] seed {s} done ({i + 1}/{total}, graph, {time.perf_counter() - t0:.0f} s)")
+    elif jobs <= 1:
+        for i, s in enumerate(seeds):
+            rows += run_seed(spec, s)
+            say(f"[campaign] seed {s} done ({i + 1}/{total}, {time.perf_counter() - t0:.0f} s)")
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(run_seed, spec, s): s for s in seeds}
+            for i, fut in enumerate(as_completed(futures)):
+                rows += fut.result()
+                say(f"[campaign] seed {futures[fut]} done ({i + 1}/{total}, {time.perf_counter() - t0:.0f} s)")
+    rows.sort(key=lambda r: (list(spec["scenarios"]).index(r["scenario"]), r["policy"], r["seed"]))
+    meta = {"seeds": len(seeds), "seed_list": list(seeds), "path": "ros-graph" if graph else "in-process",
+            "jobs": 1 if graph else jobs, "wall_s": time.perf_counter() - t0,
+            "fit_s_total": float(sum(r["fit_s"] for r in rows)), "spec": spec}
+    res = {**summarise(rows, spec), "meta": meta, "runs": rows}
+    (out / "campaign.json").write_text(json.dumps(res, indent=1, default=float) + "\n")
+    (out / "campaign.md").write_text(markdown(res, spec, meta))
+    box_plots(rows, spec, out)
+    return res
+
+
+def main(args) -> int:
+    try:
+        spec = load_spec(args.spec)
+    except SpecError as e:
+        print(f"wfc campaign: {e}", file=sys.stderr)
+        return 2
+    if args.seeds < 1:
+        print("wfc campaign: --seeds must be at least 1", file=sys.stderr)
+        return 2
+    if args.jobs < 1:
+        print("wfc campaign: --jobs must be at least 1", file=sys.stderr)
+        return 2
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    res = run_campaign(spec, seeds, Path(args.out), args.jobs, args.graph,
+                       progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    print(f"campaign: {len(res['runs'])} runs over {len(seeds)} seeds in {res['meta']['wall_s']:.0f} s "
+          f"-> {Path(args.out) / 'campaign.json'}")
+    return 0
