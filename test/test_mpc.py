@@ -198,3 +198,25 @@ def test_the_cost_split_adds_up_to_the_objective(models):
                      _costs=(w, pp, pm, np.zeros(len(w)), val, mpc.block_len)).cost_terms
     total = sum(c.values())
     assert total == pytest.approx(r.objective + free["omega"] + free["move"] + free["dev"], rel=1e-6)
+
+
+def test_headroom_bounds_p_ref_and_saturates_when_the_reserve_runs_out(models):
+    """Units holding a reserve: P_ref stays at or below their available power; a requirement
+    within the headroom is met exactly on the deloaded baseline; beyond it, every unit sits at
+    its available power and the step is flagged saturated (issue 14)."""
+    ms, meas = models
+    mpc = make(ms)
+    w, v, _, _ = measurement(meas)
+    p_avail = np.array([0.5, 0.6, 0.4])
+    p_del = 0.9 * p_avail                                   # a 10 % reserve
+    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, p_hi_pu=p_avail)   # asks +0.02 pu of 0.05 headroom
+    assert not r.saturated and abs(r.tracking_error_pu) < 1e-9
+    assert np.all(r.p_ref_pu <= p_avail + 1e-12)
+    for _ in range(3):                                      # asks +0.1 pu: more than the reserve
+        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, p_hi_pu=p_avail)
+    assert r.saturated and r.fallback == ""
+    np.testing.assert_allclose(r.p_ref_pu, p_avail, atol=1e-9)
+    assert r.tracking_error_pu < -0.04                      # the shortfall is reported
+    # a bound that falls below the last P_ref: down as fast as the rate limit allows
+    r = mpc.step(w, v, p_del, p_avail, 0.0, 0.2, p_hi_pu=p_avail - 0.1)
+    assert r.fallback == "" and np.all(r.p_ref_pu <= p_avail - 0.045 + 1e-9)
