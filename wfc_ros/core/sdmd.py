@@ -141,20 +141,23 @@ def eq30_rmse(pred, true) -> float:
 
 
 def holdout_score(model, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
-    """Mean eq.-(30) RMSE of horizon-step predictions started every ``stride`` samples.
+    """Mean eq.-(30) RMSE of horizon-step predictions started every ``stride`` samples
+    (model.predict for every start at once: lift each start once, iterate eq. (21)).
 
     Predictions that diverge (non-finite) score inf."""
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
-    errs = []
-    for k0 in range(0, len(omega) - horizon, stride):
-        u = np.column_stack([p_ref[k0:k0 + horizon], v[k0:k0 + horizon]])
-        with np.errstate(all="ignore"):
-            pred = model.predict(omega[k0], v[k0], u)
-        e = eq30_rmse(pred, omega[k0 + 1:k0 + 1 + horizon])
-        errs.append(e if np.isfinite(e) else np.inf)
-    if not errs:
+    starts = np.arange(0, len(omega) - horizon, stride)
+    if not starts.size:
         raise ValueError(f"holdout needs more than {horizon} samples, got {len(omega)}")
-    return float(np.mean(errs))
+    A, B = model.A, model.B
+    z = lift(omega[starts], v[starts], model.observables, model.alpha)       # (starts, n)
+    sq = np.zeros(starts.size)
+    with np.errstate(all="ignore"):
+        for k in range(horizon):
+            z = z @ A.T + np.column_stack([p_ref[starts + k], v[starts + k]]) @ B.T
+            sq += (z[:, 0] - omega[starts + k + 1]) ** 2
+    errs = np.sqrt(sq)
+    return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
 
 
 # Candidate exponents, relative to the data: alpha = c / median(omega v) for "paper" (so the

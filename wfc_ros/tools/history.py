@@ -18,10 +18,11 @@ from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
 def simulate_history(scenario: Scenario, history_s: float = 600.0):
-    """{group_id: (omega (steps, units), p_ref, v)} over [-history_s, 0)."""
+    """{group_id: (omega (steps, units), p_ref, v)} over [-history_s, 0). Groups of one DFIG
+    make are integrated together, as in the in-process farm (one array, the same steps)."""
     dt = scenario.dt_s
     steps = int(round(history_s / dt))
-    out = {}
+    makes: dict = {}
     for g in scenario.groups:
         plant = GroupPlant.build(g)
         n = plant.n_units
@@ -31,11 +32,16 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0):
         cap = np.empty((steps, n))
         for j in range(n):
             dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt)
-        w, p = simulate_dispatch(plant.dfig, v, dp, cap, dt)
-        out[plant.group_id] = (w, p, v)
-    return out
-
-
+        makes.setdefault(plant.dfig, []).append((plant.group_id, v, dp, cap))
+    out = {}
+    for dfig, groups in makes.items():
+        w, p = simulate_dispatch(dfig, *(np.hstack([g[i] for g in groups]) for i in (1, 2, 3)), dt)
+        i = 0
+        for gid, v, _, _ in groups:
+            n = v.shape[1]
+            out[gid] = (w[:, i:i + n], p[:, i:i + n], v)
+            i += n
+    return {g["group_id"]: out[g["group_id"]] for g in scenario.groups}
 
 
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
