@@ -3,6 +3,7 @@ form and its nadir for each candidate, in-process, on the paper's scenario with 
 than the evaluation seed 1. Models are fitted once per seed and shared by the candidates.
 
     python bench/select_rho_dev.py [--seeds 2 3 4 5 6] [--rho 0.1 0.3 1 3 10] [--set speed_control=static]
+        [--scenario config/damped_grid.yaml]
 """
 import argparse
 import sys
@@ -31,6 +32,8 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[2, 3, 4, 5, 6])
     ap.add_argument("--rho", type=float, nargs="+", default=[0.1, 0.3, 1.0, 3.0, 10.0])
     ap.add_argument("--kdf", type=float, default=0.2)
+    ap.add_argument("--scenario", default=str(ROOT / "config" / "paper_case.yaml"),
+                    help="scenario file (default: the paper's case)")
     ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
                     help="scenario overrides for every plant node (YAML values), e.g. speed_control=static")
     a = ap.parse_args()
@@ -40,7 +43,7 @@ def main():
         ap.error("seed 1 is the evaluation seed: choose rho_dev on other seeds")
     rows = {r: [] for r in a.rho}
     for seed in a.seeds:
-        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {**overrides, "seed": seed}), a.kdf)
+        sc = mpc_scenario(load_scenario(a.scenario, {**overrides, "seed": seed}), a.kdf)
         models = history_models(sc)
         for r in a.rho:
             sim = FarmSim(mpc_scenario(sc, a.kdf))
@@ -50,7 +53,8 @@ def main():
             rows[r].append((m["rotor_speed_distortion_pu_per_s"], m["rotor_speed_distortion_detrended_pu_per_s"],
                             m["nadir_hz"], s["fallbacks"], s["cost_share_mean"]["dev"] if s["cost_share_mean"] else np.nan))
             print(f"seed {seed} rho_dev {r:g}: gamma {rows[r][-1][0]:.4e}", file=sys.stderr, flush=True)
-    print(f"\nrho_dev on development seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s, {overrides or 'the scenario as it is'}; "
+    print(f"\nrho_dev on development seeds {a.seeds} (K_df {a.kdf}, in-process, {Path(a.scenario).name}, "
+          f"{overrides or 'the scenario as it is'}; "
           "mean +/- 95 % interval)\n")
     ref = np.array(rows[1.0], float) if 1.0 in rows else None
     print("| rho_dev | gamma (pu/s) | gamma - gamma(rho_dev 1), paired | gamma detrended (pu/s) | nadir (Hz) | rho_dev share of the cost | fallbacks |")

@@ -100,19 +100,19 @@ class DfigParams:
         return cls(**{p.name: values[p.name] for p in DFIG_PARAMS if p.name in values})
 
 
+_POWERS = np.arange(5.0)
+
+
 def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
-    """GE cp(lambda, theta), lambda clipped to the fit's range [3, 15], cp >= 0."""
+    """GE cp(lambda, theta), lambda clipped to the fit's range [3, 15], cp >= 0. The double
+    sum as two small matrix products (the plant's hottest line: a few numpy calls per
+    sub-step instead of one per term)."""
     lam = np.clip(lam, LAMBDA_MIN, LAMBDA_MAX)
-    a = CP_ALPHA
-
-    def row(i):
-        return (((a[i, 4] * lam + a[i, 3]) * lam + a[i, 2]) * lam + a[i, 1]) * lam + a[i, 0]
-
+    rows = (lam[..., None] ** _POWERS) @ CP_ALPHA.T          # rows[..., i] = sum_j a_ij lambda^j
     if not theta_deg.any():  # below rated: theta = 0, only the i = 0 row contributes
-        cp = row(0)
+        cp = rows[..., 0]
     else:
-        th = theta_deg
-        cp = (((row(4) * th + row(3)) * th + row(2)) * th + row(1)) * th + row(0)
+        cp = np.einsum("...i,...i->...", rows, np.asarray(theta_deg, float)[..., None] ** _POWERS)
     return np.maximum(cp, 0.0)
 
 

@@ -86,5 +86,8 @@ def test_bad_specs_and_arguments(tmp_path):
     bad.write_text("scenarios: {a: {file: config/nope.yaml}}\n")
     r = wfc("campaign", bad, "--out", tmp_path)
     assert r.returncode == 2 and "no file config/nope.yaml" in r.stderr
+    bad.write_text("scenarios: {a: {file: config/paper_case.yaml, mpc: {rho_dev: -1}}}\n")
+    r = wfc("campaign", bad, "--out", tmp_path)
+    assert r.returncode == 2 and "rho_dev" in r.stderr
     r = wfc("campaign", SPEC, "--seeds", 0, "--out", tmp_path)
     assert r.returncode == 2 and "--seeds" in r.stderr

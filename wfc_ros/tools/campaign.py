@@ -1,7 +1,7 @@
 """`wfc campaign`: scenarios x policies x seeds, with 95 % intervals and paired differences.
 
-A spec (YAML) names its scenarios (a scenario file and the values set on it), the policies and
-the droop gain. Policies:
+A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, and
+MPC parameters for that scenario), the policies and the droop gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
 - mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve.
@@ -63,7 +63,14 @@ def load_spec(path) -> dict:
         else:
             raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
-                      "reserve_pu": float(s.get("reserve_pu", 0.0))}
+                      "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {})}
+    from wfc_ros.core.controller import CONTROLLER_PARAMS
+    from wfc_ros.core.params import ParamError, validate
+    for name, sc in scen.items():
+        try:
+            validate(sc["mpc"], CONTROLLER_PARAMS, f"scenario {name}: mpc")
+        except ParamError as e:
+            raise SpecError(f"{path}: {e}") from e
     return {"scenarios": scen, "policies": list(policies),
             "kdf_pu_per_hz": float(spec.get("kdf_pu_per_hz", 0.2)),
             "history_s": float(spec.get("history_s", 600.0)), "path": str(path)}
@@ -97,7 +104,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
                     models[key] = history_models(sc, spec["history_s"])
                     fit_s = time.perf_counter() - tf
                 sim = FarmSim(sc)
-                ctrl = InProcessMpc(sim, models[key], kdf)
+                ctrl = InProcessMpc(sim, models[key], kdf, scen["mpc"])
                 tr = time.perf_counter()
                 log = sim.run(sc.grid["duration_s"], ctrl)
                 m = run_metrics(log)
@@ -130,7 +137,7 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":
-                log = run_mpc_graph(sc, sub, kdf)
+                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"])
                 m = run_metrics(log)
                 s = mpc_summary(log.mpc_status)
                 m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],
