@@ -9,6 +9,10 @@ held delta_f, wind and P_MPPT as wfc_ros.core.mpc, but on the physical model, no
 
 Full horizon resolution (no move blocking), multiple shooting, IPOPT warm-started from the
 previous solution.
+
+``pitch_limited=True`` (for deloaded units): the pitch is an ideal speed limiter at omega_max,
+omega_t+1 = min(omega_max, omega_t + ...) (a smooth minimum), and step() takes per-unit upper
+bounds on P (the available power) and the deloaded baseline in place of P_MPPT.
 """
 from __future__ import annotations
 
@@ -22,7 +26,8 @@ from sim_nodes.dfig import CP_ALPHA, DfigParams
 
 class CasadiNmpc:
     def __init__(self, weights_mw, p: DfigParams, horizon: int = 100, dt_s: float = 0.1,
-                 weight_omega: float = 1e4, rho_move: float = 1e-2, slack_q: float = 1e4, slack_l: float = 1e2):
+                 weight_omega: float = 1e4, rho_move: float = 1e-2, slack_q: float = 1e4, slack_l: float = 1e2,
+                 pitch_limited: bool = False):
         n = len(weights_mw)
         wn = np.asarray(weights_mw, float) / np.sum(weights_mw)
         T = horizon
@@ -42,7 +47,11 @@ class CasadiNmpc:
                 lam = p.tip_speed_coeff * prev_w / v[i]
                 cp = (((a[4] * lam + a[3]) * lam + a[2]) * lam + a[1]) * lam + a[0]
                 pm = p.aero_power_coeff * cp * v[i] ** 3
-                g.append(W[i, t] - (prev_w + dt_s * (pm - P[i, t]) / (2 * H * prev_w)))
+                nxt = prev_w + dt_s * (pm - P[i, t]) / (2 * H * prev_w)
+                if pitch_limited:   # smooth min(nxt, omega_max), width 1e-4 pu
+                    d = nxt - p.omega_max_pu
+                    nxt = 0.5 * (nxt + p.omega_max_pu - ca.sqrt(d * d + 1e-8))
+                g.append(W[i, t] - nxt)
                 lbg.append(0.0)
                 ubg.append(0.0)
                 g.append(P[i, t] - prev_p)                       # rate limit
@@ -76,14 +85,21 @@ class CasadiNmpc:
         self.lam_g = None
         self.lam_x = None
 
-    def step(self, omega, v, p_mppt, p_prev, delta_f_hz, kdf):
+    def step(self, omega, v, p_mppt, p_prev, delta_f_hz, kdf, p_hi=None):
         n, T = self.n, self.T
         req = float(self.wn @ p_mppt) - kdf * delta_f_hz
         par = np.concatenate([omega, v, p_mppt, p_prev, [req]])
         if self.x0 is None:
             self.x0 = np.concatenate([np.tile(p_prev, T), np.tile(omega, T), np.zeros(n)])  # column-major
         t0 = time.perf_counter()
-        kw = {"x0": self.x0, "p": par, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": self.ubg}
+        ubx = self.ubx
+        if p_hi is not None:   # per-unit P bounds this step (column-major: P[i, t] at t * n + i)
+            ubx = ubx.copy()
+            ubx[:n * T] = np.tile(np.clip(p_hi, self.p.p_min_pu, self.p.p_max_pu), T)
+            req = min(req, float(self.wn @ ubx[:n]))
+            par[-1] = req
+            self.x0[:n * T] = np.minimum(self.x0[:n * T], ubx[:n * T])
+        kw = {"x0": self.x0, "p": par, "lbx": self.lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
         if self.lam_g is not None:
             kw.update(lam_g0=self.lam_g, lam_x0=self.lam_x)
         sol = self.solver(**kw)
