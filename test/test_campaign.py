@@ -91,3 +91,21 @@ def test_bad_specs_and_arguments(tmp_path):
     assert r.returncode == 2 and "rho_dev" in r.stderr
     r = wfc("campaign", SPEC, "--seeds", 0, "--out", tmp_path)
     assert r.returncode == 2 and "--seeds" in r.stderr
+
+
+@pytest.mark.graph
+def test_the_same_spec_through_the_graph(tmp_path):
+    """--graph runs every run as ROS nodes; the plant is the in-process one, so local droop
+    gives the same numbers both ways."""
+    spec = ROOT / "test" / "data" / "campaign_graph.yaml"
+    r = wfc("campaign", spec, "--seeds", 1, "--graph", "--out", tmp_path / "g")
+    assert r.returncode == 0, r.stderr[-3000:]
+    g = json.loads((tmp_path / "g" / "campaign.json").read_text())
+    assert g["meta"]["path"] == "ros-graph" and len(g["runs"]) == 2
+    r = wfc("campaign", spec, "--seeds", 1, "--jobs", 1, "--out", tmp_path / "i")
+    assert r.returncode == 0, r.stderr[-3000:]
+    i = json.loads((tmp_path / "i" / "campaign.json").read_text())
+    gd, id_ = (next(x for x in res["runs"] if x["policy"] == "droop") for res in (g, i))
+    assert gd["nadir_hz"] == pytest.approx(id_["nadir_hz"], abs=1e-9)
+    gm = next(x for x in g["runs"] if x["policy"] == "mpc")
+    assert gm["fallbacks"] == 0 and gm["max_droop_tracking_error_pu"] < 1e-9

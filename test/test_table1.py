@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 
@@ -19,12 +20,18 @@ def test_outputs_and_keys(table1):
     out, res = table1
     assert (out / "table1.md").read_text().startswith("Table I")
     assert (out / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
+    assert (out / "fig_control_questions.png").stat().st_size > 10_000
     s = res["summary"]
     assert s["sdmd"]["dim"] == 5 and s["edmd"]["dim"] == 101
     assert len(res["per_scenario"]) == 100
     for name in ("sdmd", "sdmd_inverse", "edmd"):
         lo = s[name]["lift_once"]
         assert lo["mean_step_rms_pu"] == pytest.approx(lo["mean_rmse_pu"] / 10.0)
+        # the control questions (issue 15): skill against holding omega, and the input gain
+        skill = [1 - r[name]["lift_once"] / r["persistence"]["lift_once"] for r in res["per_scenario"]]
+        assert s[name]["skill_vs_persistence"]["median"] == pytest.approx(float(np.median(skill)))
+        assert set(s[name]["gain_error"]) == {"1s", "5s", "10s"}
+        assert all(s[name]["gain_error"][t]["n"] > 50 for t in ("1s", "5s", "10s"))
 
 
 def test_sdmd_meets_the_paper_rmse(table1):
@@ -36,3 +43,47 @@ def test_bad_arguments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--scenarios" in r.stderr
+
+
+class _LinearModel:
+    """omega_k+1 = a omega_k + b P_k (+ c v_k): a model whose step response is known exactly."""
+    def __init__(self, a, b):
+        self.a, self.b = a, b
+
+    def predict(self, omega0, v0, u):
+        out, x = [], omega0
+        for p, _ in u:
+            x = self.a * x + self.b * p
+            out.append(x)
+        return np.array(out)
+
+
+def test_gain_error_against_a_plant_whose_gain_is_known():
+    """The plant x+ = 0.99 x - 0.01 P: its response to a P step dp is -dp (1 - 0.99^k). The
+    exact model scores 0 at 1, 5 and 10 s; one with twice the input gain scores 100 %."""
+    from wfc_ros.tools.table1 import gain_errors, model_step_response
+    u = np.column_stack([np.full(100, 0.6), np.full(100, 9.0)])
+    k = np.arange(1, 101)
+    plant_dw = -0.05 * (1 - 0.99 ** k)
+    exact = gain_errors(model_step_response(_LinearModel(0.99, -0.01), 1.0, 9.0, u, 0.05), plant_dw)
+    double = gain_errors(model_step_response(_LinearModel(0.99, -0.02), 1.0, 9.0, u, 0.05), plant_dw)
+    assert set(exact) == {"1s", "5s", "10s"}
+    for t in exact:
+        assert exact[t] == pytest.approx(0.0, abs=1e-12) and double[t] == pytest.approx(1.0, rel=1e-9)
+    # a plant that does not move (pitch holding the speed) is not scored
+    assert gain_errors(model_step_response(_LinearModel(0.99, -0.01), 1.0, 9.0, u, 0.05),
+                       np.zeros(100))["1s"] is None
+
+
+def test_the_plants_step_response_starts_as_its_inertia():
+    """In the first second a P_ref step dp decelerates the rotor by about dp / (2 H omega) per
+    second (H = H_R + H_G; the converter lag and the speed-dependent aerodynamics are slower)."""
+    import copy as _copy
+    from sim_nodes.dfig import DfigParams, TurbineArray
+    from wfc_ros.tools.table1 import plant_step_response
+    p = DfigParams()
+    arr = TurbineArray(p, 1).init_steady_state(np.array([8.0]))
+    v = np.full((10, 1), 8.0)
+    dw = plant_step_response(_copy.deepcopy(arr), v, np.full((10, 1), float(arr.p_e[0])), np.array([0.05]))
+    expected = -0.05 * 1.0 / (2 * (p.h_turbine_s + p.h_generator_s) * arr.omega_r[0])
+    assert dw[-1, 0] == pytest.approx(expected, rel=0.15)

@@ -137,7 +137,7 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":
-                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"])
+                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"])
                 m = run_metrics(log)
                 s = mpc_summary(log.mpc_status)
                 m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],

@@ -13,6 +13,7 @@ Ornstein-Uhlenbeck noise (sigma 0.03 Hz, 20 s) and load events of 0.1-0.4 Hz eve
 """
 from __future__ import annotations
 
+import copy
 import json
 import time
 from dataclasses import dataclass
@@ -99,7 +100,7 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
     return simulate_dispatch(params or DfigParams(), sc.v_mps, sc.dp_pu, sc.cap_pu)
 
 
-def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
+def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at: int | None = None):
     """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
     unit's own speed controller (its deloaded order when it holds a reserve), from the steady
     state of the first wind sample; returns (omega_r, P_ref), each (steps, units)."""
@@ -111,21 +112,67 @@ def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1):
     p_ref = np.empty((steps, n))
     mode = np.full(n, MODE_CENTRAL)
     zero = np.zeros(n)
+    state = None
     for k in range(steps):
+        if k == state_at:
+            state = copy.deepcopy(arr)
         base = arr.p_deload if p.reserve_pu > 0.0 else arr.p_mppt()
         pr = np.clip(np.minimum(base, cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
         omega[k] = arr.omega_r
         p_ref[k] = pr
         arr.integrate(v_mps[k], mode, pr, zero)
-    return omega, p_ref
+    return (omega, p_ref) if state_at is None else (omega, p_ref, state)
+
+
+GAIN_STEP_PU = 0.05                  # the P_ref step of the gain test
+GAIN_CHECK_S = (1.0, 5.0, 10.0)      # gain_error at these times after the step
+GAIN_MIN_RESPONSE_PU = 1e-4          # a plant response below this (pitch holds the speed) is not scored
+
+
+def plant_step_response(state, v_mps, p_ref_pu, dp_pu) -> np.ndarray:
+    """The plant's own delta omega (horizon, units) when P_ref is moved by dp from the state's
+    instant on: two copies of the simulator, one with the recorded P_ref and one with it moved."""
+    out = []
+    for shift in (0.0, 1.0):
+        arr = copy.deepcopy(state)
+        mode = np.full(arr.n, MODE_CENTRAL)
+        w = np.empty((len(p_ref_pu), arr.n))
+        for k in range(len(p_ref_pu)):
+            arr.integrate(v_mps[k], mode, p_ref_pu[k] + shift * dp_pu, np.zeros(arr.n))
+            w[k] = arr.omega_r
+        out.append(w)
+    return out[1] - out[0]
+
+
+def model_step_response(model, omega0, v0, u, dp) -> np.ndarray:
+    """The model's delta omega over the horizon for the same P_ref step (its prediction with the
+    moved P_ref less its prediction with the recorded one)."""
+    moved = np.array(u, float)
+    moved[:, 0] += dp
+    with np.errstate(all="ignore"):
+        return model.predict(omega0, v0, moved) - model.predict(omega0, v0, u)
+
+
+def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
+    """|model - plant| / |plant| of delta omega at GAIN_CHECK_S (None where the plant barely
+    moves: below GAIN_MIN_RESPONSE_PU)."""
+    out = {}
+    for t in GAIN_CHECK_S:
+        k = int(round(t / dt_s)) - 1
+        ref = float(plant_dw[k])
+        out[f"{t:g}s"] = (abs(float(model_dw[k]) - ref) / abs(ref)
+                          if abs(ref) >= GAIN_MIN_RESPONSE_PU and np.isfinite(model_dw[k]) else None)
+    return out
 
 
 METHODS = ("sdmd", "sdmd_inverse", "edmd")
 
 
-def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS) -> dict:
-    """Fit every method on [0, history) and predict [history, history + horizon)."""
+def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw=None, dp_pu=None) -> dict:
+    """Fit every method on [0, history) and predict [history, history + horizon); with the
+    plant's step response (plant_dw for a P_ref step dp_pu from step history - 1 on), each
+    method's gain error too."""
     k0 = history - 1
     u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
     true = w[history:history + horizon]
@@ -148,6 +195,8 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS) -> dict:
                 pred = m.predict(w[k0], v[k0], u, relift=relift)
             e = eq30_rmse(pred, true)
             res[mode] = e if np.isfinite(e) else float("inf")
+        if plant_dw is not None:
+            res["gain_error"] = gain_errors(model_step_response(m, w[k0], v[k0], u, dp_pu), plant_dw)
         res["alpha"] = getattr(m, "alpha", None)
         res["spectral_radius"] = float(np.max(np.abs(np.linalg.eigvals(m.A))))
         if hasattr(m, "stable_by_holdout"):
@@ -172,6 +221,21 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
                        "mean_step_rms_pu": float(np.mean(e / np.sqrt(horizon))),
                        "p90_rmse_pu": float(np.percentile(e, 90)),
                        "diverged": int(e.size - fin.size)}
+        if name != "persistence":
+            # the control questions: better than holding omega? the right answer to a P_ref move?
+            hold = np.array([r["persistence"]["lift_once"] for r in per_scenario])
+            e = np.array([r[name]["lift_once"] for r in per_scenario])
+            skill = 1.0 - e / hold
+            s["skill_vs_persistence"] = {"mean": float(np.mean(skill)) if np.all(np.isfinite(skill)) else float("-inf"),
+                                         "median": float(np.median(skill)), "of": "lift_once"}
+            if "gain_error" in per_scenario[0][name]:
+                s["gain_error"] = {}
+                for t in GAIN_CHECK_S:
+                    g = np.array([r[name]["gain_error"][f"{t:g}s"] for r in per_scenario
+                                  if r[name]["gain_error"][f"{t:g}s"] is not None], float)
+                    s["gain_error"][f"{t:g}s"] = {"mean": float(np.mean(g)) if g.size else None,
+                                                  "median": float(np.median(g)) if g.size else None,
+                                                  "n": int(g.size)}
         summary[name] = s
     return summary
 
@@ -179,11 +243,17 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
 def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None) -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence)
-    w, p = simulate(sc)
+    params = DfigParams()
+    k0 = HISTORY_STEPS - 1
+    w, p, state = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=k0)
+    # the P_ref step of the gain test: up, unless that would pass p_max within the horizon
+    fut = slice(k0, k0 + HORIZON_STEPS)
+    dp = np.where(p[fut].max(axis=0) + GAIN_STEP_PU <= params.p_max_pu, GAIN_STEP_PU, -GAIN_STEP_PU)
+    plant_dw = plant_step_response(state, sc.v_mps[fut], p[fut], dp)
     t_sim = time.perf_counter() - t0
     rows = []
     for j in range(n):
-        r = evaluate_one(w[:, j], p[:, j], sc.v_mps[:, j])
+        r = evaluate_one(w[:, j], p[:, j], sc.v_mps[:, j], plant_dw=plant_dw[:, j], dp_pu=float(dp[j]))
         r["wind_mean_mps"] = float(sc.wind_mean_mps[j])
         r["turbulence_ref"] = float(sc.turbulence_ref[j])
         rows.append(r)
@@ -206,8 +276,9 @@ def markdown(res: dict) -> str:
              f"{res['history_steps']}-sample history, {res['horizon_steps']}-step prediction. "
              "RMSE of eq. (30) in p.u. (root of the sum over the horizon); per-step RMS in brackets.",
              "",
-             "| method | dim | mean RMSE, eq. 21 (lift once) | median | mean RMSE, re-lifted | paper |",
-             "|---|---|---|---|---|---|"]
+             "| method | dim | mean RMSE, eq. 21 (lift once) | median | mean RMSE, re-lifted | paper "
+             "| skill vs hold-omega, mean / median | gain error at 1 / 5 / 10 s, median |",
+             "|---|---|---|---|---|---|---|---|"]
     paper = {"sdmd": "0.082", "edmd": "0.819"}
     for name in (*METHODS, "persistence"):
         m = s[name]
@@ -218,9 +289,14 @@ def markdown(res: dict) -> str:
         if rl:
             rl_s = (f"{rl['mean_rmse_pu']:.4f} ({rl['mean_step_rms_pu']:.5f})" if not rl["diverged"]
                     else f"{rl['diverged']} diverged; median {rl['median_rmse_pu']:.4f}")
+        sk = m.get("skill_vs_persistence")
+        sk_s = f"{sk['mean']:.2f} / {sk['median']:.2f}" if sk else "-"
+        ge = m.get("gain_error")
+        ge_s = " / ".join("-" if ge[t]["median"] is None else f"{100 * ge[t]['median']:.0f} %"
+                          for t in ge) if ge else "-"
         lines.append(f"| {NAMES[name]} | {m['dim']} | {lo['mean_rmse_pu']:.4f} "
                      f"({lo['mean_step_rms_pu']:.5f}){div} | {lo['median_rmse_pu']:.4f} | {rl_s} | "
-                     f"{paper.get(name, '-')} |")
+                     f"{paper.get(name, '-')} | {sk_s} | {ge_s} |")
     return "\n".join(lines) + "\n"
 
 
@@ -245,8 +321,37 @@ def plot_fig9(res: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_control_questions(res: dict, path: Path) -> None:
+    """Skill against holding omega and the gain error at 1, 5, 10 s, per method (medians)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = res["summary"]
+    methods = [m for m in METHODS if "gain_error" in s[m]]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.4))
+    x = np.arange(len(methods))
+    a1.bar(x, [s[m]["skill_vs_persistence"]["median"] for m in methods])
+    a1.axhline(0.0, color="k", lw=0.8)
+    a1.set_xticks(x, [m.replace("_", "\n") for m in methods], fontsize=8)
+    a1.set_title("skill vs holding omega (median)", fontsize=9)
+    for i, t in enumerate(GAIN_CHECK_S):
+        a2.bar(x + (i - 1) * 0.25, [100 * (s[m]["gain_error"][f"{t:g}s"]["median"] or np.nan) for m in methods],
+               0.25, label=f"{t:g} s")
+    a2.set_xticks(x, [m.replace("_", "\n") for m in methods], fontsize=8)
+    a2.set_ylabel("gain error [%]")
+    a2.set_title("response to a 0.05 pu P_ref step: |model - plant| / |plant| (median)", fontsize=8)
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def write_outputs(res: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "table1.json").write_text(json.dumps(res, indent=1))
     (out / "table1.md").write_text(markdown(res))
     plot_fig9(res, out / "fig9_rmse_per_scenario.png")
+    plot_control_questions(res, out / "fig_control_questions.png")
