@@ -32,6 +32,14 @@ def test_outputs_and_keys(table1):
         assert s[name]["skill_vs_persistence"]["median"] == pytest.approx(float(np.median(skill)))
         assert set(s[name]["gain_error"]) == {"1s", "5s", "10s"}
         assert all(s[name]["gain_error"][t]["n"] > 50 for t in ("1s", "5s", "10s"))
+        assert set(s[name]["data_efficiency"]) == {"1min", "2min", "10min"}
+        assert s[name]["data_efficiency"]["10min"]["n"] == 100
+        for k in ("low_to_high", "high_to_low"):
+            e = s[name]["extrapolation"][k]
+            assert e["train_scenarios"] > 0 and e["test_scenarios"] > 0 and "median" in e["skill_vs_persistence"]
+    # the 10 min history is the table's own window: the same models, the same median skill
+    assert s["sdmd"]["data_efficiency"]["10min"]["skill_vs_persistence"]["median"] == \
+        pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
 
 
 def test_sdmd_meets_the_paper_rmse(table1):

@@ -64,8 +64,10 @@ def lift_rbf(omega, v, centers, scale, shape) -> np.ndarray:
 
 
 def fit_edmd(omega, p_ref, v, n_centers: int = N_CENTERS, shape: float = 1.0,
-             ridge: float = 1e-8, dt_s: float = 0.1) -> EdmdModel:
-    """Ridge least squares of z_k+1 = A z_k + B u_k on one contiguous window.
+             ridge: float = 1e-8, dt_s: float = 0.1, breaks=()) -> EdmdModel:
+    """Ridge least squares of z_k+1 = A z_k + B u_k on one contiguous window, or on windows
+    joined end to end (``breaks``: the last index of each but the final one; the pairs that
+    would cross them are left out).
 
     Solves (X^T X / q + ridge I) Theta = X^T Y / q, the regularised normal equations
     (pykoop.Edmd with alpha = ridge * q solves the same)."""
@@ -76,6 +78,10 @@ def fit_edmd(omega, p_ref, v, n_centers: int = N_CENTERS, shape: float = 1.0,
     z = lift_rbf(omega, v, centers, scale, shape)
     X = np.hstack([z[:-1], np.column_stack([p_ref, v])[:-1]])
     Y = z[1:]
+    if len(breaks):
+        keep = np.ones(len(X), bool)
+        keep[np.asarray(breaks, int)] = False
+        X, Y = X[keep], Y[keep]
     q = len(X)
     G = X.T @ X / q + ridge * np.eye(X.shape[1])
     theta = np.linalg.lstsq(G, X.T @ Y / q, rcond=None)[0].T

@@ -169,6 +169,22 @@ def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
 METHODS = ("sdmd", "sdmd_inverse", "edmd")
 
 
+def _fit_methods(w, p, v) -> dict:
+    """Every method fitted on one window (SDMD's alpha by holdout on it)."""
+    models = {}
+    for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
+        try:
+            alpha, _ = select_alpha(w, p, v, obs)
+            stable = True
+        except ValueError:  # no stable candidate: take the best unstable one, and count it
+            alpha, _ = select_alpha(w, p, v, obs, rho_max=np.inf)
+            stable = False
+        models[name] = fit(w, p, v, obs, alpha)
+        models[name].stable_by_holdout = stable
+    models["edmd"] = fit_edmd(w, p, v)
+    return models
+
+
 def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw=None, dp_pu=None) -> dict:
     """Fit every method on [0, history) and predict [history, history + horizon); with the
     plant's step response (plant_dw for a P_ref step dp_pu from step history - 1 on), each
@@ -177,17 +193,7 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
     u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
     true = w[history:history + horizon]
     out = {}
-    models = {}
-    for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
-        try:
-            alpha, _ = select_alpha(w[:history], p[:history], v[:history], obs)
-            stable = True
-        except ValueError:  # no stable candidate: take the best unstable one, and count it
-            alpha, _ = select_alpha(w[:history], p[:history], v[:history], obs, rho_max=np.inf)
-            stable = False
-        models[name] = fit(w[:history], p[:history], v[:history], obs, alpha)
-        models[name].stable_by_holdout = stable
-    models["edmd"] = fit_edmd(w[:history], p[:history], v[:history])
+    models = _fit_methods(w[:history], p[:history], v[:history])
     for name, m in models.items():
         res = {}
         for mode, relift in (("lift_once", False), ("relift", True)):
@@ -203,6 +209,78 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
             res["stable_candidate"] = m.stable_by_holdout
         out[name] = res
     out["persistence"] = {"lift_once": eq30_rmse(np.full(horizon, w[k0]), true)}
+    return out
+
+
+def _skill_and_rmse(errors, holds) -> dict:
+    e, h = np.asarray(errors, float), np.asarray(holds, float)
+    skill = 1.0 - e / h
+    return {"mean_rmse_pu": float(e.mean()) if np.all(np.isfinite(e)) else float("inf"),
+            "skill_vs_persistence": {"mean": float(skill.mean()) if np.all(np.isfinite(skill)) else float("-inf"),
+                                     "median": float(np.median(skill))}, "n": int(e.size)}
+
+
+def _predict_rmse(m, w, p, v, k0, horizon=HORIZON_STEPS) -> float:
+    u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
+    with np.errstate(all="ignore"):
+        e = eq30_rmse(m.predict(w[k0], v[k0], u), w[k0 + 1:k0 + 1 + horizon])
+    return e if np.isfinite(e) else float("inf")
+
+
+DATA_MINUTES = (1, 2, 10)            # data_efficiency: history lengths
+EXTRAPOLATION_BANDS_MPS = ((6.0, 10.0), (10.0, 14.0))   # extrapolation: train on one, test on the other
+EXTRAPOLATION_MAX_SCENARIOS = 15     # per band, for the pooled fit
+
+
+def data_efficiency(w, p, v, rows, horizon=HORIZON_STEPS) -> dict:
+    """Per method and history length: each scenario's model fitted on the last 1, 2 or 10 min
+    before the prediction (alpha by holdout on that shorter window), scored on the same horizon."""
+    k0 = HISTORY_STEPS - 1
+    out = {m: {} for m in METHODS}
+    for minutes in DATA_MINUTES:
+        n = int(minutes * 600)
+        errs = {m: [] for m in METHODS}
+        holds = []
+        for j in range(w.shape[1]):
+            a, b = HISTORY_STEPS - n, HISTORY_STEPS
+            if n == HISTORY_STEPS:   # the table's own window: its models are already scored
+                for name in METHODS:
+                    errs[name].append(rows[j][name]["lift_once"])
+            else:
+                for name, model in _fit_methods(w[a:b, j], p[a:b, j], v[a:b, j]).items():
+                    errs[name].append(_predict_rmse(model, w[:, j], p[:, j], v[:, j], k0, horizon))
+            holds.append(rows[j]["persistence"]["lift_once"])
+        for name in METHODS:
+            out[name][f"{minutes}min"] = _skill_and_rmse(errs[name], holds)
+    return out
+
+
+def extrapolation(w, p, v, rows, means, horizon=HORIZON_STEPS) -> dict:
+    """Per method: one model fitted on the histories of the scenarios in one mean-wind band
+    (joined, no pair across two; SDMD's alpha the median of those scenarios' own choices),
+    scored on the scenarios of the other band: low_to_high and high_to_low."""
+    k0 = HISTORY_STEPS - 1
+    bands = [np.nonzero((means >= lo) & (means < hi))[0][:EXTRAPOLATION_MAX_SCENARIOS]
+             for lo, hi in EXTRAPOLATION_BANDS_MPS]
+    out = {m: {} for m in METHODS}
+    for key, train, test in (("low_to_high", bands[0], bands[1]), ("high_to_low", bands[1], bands[0])):
+        if not len(train) or not len(test):
+            for m in METHODS:
+                out[m][key] = None
+            continue
+        cat = lambda a: np.concatenate([a[:HISTORY_STEPS, j] for j in train])  # noqa: E731
+        wj, pj, vj = cat(w), cat(p), cat(v)
+        segs = [(i * HISTORY_STEPS, (i + 1) * HISTORY_STEPS) for i in range(len(train))]
+        models = {}
+        for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
+            alpha = float(np.median([rows[j][name]["alpha"] for j in train]))
+            models[name] = fit(wj, pj, vj, obs, alpha, segments=segs)
+        models["edmd"] = fit_edmd(wj, pj, vj, breaks=[e - 1 for _, e in segs[:-1]])
+        holds = [rows[j]["persistence"]["lift_once"] for j in test]
+        for name, m in models.items():
+            out[name][key] = _skill_and_rmse([_predict_rmse(m, w[:, j], p[:, j], v[:, j], k0, horizon)
+                                              for j in test], holds)
+            out[name][key]["train_scenarios"], out[name][key]["test_scenarios"] = len(train), len(test)
     return out
 
 
@@ -259,9 +337,15 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
         rows.append(r)
         if progress:
             progress(j + 1, n, r)
+    summary = summarise(rows)
+    eff = data_efficiency(w, p, sc.v_mps, rows)
+    ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
+    for name in METHODS:
+        summary[name]["data_efficiency"] = eff[name]
+        summary[name]["extrapolation"] = ext[name]
     return {"scenarios": n, "seed": seed, "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
-            "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summarise(rows),
+            "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
             "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0}
 
 
@@ -297,6 +381,16 @@ def markdown(res: dict) -> str:
         lines.append(f"| {NAMES[name]} | {m['dim']} | {lo['mean_rmse_pu']:.4f} "
                      f"({lo['mean_step_rms_pu']:.5f}){div} | {lo['median_rmse_pu']:.4f} | {rl_s} | "
                      f"{paper.get(name, '-')} | {sk_s} | {ge_s} |")
+    lines += ["", "Median skill vs holding omega with less history (data_efficiency) and across mean-wind "
+              "bands (extrapolation: fitted on 6-10 m/s, tested on 10-14 m/s, and the reverse):", "",
+              "| method | 1 min | 2 min | 10 min | low to high | high to low |", "|---|---|---|---|---|---|"]
+    for name in METHODS:
+        de, ex = s[name].get("data_efficiency"), s[name].get("extrapolation")
+        if not de:
+            continue
+        cell = lambda d: "-" if d is None else f"{d['skill_vs_persistence']['median']:.2f}"  # noqa: E731
+        lines.append(f"| {NAMES[name]} | " + " | ".join(cell(de[f"{m}min"]) for m in DATA_MINUTES) + " | "
+                     + " | ".join(cell(ex[k]) for k in ("low_to_high", "high_to_low")) + " |")
     return "\n".join(lines) + "\n"
 
 
