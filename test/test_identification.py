@@ -48,6 +48,32 @@ def test_nothing_before_enough_good_data_then_a_model(plant):
     assert np.sqrt(np.sum((pred - w[k0 + 1:k0 + 101]) ** 2)) < 0.5
 
 
+def test_the_live_skill_is_the_published_models_score_against_holding_omega(plant):
+    """At publication: the model's recent score and holding omega's, on the same samples."""
+    from wfc_ros.core.sdmd import holdout_score, persistence_score
+    w, p, v = plant
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0))
+    assert ident.model_skill is None
+    for k in range(len(w)):
+        ident.add(k * 0.1, w[k], p[k], v[k])
+        m, _ = ident.update(k * 0.1)
+        if m is not None:
+            break
+    n = min(ident.values["test_samples"], len(ident.buf))
+    rw, rp, rv = (np.array([s[i] for s in list(ident.buf)[-n:]]) for i in (1, 2, 3))
+    assert ident.model_score == pytest.approx(holdout_score(m, rw, rp, rv))
+    assert ident.model_skill == pytest.approx(1 - ident.model_score / persistence_score(rw))
+
+
+def test_persistence_score_is_holding_the_last_omega():
+    from wfc_ros.core.sdmd import persistence_score
+    w = np.arange(300) * 0.001                     # a ramp: holding omega is off by 0.001 k
+    expected = np.sqrt(np.sum((0.001 * np.arange(1, 101)) ** 2))
+    assert persistence_score(w) == pytest.approx(expected)
+    with pytest.raises(ValueError, match="more than 100 samples"):
+        persistence_score(w[:90])
+
+
 def test_bad_samples_are_counted_and_never_enter_the_window(plant):
     w, p, v = plant
     ident = GroupIdentifier(values())

@@ -26,7 +26,7 @@ import numpy as np
 
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
-from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, select_alpha
+from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, persistence_score, select_alpha
 
 IDENT_PARAMS = (
     Param("observables", "paper", "", "observable set: 'paper' (eq. 16 as printed) or 'inverse' (exp(-alpha v/omega))", "paper eq. 16; model-data.md", choices=("paper", "inverse")),
@@ -82,6 +82,7 @@ class GroupIdentifier:
         self.last_t = None
         self.model: SdmdModel | None = None
         self.model_score = math.inf
+        self.model_skill = None      # 1 - model_score / holding omega's, on the same recent samples
         self.next_update_t = -math.inf
         self.last_reason = "waiting for data"
 
@@ -148,6 +149,8 @@ class GroupIdentifier:
                               "previous model kept")
         cand.residual_rms = one_step_rms(cand, w, p, vv)
         self.model, self.model_score = cand, score
+        hold = persistence_score(w)
+        self.model_skill = 1.0 - score / hold if hold > 0 else -math.inf   # against holding omega
         self.counts.models_published += 1
         rho = cand.spectral_radius
         note = f"; A not strictly stable (spectral radius {rho:.4f})" if rho > RHO_MAX else ""

@@ -160,6 +160,17 @@ def holdout_score(model, omega, p_ref, v, horizon: int = 100, stride: int = 25) 
     return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
 
 
+def persistence_score(omega, horizon: int = 100, stride: int = 25) -> float:
+    """holdout_score of holding the last omega, over the same starts: the reference a model's
+    skill is measured against (skill = 1 - holdout_score / persistence_score)."""
+    omega = np.asarray(omega, float)
+    starts = np.arange(0, len(omega) - horizon, stride)
+    if not starts.size:
+        raise ValueError(f"persistence needs more than {horizon} samples, got {len(omega)}")
+    steps = omega[starts[:, None] + np.arange(1, horizon + 1)] - omega[starts][:, None]
+    return float(np.mean(np.sqrt(np.sum(steps ** 2, axis=1))))
+
+
 # Candidate exponents, relative to the data: alpha = c / median(omega v) for "paper" (so the
 # exponent alpha omega v spans 0.03..3 over the window) and c / median(v / omega) for "inverse".
 ALPHA_GRID_RELATIVE = tuple(np.logspace(-1.5, 0.5, 9))

@@ -88,7 +88,9 @@ class IdentificationNode(Node):
             values = {"samples_accepted": c.accepted, "samples_rejected": c.rejected, "gaps": c.gaps,
                       "exact_repeats_ignored": self.repeats[g],
                       "models_published": c.models_published, "models_kept": c.models_kept,
-                      "last_reason": self.reasons.get(g, "")}
+                      "last_reason": self.reasons.get(g, ""),
+                      "recent_rmse_pu": f"{ident.model_score:.4f}" if ident.model is not None else "-",
+                      "skill_vs_persistence": f"{ident.model_skill:.3f}" if ident.model_skill is not None else "-"}
             age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]
             if age is not None and age > SAMPLE_TIMEOUT_S:
                 st = dg.Status(dg.STALE, f"no state for {age:.1f} s", values)
