@@ -149,6 +149,17 @@ def p_mppt_pu(omega_r_pu: np.ndarray, omega_rated_pu: float = 1.2) -> np.ndarray
     return np.where(w <= MPPT_KNEE_OMEGA_PU, low, np.minimum(ramp, 1.0))
 
 
+def bisect_decreasing(g, lo, hi, iterations: int = 60) -> np.ndarray:
+    """Elementwise root of g (positive below the root, negative above) in [lo, hi]."""
+    lo, hi = np.array(lo, float), np.array(hi, float)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        up = g(mid) > 0
+        lo = np.where(up, mid, lo)
+        hi = np.where(up, hi, mid)
+    return 0.5 * (lo + hi)
+
+
 def aero_power_pu(p: DfigParams, omega_r, v_mps, theta_deg):
     lam = p.tip_speed_coeff * omega_r / v_mps
     return p.aero_power_coeff * cp_ge(lam, theta_deg) * (v_mps * v_mps * v_mps)
@@ -222,15 +233,11 @@ class TurbineArray:
         n = v.size
         ge = p.speed_control == "ge"
         w_knee = float(ge_speed_reference(p.speed_ref_knee_p_pu - 1e-12, p)) if ge else p.omega_rated_pu
-        lo, hi = np.full(n, 0.52), np.full(n, w_knee)
-        # bisection on P_m(omega, v, 0) - P_MPPT(omega) (decreasing through the equilibrium);
-        # GE: P_MPPT(omega) is the inverse of omega_ref below the knee, omega_rated above
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            g = aero_power_pu(p, mid, v, np.zeros(n)) - (_ge_inverse(mid) if ge else p_mppt_pu(mid, p.omega_rated_pu))
-            lo = np.where(g > 0, mid, lo)
-            hi = np.where(g > 0, hi, mid)
-        omega = 0.5 * (lo + hi)
+        # P_m(omega, v, 0) - P_MPPT(omega) is decreasing through the equilibrium; GE: P_MPPT(omega)
+        # is the inverse of omega_ref below the knee, omega_rated above
+        mppt = _ge_inverse if ge else (lambda w: p_mppt_pu(w, p.omega_rated_pu))
+        omega = bisect_decreasing(lambda w: aero_power_pu(p, w, v, np.zeros(n)) - mppt(w),
+                                  np.full(n, 0.52), np.full(n, w_knee))
         if ge:  # the torque loop holds the rated speed once the power reaches the knee
             omega = np.where(aero_power_pu(p, np.full(n, w_knee), v, np.zeros(n))
                              >= p.speed_ref_knee_p_pu, p.omega_rated_pu, omega)
@@ -249,13 +256,9 @@ class TurbineArray:
         defaults to omega_rated."""
         p = self.p
         w = np.full(v.size, p.omega_rated_pu if omega is None else omega)
-        tlo, thi = np.zeros(v.size), np.full(v.size, p.pitch_max_deg)
-        for _ in range(60):
-            mid = 0.5 * (tlo + thi)
-            g = aero_power_pu(p, w, v, mid) - p_target
-            tlo = np.where(g > 0, mid, tlo)
-            thi = np.where(g > 0, thi, mid)
-        return np.where(aero_power_pu(p, w, v, np.zeros(v.size)) > p_target, 0.5 * (tlo + thi), 0.0)
+        theta = bisect_decreasing(lambda th: aero_power_pu(p, w, v, th) - p_target,
+                                  np.zeros(v.size), np.full(v.size, p.pitch_max_deg))
+        return np.where(aero_power_pu(p, w, v, np.zeros(v.size)) > p_target, theta, 0.0)
 
     def _build_avail_table(self):
         """P_avail(v): the MPPT steady-state power on a wind grid (the estimator's curve)."""
@@ -280,14 +283,10 @@ class TurbineArray:
             # bisection on P_m(omega, v, 0) - P_del over [omega_mppt, omega_max]: P_m > P_del at
             # the MPPT speed and falls on the over-speed side of the cp curve
             target, w_top = self.p_deload, p.omega_max_pu
-            lo, hi = omega.copy(), np.full(self.n, w_top)
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                g = aero_power_pu(p, mid, v, np.zeros(self.n)) - target
-                lo = np.where(g > 0, mid, lo)
-                hi = np.where(g > 0, hi, mid)
+            w_del = bisect_decreasing(lambda w: aero_power_pu(p, w, v, np.zeros(self.n)) - target,
+                                      omega, np.full(self.n, w_top))
             held = aero_power_pu(p, np.full(self.n, w_top), v, np.zeros(self.n)) <= target
-            omega = np.where(held, 0.5 * (lo + hi), w_top)
+            omega = np.where(held, w_del, w_top)
             theta = np.where(held, 0.0, self._pitch_for(v, target, w_top))
             pe = target.copy()
         self.omega_r = omega.copy()

@@ -212,8 +212,7 @@ class FarmController:
         df, stamp = tick
         self._ensure_mpc(states)
         v = self.v
-        omega, wind, pm, pref = self._stacked(states)
-        pm, p_hi = self._headroom(states, pm)
+        omega, wind, pm, pref, p_hi = self._inputs(states)
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
         if policy == "mppt":
             res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
@@ -298,6 +297,12 @@ class FarmController:
         return tuple(np.concatenate([np.asarray(getattr(states[g], f), float) for g in self.gids])
                      for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu"))
 
+    def _inputs(self, states: dict):
+        """omega, wind, baseline, applied P_ref and the upper bounds (or None) of every unit."""
+        omega, wind, pm, pref = self._stacked(states)
+        base, p_hi = self._headroom(states, pm)
+        return omega, wind, base, pref, p_hi
+
     def _headroom(self, states: dict, pm: np.ndarray):
         """(baseline, upper bound) per unit. A unit that holds a reserve (p_deload < p_avail)
         has the droop requirement taken on its deloaded order, and P_ref at most its available
@@ -316,7 +321,6 @@ class FarmController:
         if self.mpc is None or not self.mpc.ready or self.v["policy"] != "mpc":
             return
         self.warmed = True
-        omega, wind, pm, pref = self._stacked(states)
-        pm, p_hi = self._headroom(states, pm)
+        omega, wind, pm, pref, p_hi = self._inputs(states)
         r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi)
         self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

@@ -32,13 +32,16 @@ METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz",
            "rotor_speed_distortion_detrended_pu_per_s", "peak_hz", "saturated_steps")
 
 
+REPO_ROOT = Path(__file__).resolve().parents[2]   # where config/ lives in a source tree
+
+
 class SpecError(ValueError):
     pass
 
 
 def load_spec(path) -> dict:
     """Read and check a campaign spec; scenario files are resolved against the spec's folder
-    first, then the working directory."""
+    first, then the working directory, then the source tree."""
     import yaml
     path = Path(path)
     try:
@@ -56,7 +59,7 @@ def load_spec(path) -> dict:
         if not isinstance(s, dict) or "file" not in s:
             raise SpecError(f"{path}: scenario {name!r} needs a 'file'")
         f = Path(s["file"])
-        for cand in (path.parent / f, Path.cwd() / f, path.parent.parent.parent / f):
+        for cand in (path.parent / f, Path.cwd() / f, REPO_ROOT / f):
             if cand.exists():
                 f = cand
                 break
@@ -82,10 +85,20 @@ def _policy_overrides(policy: str, scenario: dict, seed: int, kdf: float) -> dic
             "control_mode": "mppt" if policy == "mppt" else "droop"}
 
 
+def _row(name: str, policy: str, seed: int, log, mpc_status=None, **times) -> dict:
+    """One run's campaign row: its metrics (METRICS), with the MPC's tracking, fallbacks and
+    saturation when it ran."""
+    from wfc_ros.core.metrics import mpc_summary, run_metrics
+    m = run_metrics(log)
+    if mpc_status is not None:
+        s = mpc_summary(mpc_status)
+        m.update({k: s[k] for k in ("max_droop_tracking_error_pu", "fallbacks", "saturated_steps")})
+    return {"scenario": name, "policy": policy, "seed": seed, **times, **{k: m.get(k) for k in METRICS}}
+
+
 def run_seed(spec: dict, seed: int) -> list[dict]:
     """Every (scenario, policy) run of one seed, in-process; models fitted once per plant."""
     from sim_nodes.farm import FarmSim
-    from wfc_ros.core.metrics import mpc_summary, run_metrics
     from wfc_ros.tools.closed_loop import InProcessMpc
     from wfc_ros.tools.history import history_models
     from wfc_ros.tools.scenarios import load_scenario, mpc_scenario
@@ -106,25 +119,18 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
                 sim = FarmSim(sc)
                 ctrl = InProcessMpc(sim, models[key], kdf, scen["mpc"])
                 tr = time.perf_counter()
-                log = sim.run(sc.grid["duration_s"], ctrl)
-                m = run_metrics(log)
-                s = mpc_summary(ctrl.results)
-                m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],
-                          "fallbacks": s["fallbacks"], "saturated_steps": s["saturated_steps"]})
+                log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.results
             else:
                 tr = time.perf_counter()
-                log = FarmSim(sc).run(sc.grid["duration_s"])
-                m = run_metrics(log)
+                log, status = FarmSim(sc).run(sc.grid["duration_s"]), None
             run_s = time.perf_counter() - tr
-            rows.append({"scenario": name, "policy": policy, "seed": seed, "fit_s": fit_s, "run_s": run_s,
-                         "wall_s": time.perf_counter() - t0,
-                         **{k: m.get(k) for k in METRICS}})
+            rows.append(_row(name, policy, seed, log, status, fit_s=fit_s, run_s=run_s,
+                             wall_s=time.perf_counter() - t0))
     return rows
 
 
 def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
     """The same runs through the ROS graph (the nodes as processes), one at a time."""
-    from wfc_ros.core.metrics import mpc_summary, run_metrics
     from wfc_ros.tools.closed_loop import run_mpc_graph
     from wfc_ros.tools.graph import collect_run
     from wfc_ros.tools.scenarios import load_scenario
@@ -138,15 +144,11 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":
                 log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"])
-                m = run_metrics(log)
-                s = mpc_summary(log.mpc_status)
-                m.update({"max_droop_tracking_error_pu": s["max_droop_tracking_error_pu"],
-                          "fallbacks": s["fallbacks"], "saturated_steps": s["saturated_steps"]})
+                status = log.mpc_status
             else:
-                m = run_metrics(collect_run(sc, sub))
-            rows.append({"scenario": name, "policy": policy, "seed": seed, "fit_s": 0.0,
-                         "run_s": time.perf_counter() - t0, "wall_s": time.perf_counter() - t0,
-                         **{k: m.get(k) for k in METRICS}})
+                log, status = collect_run(sc, sub), None
+            wall = time.perf_counter() - t0
+            rows.append(_row(name, policy, seed, log, status, fit_s=0.0, run_s=wall, wall_s=wall))
     return rows
 
 

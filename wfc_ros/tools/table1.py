@@ -212,12 +212,17 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
     return out
 
 
+def skill_stats(errors, holds) -> dict:
+    """Mean and median of 1 - RMSE / RMSE of holding omega, scenario by scenario."""
+    skill = 1.0 - np.asarray(errors, float) / np.asarray(holds, float)
+    return {"mean": float(skill.mean()) if np.all(np.isfinite(skill)) else float("-inf"),
+            "median": float(np.median(skill))}
+
+
 def _skill_and_rmse(errors, holds) -> dict:
-    e, h = np.asarray(errors, float), np.asarray(holds, float)
-    skill = 1.0 - e / h
+    e = np.asarray(errors, float)
     return {"mean_rmse_pu": float(e.mean()) if np.all(np.isfinite(e)) else float("inf"),
-            "skill_vs_persistence": {"mean": float(skill.mean()) if np.all(np.isfinite(skill)) else float("-inf"),
-                                     "median": float(np.median(skill))}, "n": int(e.size)}
+            "skill_vs_persistence": skill_stats(e, holds), "n": int(e.size)}
 
 
 def _predict_rmse(m, w, p, v, k0, horizon=HORIZON_STEPS) -> float:
@@ -303,9 +308,7 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
             # the control questions: better than holding omega? the right answer to a P_ref move?
             hold = np.array([r["persistence"]["lift_once"] for r in per_scenario])
             e = np.array([r[name]["lift_once"] for r in per_scenario])
-            skill = 1.0 - e / hold
-            s["skill_vs_persistence"] = {"mean": float(np.mean(skill)) if np.all(np.isfinite(skill)) else float("-inf"),
-                                         "median": float(np.median(skill)), "of": "lift_once"}
+            s["skill_vs_persistence"] = {**skill_stats(e, hold), "of": "lift_once"}
             if "gain_error" in per_scenario[0][name]:
                 s["gain_error"] = {}
                 for t in GAIN_CHECK_S:
