@@ -68,32 +68,16 @@ def graph(per_turbine, kdf=0.2):
 
 
 def peer(kdf=0.2):
-    from nmpc_casadi import CasadiNmpc
+    from nmpc_casadi import CasadiNmpc, farm_controller
     sc = mpc_scenario(load_scenario(SCENARIO, {}), kdf)
     sim = FarmSim(sc)
     w = np.concatenate([np.full(p.n_units, p.unit_rating_mw) for p in sim.plants])
     t0 = time.perf_counter()
     nm = CasadiNmpc(w, sim.plants[0].dfig, 100, sc.dt_s)
     t_build = time.perf_counter() - t0
-    lat, fails, errs = [], 0, []
-
-    def ctrl(k, t, f, s):
-        nonlocal fails
-        g = s.log.groups
-        gids = [p.group_id for p in s.plants]
-        cat = lambda f_: np.concatenate([g[i][f_][-1] for i in gids])  # noqa: E731
-        p0, dt, ok, err = nm.step(cat("omega_r_pu"), cat("wind_speed_mps"), cat("p_mppt_pu"),
-                                  cat("p_ref_pu"), s.grid.delta_f_hz, kdf)
-        lat.append(dt)
-        fails += not ok
-        errs.append(abs(err))
-        out, i = {}, 0
-        for p in s.plants:
-            out[p.group_id] = p0[i:i + p.n_units]
-            i += p.n_units
-        return out
+    ctrl, st = farm_controller(nm, kdf)
     log = sim.run(sc.grid["duration_s"], ctrl)
-    return np.array(lat), run_metrics(log), fails, max(errs), t_build
+    return np.array(st["latency_s"]), run_metrics(log), st["failed"], max(st["tracking_error_pu"]), t_build
 
 
 def main():

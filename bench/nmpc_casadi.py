@@ -112,3 +112,27 @@ class CasadiNmpc:
         if not ok or not np.all(np.isfinite(p0)):
             p0 = np.clip(p_mppt - kdf * delta_f_hz, self.p.p_min_pu, self.p.p_max_pu)
         return p0, dt, ok, float(self.wn @ (p0 - p_mppt) + kdf * delta_f_hz)
+
+
+def farm_controller(nm: CasadiNmpc, kdf: float, baseline: str = "p_mppt_pu", bound: str | None = None):
+    """A FarmSim controller around the peer: each step it reads every group's last sample
+    (omega, wind, the baseline field, P_ref and, with ``bound``, the per-unit upper bound field)
+    and returns one P_ref array per group. Also returns the stats it fills: step latencies,
+    failed solves, droop tracking errors."""
+    stats = {"latency_s": [], "failed": 0, "tracking_error_pu": []}
+
+    def ctrl(k, t, f, sim):
+        g = sim.log.groups
+        gids = [p.group_id for p in sim.plants]
+        cat = lambda name: np.concatenate([g[i][name][-1] for i in gids])  # noqa: E731
+        p0, dt, ok, err = nm.step(cat("omega_r_pu"), cat("wind_speed_mps"), cat(baseline), cat("p_ref_pu"),
+                                  sim.grid.delta_f_hz, kdf, p_hi=cat(bound) if bound else None)
+        stats["latency_s"].append(dt)
+        stats["failed"] += not ok
+        stats["tracking_error_pu"].append(abs(err))
+        out, i = {}, 0
+        for p in sim.plants:
+            out[p.group_id] = p0[i:i + p.n_units]
+            i += p.n_units
+        return out
+    return ctrl, stats

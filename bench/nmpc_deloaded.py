@@ -27,28 +27,13 @@ KDF = 0.2
 
 
 def nmpc_run(sc):
-    from nmpc_casadi import CasadiNmpc
+    from nmpc_casadi import CasadiNmpc, farm_controller
     sim = FarmSim(sc)
     w = np.concatenate([np.full(p.n_units, p.unit_rating_mw) for p in sim.plants])
     nm = CasadiNmpc(w, sim.plants[0].dfig, 100, sc.dt_s, pitch_limited=True)
-    lat, fails = [], 0
-
-    def ctrl(k, t, f, s):
-        nonlocal fails
-        g = s.log.groups
-        gids = [p.group_id for p in s.plants]
-        cat = lambda f_: np.concatenate([g[i][f_][-1] for i in gids])  # noqa: E731
-        p0, dt, ok, _ = nm.step(cat("omega_r_pu"), cat("wind_speed_mps"), cat("p_deload_pu"), cat("p_ref_pu"),
-                                s.grid.delta_f_hz, KDF, p_hi=cat("p_avail_pu"))
-        lat.append(dt)
-        fails += not ok
-        out, i = {}, 0
-        for p in s.plants:
-            out[p.group_id] = p0[i:i + p.n_units]
-            i += p.n_units
-        return out
+    ctrl, st = farm_controller(nm, KDF, baseline="p_deload_pu", bound="p_avail_pu")
     m = run_metrics(sim.run(sc.grid["duration_s"], ctrl))
-    return m, np.array(lat), fails
+    return m, np.array(st["latency_s"]), st["failed"]
 
 
 def main():

@@ -1,7 +1,10 @@
 """MPPT, local droop and the MPC over many winds: nadir, gamma (eq. 31 from the event on) and
 its detrended form, with paired differences against MPPT, in-process on the paper's scenario.
 
-    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2]
+    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc]
+
+--nmpc adds the CasADi/IPOPT peer (bench/nmpc_casadi.py, needs requirements-bench.txt) on the
+same winds, with its paired difference against the SDMD MPC.
 """
 import argparse
 import sys
@@ -11,6 +14,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
@@ -30,8 +34,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 11)))
     ap.add_argument("--kdf", type=float, default=0.2)
+    ap.add_argument("--nmpc", action="store_true", help="add the CasADi/IPOPT peer")
     a = ap.parse_args()
-    res = {p: [] for p in ("mppt", "droop", "mpc")}
+    res = {p: [] for p in ("mppt", "droop", "mpc") + (("nmpc",) if a.nmpc else ())}
     for seed in a.seeds:
         for pol in ("mppt", "droop"):
             sc = load_scenario(ROOT / "config" / "paper_case.yaml",
@@ -41,6 +46,13 @@ def main():
         sim = FarmSim(sc)
         m = run_metrics(sim.run(sc.grid["duration_s"], InProcessMpc(sim, history_models(sc), a.kdf)))
         res["mpc"].append([m[k] for k in KEYS])
+        if a.nmpc:
+            from nmpc_casadi import CasadiNmpc, farm_controller
+            sim = FarmSim(sc)
+            w = np.concatenate([np.full(p.n_units, p.unit_rating_mw) for p in sim.plants])
+            ctrl, _ = farm_controller(CasadiNmpc(w, sim.plants[0].dfig, 100, sc.dt_s), a.kdf)
+            m = run_metrics(sim.run(sc.grid["duration_s"], ctrl))
+            res["nmpc"].append([m[k] for k in KEYS])
         print(f"seed {seed} done", file=sys.stderr, flush=True)
     base = np.array(res["mppt"])
     print(f"\nPolicies over seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s; mean +/- 95 % interval; "
@@ -53,6 +65,10 @@ def main():
         (pg, pgh), (pd, pdh) = ci95(r[:, 1] - base[:, 1]), ci95(r[:, 2] - base[:, 2])
         print(f"| {pol} | {n:.3f} +/- {nh:.3f} | {g:.3e} +/- {gh:.1e} | {pg:+.2e} +/- {pgh:.1e} | "
               f"{d:.3e} +/- {dh:.1e} | {pd:+.2e} +/- {pdh:.1e} |")
+    if a.nmpc:
+        dm, dh = ci95(np.array(res["mpc"])[:, 1] - np.array(res["nmpc"])[:, 1])
+        print(f"\nSDMD MPC gamma - peer's, paired: {dm:+.2e} +/- {dh:.1e} pu/s "
+              f"({100 * dm / np.mean(np.array(res['nmpc'])[:, 1]):+.1f} % of the peer's)")
 
 
 if __name__ == "__main__":
