@@ -4,10 +4,12 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from typing import Callable, Mapping
 
 import rclpy
 import rclpy.executors
+import rclpy.signals
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
@@ -179,9 +181,28 @@ def node_name_from_argv(argv, default: str) -> str:
     return name
 
 
+ACK_TIMEOUT_S = 1.0  # on the way out, for every reader to acknowledge what was published
+
+
+def deliver_pending(node: Node, timeout_s: float = ACK_TIMEOUT_S) -> bool:
+    """Wait (at most timeout_s in all) until every matched reader acknowledged every reliable
+    publisher's samples: a process that exits with a sample still unacknowledged loses it for
+    a reader that missed the first transmission (e.g. the recorder of the last grid step)."""
+    end = time.monotonic() + timeout_s
+    ok = True
+    for pub in list(node.publishers):
+        left = end - time.monotonic()
+        try:
+            ok = pub.wait_for_all_acked(Duration(seconds=max(0.0, left))) and ok
+        except (RCLError, RuntimeError):
+            ok = False
+    return ok
+
+
 def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mapping[str, Param],
              argv=None) -> int:
-    """Conventional main: init, spin until done or Ctrl-C, shut down; bad parameters exit 2."""
+    """Conventional main: init, spin until done or Ctrl-C/SIGTERM, deliver what was published
+    (and let the node drain, ``node.drain(executor)``), shut down; bad parameters exit 2."""
     argv = sys.argv if argv is None else argv
     node_name = node_name_from_argv(argv, default_name)
     try:
@@ -189,20 +210,26 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
     except ParamError as exc:
         print(f"[{node_name}] error: {exc}", file=sys.stderr)
         return 2
-    # rclpy's SIGINT handler shuts the context down and then calls the previous handler; a
-    # no-op there, so that Ctrl-C ends the loop below instead of raising KeyboardInterrupt at a
-    # random point (once it hit destroy_node, and the node died of the signal: exit -2)
-    signal.signal(signal.SIGINT, lambda *a: None)
-    rclpy.init(args=argv)
+    # our own SIGINT/SIGTERM handling: the loop below ends and the context stays valid, so
+    # the last samples can still be delivered (rclpy's handler shuts the context down at once,
+    # and once raised KeyboardInterrupt inside destroy_node: exit -2)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *a: stop.append(True))
+    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = make_node(argv)
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "done", False):
+        while rclpy.ok() and not stop and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.1)
         code = getattr(node, "exit_code", 0)
+        if rclpy.ok():
+            if hasattr(node, "drain"):
+                node.drain(executor)
+            deliver_pending(node)
     except ParamError as exc:
         print(f"[{node_name}] error: {exc}", file=sys.stderr)
         code = 2
@@ -211,7 +238,7 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
     except RCLError:
         if rclpy.ok():
             raise
-        code = 0  # the context was shut down (SIGINT/SIGTERM) while the executor waited
+        code = 0  # the context was shut down while the executor waited
     finally:
         if node is not None:
             node.destroy_node()

@@ -4,17 +4,16 @@ Records every topic by default, or those listed in ``topics`` and/or matching ``
 as serialized CDR (no decode/re-encode). Topics are discovered every ``discovery_period_s``;
 a topic whose type has no .msg definition installed is skipped with a warning. Subscriptions
 match the publishers' QoS (transient local when they are, so latched models are recorded).
-The bag is finalised on SIGINT and SIGTERM; after SIGKILL at most ``flush_period_s`` of data
-is lost. Messages it misses (a gap in a single publisher's sequence numbers, or a DDS
-message-lost event) are counted, logged and written to metadata.yaml (custom_data
-messages_lost). /diagnostics at 1 Hz: OK while recording, WARN when messages were lost
+The bag is finalised on SIGINT and SIGTERM, after taking what is already in flight (drain);
+after SIGKILL at most ``flush_period_s`` of data is lost. Messages it misses (a gap in a
+single publisher's sequence numbers, or a DDS message-lost event) are counted, logged and
+written to metadata.yaml (custom_data messages_lost). /diagnostics at 1 Hz: OK while recording, WARN when messages were lost
 or a topic was skipped. Run:
   ros2 run wfc_ros recorder_node --ros-args -p bag_path:=runs/today
 """
 from __future__ import annotations
 
 import re
-import signal
 import sys
 import time
 
@@ -28,6 +27,8 @@ from wfc_ros.ros.node_util import Diagnostics, declare_params, run_node
 from wfc_ros.core.params import Param, ParamError, spec
 
 NODE_NAME = "recorder"
+DRAIN_QUIET_S = 0.3  # asked to stop: keep recording until this long without a message ...
+DRAIN_MAX_S = 3.0  # ... or this long in all
 
 RECORDER_PARAMS = spec((
     Param("bag_path", "", "", "bag directory to create (must not exist or be empty); '' = bag_<UTC time>", ""),
@@ -56,8 +57,6 @@ class RecorderNode(Node):
         self.n_pubs, self.last_seq = {}, {}
         self.create_timer(v["discovery_period_s"], self.discover)
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
-        signal.signal(signal.SIGTERM, lambda *a: setattr(self, "done", True))
-        self.done = False
         self.increase = dg.Increase()
         Diagnostics(self, self.diagnostics, hardware_id="recorder")
         self.get_logger().info(f"recording into {self.writer.path}")
@@ -128,6 +127,16 @@ class RecorderNode(Node):
                                           f"({self.lost} in all): the recorder fell behind",
                                           throttle_duration_sec=1.0)
             self.last_seq[topic] = seq
+
+    def drain(self, executor, quiet_s: float = DRAIN_QUIET_S, max_s: float = DRAIN_MAX_S):
+        """Asked to stop: take what DDS already holds for us until quiet_s pass without a
+        message (at most max_s), so that the samples sent just before the stop are in the bag."""
+        end = time.monotonic() + max_s
+        last, seen = time.monotonic(), self.writer.count
+        while time.monotonic() < end and time.monotonic() - last < quiet_s:
+            executor.spin_once(timeout_sec=0.02)
+            if self.writer.count != seen:
+                last, seen = time.monotonic(), self.writer.count
 
     def destroy_node(self):
         self.writer.custom["messages_lost"] = str(self.lost)
