@@ -36,6 +36,9 @@ def test_bag_layout_and_metadata(recorded):
     assert {"/grid/state", "/clock", "/farm/group_1/state"} <= set(names)
     assert names["/grid/state"]["message_count"] == 21  # steps 0..20, none lost
     assert meta["message_count"] == sum(t["message_count"] for t in names.values())
+    # nothing counted as lost either (/diagnostics has many publishers: their sequence
+    # numbers interleave and are no gap)
+    assert meta["custom_data"]["messages_lost"] == "0"
 
 
 def test_rosbags_reads_what_was_published(recorded):

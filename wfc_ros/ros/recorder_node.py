@@ -54,7 +54,7 @@ class RecorderNode(Node):
         self.subs = {}
         self.skipped = set()
         self.lost = 0
-        self.n_pubs, self.last_seq = {}, {}
+        self.last_seq = {}
         self.create_timer(v["discovery_period_s"], self.discover)
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         self.increase = dg.Increase()
@@ -103,7 +103,6 @@ class RecorderNode(Node):
                                    max(1, p.qos_profile.depth)) for p in pubs]
             self.writer.add_topic(topic, type_name, offered)
             events = SubscriptionEventCallbacks(message_lost=lambda st, t=topic: self.on_lost(t, st))
-            self.n_pubs[topic] = len(pubs)
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True,
                 event_callbacks=events)
@@ -118,8 +117,12 @@ class RecorderNode(Node):
     def on_message(self, topic: str, data: bytes, info: dict):
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
         # a gap in the publisher's sequence numbers is a message we never got (one publisher)
+        # (sequence numbers are per publisher and the message info does not say which one:
+        # checked only while the topic has a single publisher, e.g. not /diagnostics)
         seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        if seq is not None and self.n_pubs.get(topic) == 1:
+        if seq is None or self.count_publishers(topic) != 1:
+            self.last_seq.pop(topic, None)
+        else:
             last = self.last_seq.get(topic)
             if last is not None and seq > last + 1:
                 self.lost += seq - last - 1
