@@ -4,10 +4,13 @@
 
 Per call, median and p99 over repeats (the window comes from a Table I scenario):
   full refit   batch least squares on 6000 samples (SDMD: fit at a given alpha; EDMD: fit_edmd)
+  multistep    the prediction-error refit (fit(..., method="multistep"): least squares, then
+               Levenberg-Marquardt on the 100-step error), against the least-squares refit
   update       one recursive sliding-window update (add one sample; SDMD only: the O(1) path)
   model        solve the recursive normal equations for a model (SDMD)
   predict      one 100-step prediction (eq. 21, lift once)
-Goal (issue 3): SDMD update < 20 us per sample, full refit < 2 ms; ratio to EDMD-101 printed.
+Goals: SDMD update < 20 us per sample, full refit < 2 ms (issue 3); the best method's refit
+< 5 ms (issue 15); ratio to EDMD-101 (or to the least-squares refit) printed.
 """
 import argparse
 import sys
@@ -56,23 +59,28 @@ def main():
     rows = [
         ("full refit, 6000 samples", timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit),
          timed(lambda: fit_edmd(w[:H], p[:H], v[:H]), n_fit)),
+        ("multistep refit, 6000 samples (peer: least squares)",
+         timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02, method="multistep"), 5),
+         timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
         ("recursive update, 1 sample", timed(update, a.repeats * 10), None),
         ("model from recursive sums", timed(rec.model, a.repeats), None),
         ("100-step prediction", timed(lambda: sd.predict(w[H - 1], v[H - 1], u), a.repeats),
          timed(lambda: ed.predict(w[H - 1], v[H - 1], u), a.repeats)),
     ]
-    print("| call | SDMD median | SDMD p99 | EDMD-101 median | EDMD-101 p99 | EDMD/SDMD (median) |")
+    print("| call | SDMD median | SDMD p99 | peer (EDMD-101) median | peer p99 | peer/SDMD (median) |")
     print("|---|---|---|---|---|---|")
     for name, s, e in rows:
         fmt = lambda x: f"{x * 1e6:.1f} us" if x < 1e-3 else f"{x * 1e3:.2f} ms"  # noqa: E731
-        es = (fmt(np.median(e)), fmt(np.percentile(e, 99)), f"{np.median(e) / np.median(s):.1f}x") if e is not None \
+        es = (fmt(np.median(e)), fmt(np.percentile(e, 99)), f"{np.median(e) / np.median(s):.3g}x") if e is not None \
             else ("-", "-", "-")
         print(f"| {name} | {fmt(np.median(s))} | {fmt(np.percentile(s, 99))} | {es[0]} | {es[1]} | {es[2]} |")
-    upd = rows[1][1]
+    upd = rows[2][1]
+    ok_m = np.median(rows[1][1]) < 5e-3
     ok_u = np.median(upd) < 20e-6
     ok_f = np.median(rows[0][1]) < 2e-3
     print(f"\ngoal: update < 20 us/sample: {'met' if ok_u else 'NOT met'} (median {np.median(upd) * 1e6:.1f} us); "
-          f"full refit < 2 ms: {'met' if ok_f else 'NOT met'} (median {np.median(rows[0][1]) * 1e3:.2f} ms)")
+          f"full refit < 2 ms: {'met' if ok_f else 'NOT met'} (median {np.median(rows[0][1]) * 1e3:.2f} ms); "
+          f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms)")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 """MPPT, local droop and the MPC over many winds: nadir, gamma (eq. 31 from the event on) and
 its detrended form, with paired differences against MPPT, in-process on the paper's scenario.
 
-    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc]
+    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc] [--fit-method multistep]
 
 --nmpc adds the CasADi/IPOPT peer (bench/nmpc_casadi.py, needs requirements-bench.txt) on the
-same winds, with its paired difference against the SDMD MPC.
+same winds, with its paired difference against the SDMD MPC. --fit-method multistep adds the
+MPC with pre-run models refined by the multi-step fit (sdmd.refine_multistep), paired against
+the default models.
 """
 import argparse
 import sys
@@ -35,8 +37,10 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 11)))
     ap.add_argument("--kdf", type=float, default=0.2)
     ap.add_argument("--nmpc", action="store_true", help="add the CasADi/IPOPT peer")
+    ap.add_argument("--fit-method", choices=("multistep",), help="add the MPC on models of this fit")
     a = ap.parse_args()
-    res = {p: [] for p in ("mppt", "droop", "mpc") + (("nmpc",) if a.nmpc else ())}
+    extra = (("nmpc",) if a.nmpc else ()) + ((f"mpc_{a.fit_method}",) if a.fit_method else ())
+    res = {p: [] for p in ("mppt", "droop", "mpc") + extra}
     for seed in a.seeds:
         for pol in ("mppt", "droop"):
             sc = load_scenario(ROOT / "config" / "paper_case.yaml",
@@ -46,6 +50,11 @@ def main():
         sim = FarmSim(sc)
         m = run_metrics(sim.run(sc.grid["duration_s"], InProcessMpc(sim, history_models(sc), a.kdf)))
         res["mpc"].append([m[k] for k in KEYS])
+        if a.fit_method:
+            sim = FarmSim(sc)
+            models = history_models(sc, method=a.fit_method)
+            m = run_metrics(sim.run(sc.grid["duration_s"], InProcessMpc(sim, models, a.kdf)))
+            res[f"mpc_{a.fit_method}"].append([m[k] for k in KEYS])
         if a.nmpc:
             from nmpc_casadi import CasadiNmpc, farm_controller
             sim = FarmSim(sc)
@@ -69,6 +78,9 @@ def main():
         dm, dh = ci95(np.array(res["mpc"])[:, 1] - np.array(res["nmpc"])[:, 1])
         print(f"\nSDMD MPC gamma - peer's, paired: {dm:+.2e} +/- {dh:.1e} pu/s "
               f"({100 * dm / np.mean(np.array(res['nmpc'])[:, 1]):+.1f} % of the peer's)")
+    if a.fit_method:
+        dm, dh = ci95(np.array(res[f"mpc_{a.fit_method}"])[:, 1] - np.array(res["mpc"])[:, 1])
+        print(f"\nMPC on {a.fit_method} models - MPC on the default models, gamma paired: {dm:+.2e} +/- {dh:.1e} pu/s")
 
 
 if __name__ == "__main__":

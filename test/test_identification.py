@@ -168,8 +168,23 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     for g, msg in got.items():
         m = model_from_msg(msg)
         assert m.A.shape == (5, 5) and msg.observables == "paper" and msg.alpha > 0
+        assert msg.method == "paper" == m.method  # the node's recursive fit is eq. (20)
         # every step 0..k of the run is in the window (nothing lost); the initial state is
         # re-announced until subscribers connect, and those exact repeats are ignored
         k = round(msg.header.stamp.sec / 0.1 + msg.header.stamp.nanosec * 1e-8)
         assert k >= 1000 and msg.window_samples == k and msg.gaps == 0
         assert np.isfinite(msg.condition) and msg.recent_rmse_pu < 1.0
+
+
+def test_model_message_carries_the_fit_method():
+    from wfc_ros.core.sdmd import fit
+    from wfc_ros.ros.convert import model_from_msg, model_msg
+    sc = draw_scenarios(1, seed=4, steps=3000)
+    w, p = simulate(sc)
+    m = fit(w[:, 0], p[:, 0], sc.v_mps[:, 0], "paper", 0.02, method="multistep")
+    msg = model_msg(2, m, GroupIdentifier(values()), 0)
+    assert msg.method == "multistep"
+    back = model_from_msg(msg)
+    assert back.method == "multistep" and np.array_equal(back.A, m.A)
+    msg.method = ""  # a publisher from before the field: eq. (20)
+    assert model_from_msg(msg).method == "paper"

@@ -49,3 +49,21 @@ def test_identify_errors_are_clear(tmp_path):
     assert r.returncode == 2 and "missing column 'omega_r_pu'" in r.stderr
     r = run(tmp_path / "nope.csv")
     assert r.returncode == 2 and "cannot read" in r.stderr
+
+
+def test_identify_method_by_validation(tmp_path):
+    sc = draw_scenarios(1, seed=5, steps=3000)
+    w, p = simulate(sc)
+    f = tmp_path / "hist.csv"
+    write_csv(f, np.arange(3000) * 0.1, w[:, 0], p[:, 0], sc.v_mps[:, 0])
+    out = tmp_path / "m.json"
+    r = run(f, "--method", "auto", "--out", out)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    scores = rep["method_scores"]
+    assert set(scores) == {"paper", "multistep"} and rep["method"] == min(scores, key=scores.get)
+    assert SdmdModel.load(out).method == rep["method"]
+    r = run(f, "--method", "multistep", "--out", out)
+    assert r.returncode == 0 and json.loads(r.stdout)["method"] == "multistep" and "method_scores" not in r.stdout
+    r = run(f, "--method", "newton")
+    assert r.returncode == 2 and "invalid choice: 'newton'" in r.stderr

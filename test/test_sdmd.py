@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from wfc_ros.core.sdmd import (OBSERVABLE_SETS, RCOND, RHO_MAX, RecursiveSdmd, SdmdModel, alpha_candidates,
-                          clean_samples, fit, lift, regressors, select_alpha)
+                               clean_samples, fit, holdout_score, lift, refine_multistep, regressors,
+                               select_alpha, select_method)
 
 
 def data(n=3000, seed=0):
@@ -136,3 +137,63 @@ def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
         m = fit_for_control(w[:, j], p[:, j], sc.v_mps[:, j])
         assert m.spectral_radius <= RHO_MAX
         assert m.B[0, 0] < 0  # more electrical power slows the rotor
+
+
+def test_multistep_sensitivities_are_the_derivatives_of_the_prediction():
+    from wfc_ros.core.sdmd import _sensitivities
+    rng = np.random.default_rng(3)
+    A = 0.9 * np.eye(5) + 0.02 * rng.standard_normal((5, 5))
+    B = 0.1 * rng.standard_normal((5, 2))
+    z0, U = rng.standard_normal((4, 5)), rng.standard_normal((30, 4, 2))
+    y, J = _sensitivities(A, B, z0, U)
+    th = np.concatenate([A.ravel(), B.ravel()])
+    for i in (0, 7, 24, 25, 34):  # entries of A and of B
+        e = np.zeros_like(th)
+        e[i] = 1e-6
+        yp, _ = _sensitivities((th + e)[:25].reshape(5, 5), (th + e)[25:].reshape(5, 2), z0, U)
+        ym, _ = _sensitivities((th - e)[:25].reshape(5, 5), (th - e)[25:].reshape(5, 2), z0, U)
+        np.testing.assert_allclose((yp - ym) / 2e-6, J[:, :, i], rtol=1e-5, atol=1e-8)  # central differences
+
+
+def test_multistep_fit_lowers_the_horizon_error_it_minimises():
+    w, p, v = data(3000)
+    ls = fit(w, p, v, "paper", 0.02)
+    ms = refine_multistep(ls, w, p, v)
+    assert ms.method == "multistep" and ls.method == "paper" and ms.alpha == ls.alpha
+    before, after = holdout_score(ls, w, p, v), holdout_score(ms, w, p, v)
+    assert after < 0.9 * before  # on its own data, the objective it minimises (up to the stride)
+    assert fit(w, p, v, "paper", 0.02, method="multistep").A == pytest.approx(ms.A)
+    with pytest.raises(ValueError, match="unknown fit method"):
+        fit(w, p, v, "paper", 0.02, method="newton")
+    with pytest.raises(ValueError, match="longer than 100"):
+        refine_multistep(ls, w[:100], p[:100], v[:100])
+
+
+def test_method_chosen_by_validation_on_the_held_back_end_of_the_window():
+    w, p, v = data(3000)
+    best, scores = select_method(w, p, v, "paper", 0.02)
+    assert set(scores) == {"paper", "multistep"} and scores[best] == min(scores.values())
+    # each score is the method's fit on the first 80 % scored on the last 20 %, nothing else
+    for name, score in scores.items():
+        m = fit(w[:2400], p[:2400], v[:2400], "paper", 0.02, method=name)
+        assert score == pytest.approx(holdout_score(m, w[2400:], p[2400:], v[2400:]))
+    # the held-back end decides: change only it, and the scores change; the fits do not
+    w2 = w.copy()
+    w2[2400:] += 0.01 * np.sin(np.arange(600) / 7.0)
+    _, scores2 = select_method(w2, p, v, "paper", 0.02)
+    assert scores2 != scores
+    with pytest.raises(ValueError, match="too short to validate"):
+        select_method(w[:200], p[:200], v[:200], "paper", 0.02)
+
+
+def test_model_files_carry_the_fit_method(tmp_path):
+    w, p, v = data(3000)
+    m = fit(w, p, v, "paper", 0.02, method="multistep")
+    m.save(tmp_path / "m.json")
+    assert SdmdModel.load(tmp_path / "m.json").method == "multistep"
+    d = json.loads((tmp_path / "m.json").read_text())
+    del d["method"]  # a file from before the field: eq. (20)
+    assert SdmdModel.from_dict(d).method == "paper"
+    d["method"] = "magic"
+    with pytest.raises(ValueError, match="unknown fit method 'magic'"):
+        SdmdModel.from_dict(d)

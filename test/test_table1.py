@@ -11,7 +11,7 @@ import pytest
 def table1(tmp_path_factory):
     out = tmp_path_factory.mktemp("table1")
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "100", "--seed", "1",
-                        "--out", str(out)], capture_output=True, text=True, timeout=600)
+                        "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     return out, json.loads((out / "table1.json").read_text())
 
@@ -24,7 +24,7 @@ def test_outputs_and_keys(table1):
     s = res["summary"]
     assert s["sdmd"]["dim"] == 5 and s["edmd"]["dim"] == 101
     assert len(res["per_scenario"]) == 100
-    for name in ("sdmd", "sdmd_inverse", "edmd"):
+    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep"):
         lo = s[name]["lift_once"]
         assert lo["mean_step_rms_pu"] == pytest.approx(lo["mean_rmse_pu"] / 10.0)
         # the control questions (issue 15): skill against holding omega, and the input gain
@@ -47,10 +47,34 @@ def test_sdmd_meets_the_paper_rmse(table1):
     assert res["summary"]["sdmd"]["lift_once"]["mean_rmse_pu"] <= 0.082
 
 
+def test_the_multistep_fit_predicts_better_than_eq20_and_than_holding_omega(table1):
+    """The prediction-error fit minimises the error Table I scores (on the history, not on the
+    scored horizon): it must beat eq. (20)'s fit and holding omega there, scenario by scenario
+    in the median."""
+    _, res = table1
+    s = res["summary"]
+    assert s["sdmd_multistep"]["lift_once"]["median_rmse_pu"] < s["sdmd"]["lift_once"]["median_rmse_pu"]
+    assert s["sdmd_multistep"]["skill_vs_persistence"]["median"] > 0.0
+
+
 def test_bad_arguments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--scenarios" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--jobs", "0", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--jobs must be at least 1" in r.stderr
+
+
+def test_processes_do_not_change_the_table():
+    """The scenarios and the least-squares methods are the same whatever --jobs; the multi-step
+    fit's Levenberg-Marquardt path follows BLAS's last bits, which differ between processes
+    (documented with --jobs), so it is not compared."""
+    from wfc_ros.tools.table1 import run_table1
+    one, two = run_table1(3, seed=2), run_table1(3, seed=2, jobs=2)
+    for a, b in zip(one["per_scenario"], two["per_scenario"]):
+        for key in ("wind_mean_mps", "turbulence_ref", "persistence", "sdmd", "sdmd_inverse", "edmd"):
+            assert json.dumps(a[key]) == json.dumps(b[key])
 
 
 class _LinearModel:

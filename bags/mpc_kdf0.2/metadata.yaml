@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 12301548855
+    nanoseconds: 12004406875
   starting_time:
-    nanoseconds_since_epoch: 1797395166443824738
-  message_count: 994
+    nanoseconds_since_epoch: 1797405305863723045
+  message_count: 980
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,76 +28,10 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 67
+    message_count: 56
   - topic_metadata:
-      name: /farm/group_1/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
-  - topic_metadata:
-      name: /farm/group_2/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
-  - topic_metadata:
-      name: /farm/group_3/model
-      type: msg_schemas/msg/KoopmanModel
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 1
-  - topic_metadata:
-      name: /farm/group_3/state
-      type: msg_schemas/msg/TurbineGroupState
+      name: /mpc/transition_event
+      type: lifecycle_msgs/msg/TransitionEvent
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -116,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 104
+    message_count: 4
   - topic_metadata:
       name: /farm/group_1/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -140,28 +74,6 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_1/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 107
-  - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
       serialization_format: cdr
@@ -183,28 +95,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 101
-  - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 107
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -250,8 +140,8 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /mpc/transition_event
-      type: lifecycle_msgs/msg/TransitionEvent
+      name: /farm/group_1/state
+      type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -270,7 +160,117 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 0
+    message_count: 104
+  - topic_metadata:
+      name: /farm/group_2/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
+  - topic_metadata:
+      name: /farm/group_3/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 104
+  - topic_metadata:
+      name: /farm/group_1/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -322,11 +322,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797395166443824738
+      nanoseconds_since_epoch: 1797405305863723045
     duration:
-      nanoseconds: 12301548855
-    message_count: 994
+      nanoseconds: 12004406875
+    message_count: 980
   custom_data:
     writer: wfc_ros
-    messages_lost: '15'
+    messages_lost: '0'
   ros_distro: jazzy

@@ -20,3 +20,4 @@ float64 condition                # condition number of the column-scaled regress
 float64 spectral_radius          # max |eig(A)|
 uint32 samples_rejected          # measurements rejected so far (non-finite, range, wind <= 0, stamps)
 uint32 gaps                      # stream gaps that split the window
+string method                    # how A and B were fitted: "paper" (eq. 20 least squares) or "multistep" (prediction-error fit)

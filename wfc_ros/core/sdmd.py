@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from wfc_ros.core.observables import N_LIFT, OBSERVABLE_SETS, observable_set
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
@@ -48,6 +49,7 @@ class SdmdModel:
     residual_rms: float = float("nan")  # one-step rms of z residuals on the fitting data
     n_samples: int = 0
     condition: float = float("nan")     # condition number of the regressor Gram matrix
+    method: str = "paper"               # how A, B were fitted: "paper" (eq. 20) or "multistep"
 
     @property
     def spectral_radius(self) -> float:
@@ -77,7 +79,7 @@ class SdmdModel:
                 "observable_exprs": list(OBSERVABLE_SETS[self.observables].exprs), "alpha": self.alpha,
                 "dt_s": self.dt_s, "A": self.A.tolist(), "B": self.B.tolist(),
                 "residual_rms": self.residual_rms, "n_samples": self.n_samples,
-                "condition": self.condition}
+                "condition": self.condition, "method": self.method}
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1))
@@ -102,8 +104,11 @@ class SdmdModel:
             raise ValueError(f"{where}: A must be 5x5 and B 5x2, got {A.shape} and {B.shape}")
         if not (np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(alpha)):
             raise ValueError(f"{where}: A, B and alpha must be finite")
+        method = d.get("method", "paper")  # files written before the field existed: eq. (20)
+        if method not in METHODS:
+            raise ValueError(f"{where}: unknown fit method {method!r}; known: {list(METHODS)}")
         return cls(A, B, obs, alpha, float(d.get("dt_s", 0.1)), float(d.get("residual_rms", np.nan)),
-                   int(d.get("n_samples", 0)), float(d.get("condition", np.nan)))
+                   int(d.get("n_samples", 0)), float(d.get("condition", np.nan)), method)
 
     @classmethod
     def load(cls, path: str | Path) -> "SdmdModel":
@@ -218,8 +223,9 @@ def select_alpha(omega, p_ref, v, observables="paper", candidates=None, holdout:
 
 
 def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None, dt_s: float = 0.1,
-        segments=None, rcond: float = RCOND) -> SdmdModel:
-    """Batch least-squares fit of eq. (20) on samples at a fixed step.
+        segments=None, rcond: float = RCOND, method: str = "paper") -> SdmdModel:
+    """Batch fit on samples at a fixed step: least squares of eq. (20) (method "paper"),
+    refined by the multi-step prediction-error fit (method "multistep", refine_multistep).
 
     ``alpha=None`` selects alpha by holdout validation on these samples (select_alpha,
     preferring candidates with a spectral radius <= RHO_MAX).
@@ -248,8 +254,13 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
     theta = (sol / scale[:, None]).T
     cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else float("inf")  # of the Gram matrix
     res = Y - X @ theta.T
-    return SdmdModel(theta[:, :N_LIFT].copy(), theta[:, N_LIFT:].copy(), observables, alpha, dt_s,
-                     float(np.sqrt(np.mean(res ** 2))), len(X), cond)
+    model = SdmdModel(theta[:, :N_LIFT].copy(), theta[:, N_LIFT:].copy(), observables, alpha, dt_s,
+                      float(np.sqrt(np.mean(res ** 2))), len(X), cond)
+    if method == "multistep":
+        return refine_multistep(model, omega, p_ref, v, segments=segments)
+    if method != "paper":
+        raise ValueError(f"unknown fit method {method!r}; known: {list(METHODS)}")
+    return model
 
 
 # Models used for control need the P_ref -> omega gain, which open-loop prediction with the
@@ -277,6 +288,112 @@ def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0
         if m.B[0, 0] < 0 and m.spectral_radius <= RHO_MAX:
             return m
     return fit(omega, p_ref, v, observables, None, dt_s)
+
+
+# -- prediction-error (multi-step) fit ---------------------------------------------------
+# Eq. (20) minimises one-step residuals of every observable; the MPC uses only omega = z[0],
+# iterated over its horizon from one lift (eq. 29). The multi-step fit minimises exactly that
+# error: the eq.-(30) error of horizon-step predictions of omega from starts every ``stride``
+# samples, over A and B, by Levenberg-Marquardt from the least-squares solution.
+MULTISTEP_HORIZON = 100   # steps, Table I's and the MPC's 10 s
+MULTISTEP_STRIDE = 25     # a start every 2.5 s
+MULTISTEP_NFEV = 30       # Levenberg-Marquardt evaluations (MINPACK): about 1 s for 6000 samples
+METHODS = ("paper", "multistep")
+
+
+def _starts(n: int, horizon: int, stride: int, segments=None) -> np.ndarray:
+    segs = segments or [(0, n)]
+    return np.concatenate([np.arange(a, b - horizon, stride) for a, b in segs if b - a > horizon]
+                          or [np.zeros(0, int)]).astype(int)
+
+
+def _sensitivities(A, B, z0, U):
+    """omega predictions (T, S) and their Jacobian (T, S, 35) w.r.t. [vec(A), vec(B)]."""
+    n, m = B.shape
+    T, S = U.shape[0], z0.shape[0]
+    z = z0.copy()
+    dz = np.zeros((S, n, n * n + n * m))
+    y = np.empty((T, S))
+    J = np.empty((T, S, n * n + n * m))
+    for k in range(T):
+        dz = np.einsum("ab,sbp->sap", A, dz)
+        for i in range(n):  # d(A z + B u)_i / dA_ij = z_j, / dB_ij = u_j
+            dz[:, i, i * n:(i + 1) * n] += z
+            dz[:, i, n * n + i * m:n * n + (i + 1) * m] += U[k]
+        z = z @ A.T + U[k] @ B.T
+        y[k] = z[:, 0]
+        J[k] = dz[:, 0, :]
+    return y, J
+
+
+def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP_HORIZON,
+                     stride: int = MULTISTEP_STRIDE, max_nfev: int = MULTISTEP_NFEV, segments=None) -> SdmdModel:
+    """model's A and B refitted to minimise the omega error of horizon-step lift-once
+    predictions (prediction-error method), started from model; same lift and alpha."""
+    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    st = _starts(len(omega), horizon, stride, segments)
+    if st.size < 2:
+        raise ValueError(f"the multi-step fit needs windows longer than {horizon} samples")
+    z0 = lift(omega[st], v[st], model.observables, model.alpha)
+    idx = st[None, :] + np.arange(horizon)[:, None]                     # (T, S)
+    U = np.stack([p_ref[idx], v[idx]], axis=-1)                          # (T, S, 2)
+    Y = omega[idx + 1]
+    n, m = model.B.shape
+    theta = np.concatenate([model.A.ravel(), model.B.ravel()])
+
+    def unpack(th):
+        return th[:n * n].reshape(n, n), th[n * n:].reshape(n, m)
+
+    def residuals(th):
+        A, B = unpack(th)
+        z = z0.copy()
+        r = np.empty_like(Y)
+        with np.errstate(all="ignore"):
+            for k in range(horizon):
+                z = z @ A.T + U[k] @ B.T
+                r[k] = z[:, 0] - Y[k]
+        return np.nan_to_num(r.reshape(-1), nan=1e6, posinf=1e6, neginf=-1e6)
+
+    def jacobian(th):
+        return _sensitivities(*unpack(th), z0, U)[1].reshape(-1, theta.size)
+
+    if not np.all(np.abs(residuals(theta)) < 1e6):
+        raise ValueError("the least-squares start diverges over the horizon")
+    theta = least_squares(residuals, theta, jac=jacobian, method="lm", x_scale="jac", max_nfev=max_nfev).x
+    A, B = unpack(theta)
+    return SdmdModel(A.copy(), B.copy(), model.observables, model.alpha, model.dt_s, model.residual_rms,
+                     model.n_samples, model.condition, method="multistep")
+
+
+def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
+                  methods=METHODS, holdout: float = 0.2, horizon: int = MULTISTEP_HORIZON) -> tuple[str, dict]:
+    """The fit method by validation on the window's own data: each method fitted on the first
+    (1 - holdout) and scored on the held-back rest (holdout_score, the multi-step error the
+    MPC's predictor makes); returns the best and {method: score}. ``alpha=None``: alpha by
+    holdout on the fitting part (select_alpha), shared by every method."""
+    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
+    n_fit = int(round(len(omega) * (1.0 - holdout)))
+    if n_fit <= horizon + 1 or len(omega) - n_fit <= horizon:
+        raise ValueError(f"window of {len(omega)} samples too short to validate methods over a "
+                         f"{horizon}-step horizon with a {holdout:.0%} holdout")
+    if alpha is None:
+        try:
+            alpha, _ = select_alpha(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables)
+        except ValueError:
+            alpha, _ = select_alpha(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables, rho_max=math.inf)
+    base = fit(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables, alpha)
+    scores = {}
+    for name in methods:
+        try:
+            m = base if name == "paper" else fit(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables,
+                                                 alpha, method=name)
+            scores[name] = holdout_score(m, omega[n_fit:], p_ref[n_fit:], v[n_fit:], horizon)
+        except (np.linalg.LinAlgError, ValueError):
+            scores[name] = math.inf
+    best = min(scores, key=scores.get)
+    if not math.isfinite(scores[best]):
+        raise ValueError("no fit method predicts the holdout")
+    return best, scores
 
 
 class RecursiveSdmd:

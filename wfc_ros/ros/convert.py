@@ -45,6 +45,7 @@ def model_msg(gid: int, m: SdmdModel, ident, stamp_ns: int) -> KoopmanModel:
     c = ident.counts
     msg.samples_rejected = c.rejected
     msg.gaps = c.gaps
+    msg.method = m.method
     return msg
 
 
@@ -59,7 +60,7 @@ def model_from_msg(msg: KoopmanModel) -> SdmdModel:
         "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
         "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
         "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,
-        "condition": msg.condition}, f"group {msg.group_id} model")
+        "condition": msg.condition, "method": msg.method or "paper"}, f"group {msg.group_id} model")
 
 
 # -- group states ------------------------------------------------------------------------

@@ -143,7 +143,9 @@ def cmd_table1(args) -> int:
     lo, hi = args.turbulence
     if not 0.0 <= lo <= hi <= 0.5:
         raise ParamError("--turbulence LO HI needs 0 <= LO <= HI <= 0.5")
-    res = run_table1(args.scenarios, args.seed, (lo, hi), progress)
+    if args.jobs < 1:
+        raise ParamError("--jobs must be at least 1")
+    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs)
     write_outputs(res, Path(args.out))
     print(markdown(res))
     print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png "
@@ -204,7 +206,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
 
 def cmd_identify(args) -> int:
     """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
-    from wfc_ros.core.sdmd import clean_samples, fit
+    from wfc_ros.core.sdmd import clean_samples, fit, select_method
 
     src = Path(args.source)
     if src.is_dir() or src.suffix == ".mcap":
@@ -218,17 +220,22 @@ def cmd_identify(args) -> int:
         raise ParamError(f"{args.source}: no usable samples ({rejected})")
     a, b = max(rep.segments, key=lambda s: s[1] - s[0])
     w, p, v = (d[k][a:b] for k in ("omega_r_pu", "p_ref_pu", "wind_speed_mps"))
+    scores = None
     try:
+        method = args.method
+        if method == "auto":  # by validation on the longest segment's own held-back end
+            method, scores = select_method(w, p, v, args.observables, args.alpha)
         if args.alpha is None:  # alpha by holdout on the longest segment
-            m = fit(w, p, v, args.observables, None, args.dt)
+            m = fit(w, p, v, args.observables, None, args.dt, method=method)
         else:
             m = fit(d["omega_r_pu"], d["p_ref_pu"], d["wind_speed_mps"], args.observables,
-                    args.alpha, args.dt, segments=rep.segments)
+                    args.alpha, args.dt, segments=rep.segments, method=method)
     except ValueError as exc:
         raise ParamError(f"{args.source}: cannot fit: {exc}") from None
     out = Path(args.out)
     m.save(out)
     print(json.dumps({"model": str(out), "observables": m.observables, "alpha": m.alpha,
+                      "method": m.method, **({"method_scores": scores} if scores else {}),
                       "n_samples": m.n_samples, "residual_rms": m.residual_rms,
                       "condition": m.condition, "spectral_radius": m.spectral_radius,
                       "segments": len(rep.segments), **rejected}, indent=1))
@@ -364,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--seed", type=int, default=1, help="scenario seed (1; seed 2 is for development)")
     t1.add_argument("--turbulence", type=float, nargs=2, default=(0.02, 0.035), metavar=("LO", "HI"),
                     help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
+    t1.add_argument("--jobs", type=int, default=1, help="scenarios evaluated in this many processes (1); "
+                        "the multi-step fit's figures may differ in their last digits between values")
     t1.add_argument("--out", required=True, help="output directory")
     t1.set_defaults(func=cmd_table1)
     idf = sub.add_parser("identify", help="fit an SDMD model from recorded history (CSV or bag)")
@@ -374,6 +383,10 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--observables", choices=("paper", "inverse"), default="paper",
                      help="observable set (eq. 16 as printed, or exp(-alpha v/omega))")
     idf.add_argument("--alpha", type=float, help="exponent alpha (default: by holdout on the data)")
+    idf.add_argument("--method", choices=("paper", "multistep", "auto"), default="paper",
+                     help="A and B by eq. (20)'s least squares (paper), refined by the multi-step "
+                          "prediction-error fit (multistep), or whichever predicts the data's own "
+                          "held-back last 20 %% better (auto)")
     idf.add_argument("--dt", type=float, default=0.1, help="sample step [s] (0.1)")
     idf.add_argument("--out", default="sdmd_model.json", help="model file to write (JSON)")
     idf.set_defaults(func=cmd_identify)

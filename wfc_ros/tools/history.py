@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.core.sdmd import fit_for_control
+from wfc_ros.core.sdmd import fit_for_control, refine_multistep
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
@@ -45,16 +45,23 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0):
 
 
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
-                   per_unit: bool = True):
-    """{group_id: [SdmdModel per unit]} fitted on simulate_history; per_unit=False fits one
-    model per group on the unit means (what the identification node does)."""
+                   per_unit: bool = True, method: str = "paper"):
+    """{group_id: [SdmdModel per unit]} fitted on simulate_history (fit_for_control; with
+    method "multistep", refined by the multi-step fit); per_unit=False fits one model per
+    group on the unit means (what the identification node does)."""
     hist = simulate_history(scenario, history_s)
     out = {}
     for gid, (w, p, v) in hist.items():
         if not per_unit:
             w, p, v = (a.mean(axis=1, keepdims=True) for a in (w, p, v))
-        out[gid] = [fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
-                    for j in range(w.shape[1])]
+        out[gid] = []
+        for j in range(w.shape[1]):
+            m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
+            if method == "multistep":
+                m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
+            elif method != "paper":
+                raise ValueError(f"unknown fit method {method!r}")
+            out[gid].append(m)
     return out
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +25,7 @@ import numpy as np
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
 from wfc_ros.core.edmd import N_CENTERS, fit_edmd
-from wfc_ros.core.sdmd import N_LIFT, eq30_rmse, fit, select_alpha
+from wfc_ros.core.sdmd import MULTISTEP_STRIDE, N_LIFT, eq30_rmse, fit, refine_multistep, select_alpha
 
 PAPER_TABLE1 = {"sdmd": {"dim": 5, "rmse_pu": 0.082}, "edmd": {"dim": 101, "rmse_pu": 0.819}}
 
@@ -166,7 +167,7 @@ def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
     return out
 
 
-METHODS = ("sdmd", "sdmd_inverse", "edmd")
+METHODS = ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep")
 
 
 def _fit_methods(w, p, v) -> dict:
@@ -182,6 +183,10 @@ def _fit_methods(w, p, v) -> dict:
         models[name] = fit(w, p, v, obs, alpha)
         models[name].stable_by_holdout = stable
     models["edmd"] = fit_edmd(w, p, v)
+    try:  # eq. (16)'s lift and alpha, A and B by the multi-step fit from eq. (20)'s solution
+        models["sdmd_multistep"] = refine_multistep(models["sdmd"], w, p, v)
+    except ValueError:  # too short, or eq. (20) diverges: the least-squares model stands
+        models["sdmd_multistep"] = models["sdmd"]
     return models
 
 
@@ -280,6 +285,12 @@ def extrapolation(w, p, v, rows, means, horizon=HORIZON_STEPS) -> dict:
         for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
             alpha = float(np.median([rows[j][name]["alpha"] for j in train]))
             models[name] = fit(wj, pj, vj, obs, alpha, segments=segs)
+        try:
+            # as many starts as one window's (the pooled fit would cost len(train) times more)
+            models["sdmd_multistep"] = refine_multistep(models["sdmd"], wj, pj, vj, segments=segs,
+                                                        stride=MULTISTEP_STRIDE * len(train))
+        except ValueError:
+            models["sdmd_multistep"] = models["sdmd"]
         models["edmd"] = fit_edmd(wj, pj, vj, breaks=[e - 1 for _, e in segs[:-1]])
         holds = [rows[j]["persistence"]["lift_once"] for j in test]
         for name, m in models.items():
@@ -290,7 +301,7 @@ def extrapolation(w, p, v, rows, means, horizon=HORIZON_STEPS) -> dict:
 
 
 def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
-    dims = {"sdmd": N_LIFT, "sdmd_inverse": N_LIFT, "edmd": N_CENTERS + 1, "persistence": 1}
+    dims = {"sdmd": N_LIFT, "sdmd_inverse": N_LIFT, "sdmd_multistep": N_LIFT, "edmd": N_CENTERS + 1, "persistence": 1}
     summary = {}
     for name in (*METHODS, "persistence"):
         s = {"dim": dims[name]}
@@ -321,7 +332,14 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
     return summary
 
 
-def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None) -> dict:
+def _evaluate_scenario(args) -> dict:
+    w, p, v, plant_dw, dp, mean, iref = args
+    r = evaluate_one(w, p, v, plant_dw=plant_dw, dp_pu=dp)
+    r["wind_mean_mps"], r["turbulence_ref"] = mean, iref
+    return r
+
+
+def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1) -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence)
     params = DfigParams()
@@ -332,14 +350,16 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
     dp = np.where(p[fut].max(axis=0) + GAIN_STEP_PU <= params.p_max_pu, GAIN_STEP_PU, -GAIN_STEP_PU)
     plant_dw = plant_step_response(state, sc.v_mps[fut], p[fut], dp)
     t_sim = time.perf_counter() - t0
+    tasks = ((w[:, j], p[:, j], sc.v_mps[:, j], plant_dw[:, j], float(dp[j]), float(sc.wind_mean_mps[j]),
+              float(sc.turbulence_ref[j])) for j in range(n))
     rows = []
-    for j in range(n):
-        r = evaluate_one(w[:, j], p[:, j], sc.v_mps[:, j], plant_dw=plant_dw[:, j], dp_pu=float(dp[j]))
-        r["wind_mean_mps"] = float(sc.wind_mean_mps[j])
-        r["turbulence_ref"] = float(sc.turbulence_ref[j])
-        rows.append(r)
-        if progress:
-            progress(j + 1, n, r)
+    # always in worker processes, one or more: BLAS threads differently in the launching
+    # process, and the multi-step fit's path follows its last bits
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for r in pool.map(_evaluate_scenario, tasks, chunksize=4):
+            rows.append(r)  # in scenario order, whatever the number of processes
+            if progress:
+                progress(len(rows), n, r)
     summary = summarise(rows)
     eff = data_efficiency(w, p, sc.v_mps, rows)
     ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
@@ -349,10 +369,11 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
     return {"scenarios": n, "seed": seed, "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
-            "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0}
+            "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0, "jobs": jobs}
 
 
 NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, exp(-a v/w)",
+         "sdmd_multistep": "SDMD eq. 16, A and B by the multi-step (prediction-error) fit",
          "edmd": "EDMD, 100 Gaussian RBF + w", "persistence": "hold last omega (reference)"}
 
 
