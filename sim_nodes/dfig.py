@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
@@ -53,7 +55,9 @@ DFIG_PARAMS = (
     Param("pitch_rate_deg_per_s", 10.0, "deg/s", "pitch rate limit", "GE 2003", lo=0.1),
     Param("pitch_max_deg", 27.0, "deg", "pitch angle upper limit", "GE 2003", lo=1.0, hi=90.0),
     Param("substep_s", 0.01, "s", "integration sub-step inside a control step (torsional mode ~1.8 Hz)", "our choice, see test_dfig", lo=1e-4, hi=0.05),
-    Param("speed_control", "ge", "", "MPPT speed controller: ge (GE's: speed reference omega_ref(P_e), lagged 5 s, and a PI torque loop on omega_g, which also drives the pitch's speed error); static (the power order as a function of omega_r, on which the paper's case was first calibrated)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model", choices=("static", "ge")),
+    Param("turbine_model", "ge_1.5mw", "", "turbine make: ge_1.5mw (GE 1.5 MW, the paper's) or nrel_5mw (NREL 5 MW reference turbine, its Cp table and baseline controller); a make's own values (TURBINE_MAKES) replace the defaults of the parameters a scenario does not set", "paper; NREL/TP-500-38060; NREL ROSCO", choices=("ge_1.5mw", "nrel_5mw")),
+    Param("speed_control", "ge", "", "MPPT speed controller: ge (GE's: speed reference omega_ref(P_e), lagged 5 s, and a PI torque loop on omega_g, which also drives the pitch's speed error); static (the power order as a function of omega_r, on which the paper's case was first calibrated); nrel (the NREL 5 MW baseline torque law: k omega^3, a 10 %-slip ramp, rated power from 99 % of rated speed)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model; NREL/TP-500-38060 sec. 7.1", choices=("static", "ge", "nrel")),
+    Param("pitch_gain_schedule_deg", 0.0, "deg", "pitch PI gains scaled by 1 / (1 + theta / this); 0 = no scheduling", "NREL/TP-500-38060 sec. 7.2 (theta_K 6.302336 deg); GE: none", lo=0.0),
     Param("torque_kp_pu_per_pu", 3.0, "pu/pu", "torque loop proportional gain Kptrq on omega_g - omega_ref", "GE 2003 (Kptrq); OpenIPSL GE_WT", lo=0.0),
     Param("torque_ki_pu_per_pu_s", 0.6, "pu/(pu s)", "torque loop integral gain Kitrq", "GE 2003 (Kitrq); OpenIPSL GE_WT", lo=0.0),
     Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
@@ -87,7 +91,9 @@ class DfigParams:
     pitch_rate_deg_per_s: float = 10.0
     pitch_max_deg: float = 27.0
     substep_s: float = 0.01
+    turbine_model: str = "ge_1.5mw"
     speed_control: str = "ge"
+    pitch_gain_schedule_deg: float = 0.0
     torque_kp_pu_per_pu: float = 3.0
     torque_ki_pu_per_pu_s: float = 0.6
     speed_ref_lag_s: float = 5.0
@@ -98,6 +104,11 @@ class DfigParams:
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
         return cls(**{p.name: values[p.name] for p in DFIG_PARAMS if p.name in values})
+
+    @classmethod
+    def for_make(cls, turbine_model: str, **overrides) -> "DfigParams":
+        """A make's parameters (TURBINE_MAKES), with ``overrides``."""
+        return cls.from_params(make_values({"turbine_model": turbine_model, **overrides}, set(overrides)))
 
 
 _POWERS = np.arange(5.0)
@@ -114,6 +125,102 @@ def cp_ge(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
     else:
         cp = np.einsum("...i,...i->...", rows, np.asarray(theta_deg, float)[..., None] ** _POWERS)
     return np.maximum(cp, 0.0)
+
+
+# NREL 5 MW Cp(lambda, theta) table (sim_nodes/data/cp_nrel5mw.txt, from NREL ROSCO), bilinear.
+_CP_NREL_FILE = Path(__file__).with_name("data") / "cp_nrel5mw.txt"
+
+
+@lru_cache(maxsize=1)
+def nrel5mw_cp_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(pitch [deg], tip-speed ratio, Cp (tsr, pitch)) of the NREL 5 MW table."""
+    rows = [l.split() for l in _CP_NREL_FILE.read_text().splitlines() if l.strip() and not l.startswith("#")]
+    pitch, tsr = np.array(rows[0], float), np.array(rows[1], float)
+    cp = np.array(rows[2:], float)
+    if cp.shape != (tsr.size, pitch.size):
+        raise ValueError(f"{_CP_NREL_FILE}: Cp table is {cp.shape}, axes {tsr.size} x {pitch.size}")
+    return pitch, tsr, cp
+
+
+def cp_nrel5mw(lam: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
+    """NREL 5 MW cp(lambda, theta), bilinear in the published table (a uniform grid),
+    lambda and theta clipped to its range, cp >= 0."""
+    pitch, tsr, cp = nrel5mw_cp_table()
+    x = (np.clip(lam, tsr[0], tsr[-1]) - tsr[0]) / (tsr[1] - tsr[0])
+    y = (np.clip(np.broadcast_to(theta_deg, np.shape(lam)), pitch[0], pitch[-1]) - pitch[0]) / (pitch[1] - pitch[0])
+    i = np.minimum(x.astype(int), tsr.size - 2)
+    j = np.minimum(y.astype(int), pitch.size - 2)
+    fx, fy = x - i, y - j
+    c = (cp[i, j] * (1 - fx) * (1 - fy) + cp[i + 1, j] * fx * (1 - fy)
+         + cp[i, j + 1] * (1 - fx) * fy + cp[i + 1, j + 1] * fx * fy)
+    return np.maximum(c, 0.0)
+
+
+# The NREL 5 MW reference turbine in this model's per unit: power base 5 MW, rotor speed base
+# rated / 1.2 = 10.083 rpm = 1.05592 rad/s (so that rated speed is 1.2 pu, as GE's), generator
+# speed base 97 x that. From NREL/TP-500-38060 (Jonkman et al. 2009): R 63 m, rotor inertia
+# 38 759 227 kg m^2 (H = J w^2 / 2 S), generator 534.116 kg m^2 at the HSS, drivetrain stiffness
+# 867 637 000 N m/rad and damping 6 215 000 N m s/rad at the LSS (per unit on this model's
+# electrical twist base), max torque 110 % and torque rate 15 000 N m/s (of 43 094 N m), pitch
+# rate 8 deg/s, no minimum torque above cut-in (regions 1 and 1.5 are not modelled), PI gains KP 0.01882681 s and KI 0.008068634 on the HSS speed (x 102.424 rad/s
+# per pu, in deg) scheduled with theta_K 6.302336 deg, no power compensation. The actuator lag
+# is our choice (the baseline assumes an ideal one); the pitch range is the Cp table's.
+_W_ROTOR_BASE = 12.1 * 2 * math.pi / 60 / 1.2
+_W_GEN_BASE = 97.0 * _W_ROTOR_BASE
+_NREL_S_W = 5.0e6
+_NREL_T_BASE = _NREL_S_W / _W_ROTOR_BASE
+_GE_TWIST_BASE = 2 * math.pi * 60 / 3
+TURBINE_MAKES = {
+    "ge_1.5mw": {},
+    "nrel_5mw": {
+        "h_turbine_s": 0.5 * 38_759_227 * _W_ROTOR_BASE ** 2 / _NREL_S_W,
+        "h_generator_s": 0.5 * 534.116 * _W_GEN_BASE ** 2 / _NREL_S_W,
+        "k_shaft_pu_per_rad": 867_637_000 * _W_ROTOR_BASE / (_GE_TWIST_BASE * _NREL_T_BASE),
+        "d_shaft_pu": 6_215_000 * _W_ROTOR_BASE / _NREL_T_BASE,
+        "tip_speed_coeff": 63.0 * _W_ROTOR_BASE,
+        "aero_power_coeff": 0.5 * 1.225 * math.pi * 63.0 ** 2 / _NREL_S_W,
+        "p_min_pu": 0.0,
+        "p_max_pu": 1.1,
+        "p_rate_pu_per_s": 15_000 / 43_093.55,
+        "pitch_kp_deg_per_pu": 0.01882681 * _W_GEN_BASE * 180 / math.pi,
+        "pitch_ki_deg_per_pu_s": 0.008068634 * _W_GEN_BASE * 180 / math.pi,
+        "pitch_kpc_deg_per_pu": 0.0,
+        "pitch_kic_deg_per_pu_s": 0.0,
+        "pitch_lag_s": 0.1,
+        "pitch_rate_deg_per_s": 8.0,
+        "pitch_max_deg": 24.0,
+        "pitch_gain_schedule_deg": 6.302336,
+        "speed_control": "nrel",
+    },
+}
+SPEED_CONTROLS = {"ge_1.5mw": ("ge", "static"), "nrel_5mw": ("nrel",)}
+# NREL baseline torque law in this per unit (ROSCO's VS_Rgn2K = 2.31055 N m/(rad/s)^2 at the
+# HSS, the optimum of the same Cp table): P = k omega^3 in region 2; region 2.5 a straight
+# torque line of an induction machine with 10 % slip that reaches rated power at 99 % of rated
+# speed; rated power above.
+NREL_K_PU = 2.31055 * _W_GEN_BASE ** 3 / _NREL_S_W
+NREL_RGN3_OMEGA_PU = 0.99 * 1.2
+NREL_SYNC_OMEGA_PU = NREL_RGN3_OMEGA_PU / 1.1
+
+
+def p_mppt_nrel(omega_r_pu) -> np.ndarray:
+    """The NREL 5 MW baseline power order [pu] at rotor speed omega_r [pu]: the larger of the
+    region-2 law and the region-2.5 line (negative below its synchronous speed), at most rated."""
+    w = np.asarray(omega_r_pu, float)
+    ramp = (w - NREL_SYNC_OMEGA_PU) / (NREL_RGN3_OMEGA_PU - NREL_SYNC_OMEGA_PU) * w / NREL_RGN3_OMEGA_PU
+    return np.minimum(np.maximum(NREL_K_PU * w ** 3, ramp), 1.0)
+
+
+def make_values(values: dict, explicit) -> dict:
+    """values with the make's own (TURBINE_MAKES[values['turbine_model']]) for every name not in
+    ``explicit`` (the names a scenario or a node's parameters set); ValueError for a speed
+    controller of another make."""
+    make = values.get("turbine_model", "ge_1.5mw")
+    out = {**values, **{k: v for k, v in TURBINE_MAKES[make].items() if k not in explicit}}
+    if "speed_control" in out and out["speed_control"] not in SPEED_CONTROLS[make]:
+        raise ValueError(f"speed_control '{out['speed_control']}' is not a controller of turbine_model "
+                         f"'{make}' (it has {list(SPEED_CONTROLS[make])})")
+    return out
 
 
 # MPPT characteristic. GE's torque controller (speed_control "ge", the default) tracks
@@ -160,9 +267,19 @@ def bisect_decreasing(g, lo, hi, iterations: int = 60) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
+def cp_function(p: DfigParams):
+    """The make's cp(lambda, theta)."""
+    return cp_nrel5mw if p.turbine_model == "nrel_5mw" else cp_ge
+
+
+def static_mppt(p: DfigParams):
+    """The power order as a function of omega_r of the static controllers ('static', 'nrel')."""
+    return p_mppt_nrel if p.speed_control == "nrel" else (lambda w: p_mppt_pu(w, p.omega_rated_pu))
+
+
 def aero_power_pu(p: DfigParams, omega_r, v_mps, theta_deg):
     lam = p.tip_speed_coeff * omega_r / v_mps
-    return p.aero_power_coeff * cp_ge(lam, theta_deg) * (v_mps * v_mps * v_mps)
+    return p.aero_power_coeff * cp_function(p)(lam, np.asarray(theta_deg, float)) * (v_mps * v_mps * v_mps)
 
 
 def shaft_discretisation(p: DfigParams, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -235,7 +352,7 @@ class TurbineArray:
         w_knee = float(ge_speed_reference(p.speed_ref_knee_p_pu - 1e-12, p)) if ge else p.omega_rated_pu
         # P_m(omega, v, 0) - P_MPPT(omega) is decreasing through the equilibrium; GE: P_MPPT(omega)
         # is the inverse of omega_ref below the knee, omega_rated above
-        mppt = _ge_inverse if ge else (lambda w: p_mppt_pu(w, p.omega_rated_pu))
+        mppt = _ge_inverse if ge else static_mppt(p)
         omega = bisect_decreasing(lambda w: aero_power_pu(p, w, v, np.zeros(n)) - mppt(w),
                                   np.full(n, 0.52), np.full(n, w_knee))
         if ge:  # the torque loop holds the rated speed once the power reaches the knee
@@ -248,7 +365,7 @@ class TurbineArray:
             pe = np.where(omega >= p.omega_rated_pu, aero_power_pu(p, omega, v, np.zeros(n)), _ge_inverse(omega))
             pe = np.minimum(pe, 1.0)
         else:
-            pe = np.minimum(p_mppt_pu(omega, p.omega_rated_pu), 1.0)
+            pe = np.minimum(mppt(omega), 1.0)
         return omega, theta, np.where(above, 1.0, pe)
 
     def _pitch_for(self, v: np.ndarray, p_target: np.ndarray, omega: float | None = None) -> np.ndarray:
@@ -329,11 +446,13 @@ class TurbineArray:
         pe, th, pint = self.p_e, self.theta, self.pitch_int
         wref, tint = self.omega_ref, self.torque_int
         ge = p.speed_control == "ge"
+        cp, mppt_map = cp_function(p), static_mppt(p)
+        sched = p.pitch_gain_schedule_deg
         pe_sum = np.zeros(self.n)
         v3 = v * v * v
         for _ in range(self.n_sub):
             lam = p.tip_speed_coeff * wr / v
-            pm = p.aero_power_coeff * cp_ge(lam, th) * v3
+            pm = p.aero_power_coeff * cp(lam, th) * v3
             if ge:  # GE torque loop: PI on omega_g - omega_ref(P_e), omega_ref lagged
                 wref = wref + (ge_speed_reference(pe, p) - wref) * self._k_ref
                 err = wg - wref
@@ -341,7 +460,7 @@ class TurbineArray:
                 pmppt = _clip(wg * (p.torque_kp_pu_per_pu * err + tint), p.p_min_pu, p.p_max_pu)
             else:
                 err = wr - p.omega_rated_pu
-                pmppt = p_mppt_pu(wr, p.omega_rated_pu)
+                pmppt = mppt_map(wr)
             base = p_del if deload else pmppt
             p_ord = np.where(central, p_cmd_pu, base + droop_off)
             # below omega_min a unit withdraws its support and orders no more than MPPT, whose
@@ -358,9 +477,10 @@ class TurbineArray:
                 comp = 0.0
             else:
                 comp = p_ord - 1.0
-            pint = _clip(pint + h * (p.pitch_ki_deg_per_pu_s * err + p.pitch_kic_deg_per_pu_s * comp),
+            gk = 1.0 / (1.0 + th / sched) if sched > 0.0 else 1.0  # gain scheduling (NREL)
+            pint = _clip(pint + h * (gk * p.pitch_ki_deg_per_pu_s * err + p.pitch_kic_deg_per_pu_s * comp),
                            0.0, p.pitch_max_deg)
-            th_cmd = _clip(p.pitch_kp_deg_per_pu * err + p.pitch_kpc_deg_per_pu * comp
+            th_cmd = _clip(gk * p.pitch_kp_deg_per_pu * err + p.pitch_kpc_deg_per_pu * comp
                              + pint, 0.0, p.pitch_max_deg)
             th = _clip(th + _clip((th_cmd - th) * self._k_th, -th_rate, th_rate),
                          0.0, p.pitch_max_deg)
@@ -384,7 +504,7 @@ class TurbineArray:
         """The MPPT power order [pu] the speed controller gives now (GE: its torque loop)."""
         p = self.p
         if p.speed_control != "ge":
-            return p_mppt_pu(self.omega_r, p.omega_rated_pu)
+            return static_mppt(p)(self.omega_r)
         wg = self.omega_g
         return _clip(wg * (p.torque_kp_pu_per_pu * (wg - self.omega_ref) + self.torque_int), p.p_min_pu, p.p_max_pu)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim_nodes.dfig import DFIG_PARAMS, DfigParams
+from sim_nodes.dfig import DFIG_PARAMS, DfigParams, make_values
 from sim_nodes.grid import GRID_PARAMS
 from sim_nodes.local_control import LocalControl
 from sim_nodes.wind import WIND_PARAMS, WindField
@@ -67,7 +67,16 @@ class GroupPlant:
         return self.values["group_id"]
 
     @classmethod
-    def build(cls, values: dict) -> "GroupPlant":
+    def build(cls, values: dict, explicit=None) -> "GroupPlant":
+        """The plant of validated group ``values``. The make's own values (make_values) replace
+        the DFIG parameters not in ``explicit``; None (a node's parameters): those still at
+        their default."""
+        if explicit is None:
+            explicit = {k for k, prm in GROUP_NODE_PARAMS.items() if values.get(k) != prm.default}
+        try:
+            values = make_values(values, explicit)
+        except ValueError as exc:
+            raise ParamError(f"group {values.get('group_id')}: {exc}") from None
         dfig = DfigParams.from_params(values)
         per = values["per_turbine"]
         n_units = values["n_turbines"] if per else 1
@@ -106,6 +115,10 @@ def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenari
         vals = {**{k: v for k, v in shared.items() if k in GROUP_NODE_PARAMS}, **sections.get(name, {})}
         vals.setdefault("group_id", gid)
         g = validate(vals, GROUP_NODE_PARAMS, f"{where}: {name}", allow_unknown=ROS_BUILTIN)
+        try:  # the make's own values for what this scenario does not set
+            g = make_values(g, set(vals))
+        except ValueError as exc:
+            raise ParamError(f"{where}: {name}: {exc}") from None
         if g["group_id"] != gid:
             raise ParamError(f"{where}: {name}: parameter 'group_id' is {g['group_id']}, expected {gid}")
         if g["dt_s"] != grid["dt_s"] or g["seed"] != grid["seed"]:

@@ -189,3 +189,23 @@ def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case
     silent = ("mpc", [sys.executable, "-c", reader])
     with pytest.raises(RuntimeError, match="published no /mpc/status"):
         collect_run(sc, tmp_path, extra_nodes=[silent], timeout_s=120)
+
+
+def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
+    """config/mixed_farm.yaml: group 3 is the NREL 5 MW make. Identification (pre-run models)
+    and the MPC run on it unchanged; the graph equals the in-process run."""
+    from pathlib import Path
+    scen = Path(__file__).resolve().parent.parent / "config" / "mixed_farm.yaml"
+    assert load_scenario(scen).groups[2]["turbine_model"] == "nrel_5mw"
+    out = {}
+    for path in ("graph", "in-process"):
+        d = tmp_path / path
+        r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "mpc", "--kdf", "0.2",
+                            "--scenario", str(scen), "--out", str(d)] + (["--in-process"] if path != "graph" else []),
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[path] = json.loads((d / "metrics.json").read_text())
+    g, i = out["graph"], out["in-process"]
+    assert g["mpc"]["fallbacks"] == 0
+    assert abs(g["nadir_hz"] - i["nadir_hz"]) < 1e-6
+    assert g["rotor_speed_distortion_pu_per_s"] == pytest.approx(i["rotor_speed_distortion_pu_per_s"], rel=1e-9)

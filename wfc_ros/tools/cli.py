@@ -145,7 +145,7 @@ def cmd_table1(args) -> int:
         raise ParamError("--turbulence LO HI needs 0 <= LO <= HI <= 0.5")
     if args.jobs < 1:
         raise ParamError("--jobs must be at least 1")
-    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs)
+    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model)
     write_outputs(res, Path(args.out))
     print(markdown(res))
     print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png "
@@ -371,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--seed", type=int, default=1, help="scenario seed (1; seed 2 is for development)")
     t1.add_argument("--turbulence", type=float, nargs=2, default=(0.02, 0.035), metavar=("LO", "HI"),
                     help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
+    t1.add_argument("--turbine-model", choices=("ge_1.5mw", "nrel_5mw"), default="ge_1.5mw",
+                    help="the make of the scenarios' unit (ge_1.5mw, the paper's)")
     t1.add_argument("--jobs", type=int, default=1, help="scenarios evaluated in this many processes (1); "
                         "the multi-step fit's figures may differ in their last digits between values")
     t1.add_argument("--out", required=True, help="output directory")

@@ -242,26 +242,34 @@ EXTRAPOLATION_BANDS_MPS = ((6.0, 10.0), (10.0, 14.0))   # extrapolation: train o
 EXTRAPOLATION_MAX_SCENARIOS = 15     # per band, for the pooled fit
 
 
-def data_efficiency(w, p, v, rows, horizon=HORIZON_STEPS) -> dict:
-    """Per method and history length: each scenario's model fitted on the last 1, 2 or 10 min
-    before the prediction (alpha by holdout on that shorter window), scored on the same horizon."""
+def _shorter_history_errors(args) -> dict:
+    """{minutes: {method: RMSE}} of one scenario's models fitted on its last 1 and 2 min."""
+    w, p, v, horizon = args
     k0 = HISTORY_STEPS - 1
-    out = {m: {} for m in METHODS}
+    out = {}
     for minutes in DATA_MINUTES:
         n = int(minutes * 600)
-        errs = {m: [] for m in METHODS}
-        holds = []
-        for j in range(w.shape[1]):
+        if n < HISTORY_STEPS:
             a, b = HISTORY_STEPS - n, HISTORY_STEPS
-            if n == HISTORY_STEPS:   # the table's own window: its models are already scored
-                for name in METHODS:
-                    errs[name].append(rows[j][name]["lift_once"])
-            else:
-                for name, model in _fit_methods(w[a:b, j], p[a:b, j], v[a:b, j]).items():
-                    errs[name].append(_predict_rmse(model, w[:, j], p[:, j], v[:, j], k0, horizon))
-            holds.append(rows[j]["persistence"]["lift_once"])
+            out[minutes] = {name: _predict_rmse(model, w, p, v, k0, horizon)
+                            for name, model in _fit_methods(w[a:b], p[a:b], v[a:b]).items()}
+    return out
+
+
+def data_efficiency(w, p, v, rows, horizon=HORIZON_STEPS, pool=None) -> dict:
+    """Per method and history length: each scenario's model fitted on the last 1, 2 or 10 min
+    before the prediction (alpha by holdout on that shorter window), scored on the same horizon."""
+    tasks = [(w[:, j], p[:, j], v[:, j], horizon) for j in range(w.shape[1])]
+    shorter = list(pool.map(_shorter_history_errors, tasks, chunksize=4) if pool else map(_shorter_history_errors, tasks))
+    out = {m: {} for m in METHODS}
+    holds = [r["persistence"]["lift_once"] for r in rows]
+    for minutes in DATA_MINUTES:
         for name in METHODS:
-            out[name][f"{minutes}min"] = _skill_and_rmse(errs[name], holds)
+            if int(minutes * 600) == HISTORY_STEPS:   # the table's own window: already scored
+                errs = [r[name]["lift_once"] for r in rows]
+            else:
+                errs = [sh[minutes][name] for sh in shorter]
+            out[name][f"{minutes}min"] = _skill_and_rmse(errs, holds)
     return out
 
 
@@ -339,10 +347,11 @@ def _evaluate_scenario(args) -> dict:
     return r
 
 
-def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1) -> dict:
+def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1,
+               turbine_model: str = "ge_1.5mw") -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence)
-    params = DfigParams()
+    params = DfigParams.for_make(turbine_model)
     k0 = HISTORY_STEPS - 1
     w, p, state = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=k0)
     # the P_ref step of the gain test: up, unless that would pass p_max within the horizon
@@ -360,13 +369,13 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
             rows.append(r)  # in scenario order, whatever the number of processes
             if progress:
                 progress(len(rows), n, r)
+        eff = data_efficiency(w, p, sc.v_mps, rows, pool=pool)
     summary = summarise(rows)
-    eff = data_efficiency(w, p, sc.v_mps, rows)
     ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
     for name in METHODS:
         summary[name]["data_efficiency"] = eff[name]
         summary[name]["extrapolation"] = ext[name]
-    return {"scenarios": n, "seed": seed, "turbulence_ref_range": list(turbulence),
+    return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
             "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0, "jobs": jobs}
@@ -379,7 +388,7 @@ NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, 
 
 def markdown(res: dict) -> str:
     s = res["summary"]
-    lines = [f"Table I: {res['scenarios']} scenarios, seed {res['seed']}, I_ref "
+    lines = [f"Table I: {res['scenarios']} scenarios of one {res.get('turbine_model', 'ge_1.5mw')} unit, seed {res['seed']}, I_ref "
              f"{res['turbulence_ref_range'][0]}-{res['turbulence_ref_range'][1]}, "
              f"{res['history_steps']}-sample history, {res['horizon_steps']}-step prediction. "
              "RMSE of eq. (30) in p.u. (root of the sum over the horizon); per-step RMS in brackets.",
