@@ -21,6 +21,9 @@ from launch_ros.actions import LifecycleNode, Node
 from wfc_ros.tools.graph import startup_counts
 
 GROUP_IDS = (1, 2, 3)  # the paper's three groups; keep equal to the params file's group_ids
+# Controller-side nodes are respawned when they die, as `wfc up` restarts them (the turbines run
+# their local mode meanwhile); the plant nodes are the simulation and are not.
+RESPAWN = {"respawn": True, "respawn_delay": 0.5}
 
 
 def graph_nodes(context):
@@ -34,14 +37,15 @@ def graph_nodes(context):
                   parameters=[params, {"min_subscribers": group_min}], output="screen") for g in GROUP_IDS]
     nodes += [
         Node(package="wfc_ros", executable="identification_node", name="identification",
-             parameters=[params], output="screen"),
+             parameters=[params], output="screen", **RESPAWN),
         LifecycleNode(package="wfc_ros", executable="mpc_node", name="mpc", namespace="",
-                      parameters=[params, {"autostart": True}], output="screen"),
+                      parameters=[params, {"autostart": True}], output="screen", **RESPAWN),
     ]
     if record:
         nodes.append(Node(package="wfc_ros", executable="recorder_node", name="recorder",
-                          parameters=[params, {"bag_path": LaunchConfiguration("bag_path").perform(context)}],
-                          output="screen"))
+                          parameters=[params, {"bag_path": LaunchConfiguration("bag_path").perform(context),
+                                               "append": True}],   # a respawned recorder adds a split
+                          output="screen", **RESPAWN))
     nodes.append(Node(package="wfc_ros", executable="grid_node", name="grid",
                       parameters=[params, {"min_subscribers": grid_min}], output="screen"))
     return nodes

@@ -78,7 +78,10 @@ class GroupSim:
         """Step k: each group's orders from its central command for t_k (or its local mode),
         the units integrated over [t_k, t_k+1] with the wind of step k held; one sample at
         t_k+1 per group."""
-        orders = [p.control.orders(k * self.dt, delta_f_hz) for p in self.plants]
+        a = self.arr
+        omega, p_mppt, p_e = a.omega_r, a.p_mppt(), a.p_e
+        orders = [p.control.orders(k * self.dt, delta_f_hz, omega[sl], p_mppt[sl], p_e[sl])
+                  for p, sl in zip(self.plants, self.slices)]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
         pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp)
         v, vm = self._winds(k + 1)   # the sample is at t_k+1

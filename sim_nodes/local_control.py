@@ -12,6 +12,14 @@ A command is used for control step k (time t_k) when its stamp is within
 ``command_timeout_s`` before t_k (and not in the future); otherwise the units fall back to
 the local mode. NaN or infinite entries are rejected (that unit runs its local mode) and
 entries outside [p_min, p_max] are clamped; both are counted.
+
+The safety envelope holds whatever the command's source (the DDS build has no DDS-Security):
+- a command stamped after the step being taken is refused, and does not displace the current one;
+- a central P_ref moves at most ``p_rate_pu_per_s`` per second from the unit's previous order
+  (its electrical power when it ran its local mode);
+- below ``omega_min_pu`` a unit gets no support beyond its MPPT order (the rate limit ramps it
+  back afterwards).
+Each is counted (CommandCounters).
 """
 from __future__ import annotations
 
@@ -47,6 +55,9 @@ class CommandCounters:
     clamped: int = 0   # entries outside [p_min, p_max]
     stale: int = 0     # steps without a fresh command while one was expected
     wrong_shape: int = 0  # whole commands of the wrong length or group
+    future: int = 0       # whole commands stamped after the step being taken
+    rate_limited: int = 0  # entries moved back within the P_ref rate limit
+    underspeed: int = 0   # entries held to MPPT below omega_min
 
 
 @dataclass
@@ -62,6 +73,9 @@ class LocalControl:
     lfsm_o: bool = False
     lfsm_o_threshold_hz: float = 0.2
     lfsm_o_kdf_pu_per_hz: float = 0.4
+    p_rate_pu_per_s: float = float("inf")   # the envelope's P_ref rate limit
+    omega_min_pu: float = 0.0                # below it: no support beyond MPPT
+    dt_s: float = 0.1
     counters: CommandCounters = field(default_factory=CommandCounters)
 
     def __post_init__(self):
@@ -72,9 +86,14 @@ class LocalControl:
         self._cmd_stamp = None      # [s]
         self.ever_commanded = False
         self._df_held = 0.0         # the deviation the droop last moved on (insensitivity)
+        self._last_central = None   # P_ref applied last step per unit (NaN where local)
 
-    def accept_command(self, stamp_s: float, p_ref_pu) -> str | None:
-        """Validate and store a central command. Returns a reason string if it was refused."""
+    def accept_command(self, stamp_s: float, p_ref_pu, now_s: float | None = None) -> str | None:
+        """Validate and store a central command. Returns a reason string if it was refused.
+        ``now_s``: the time of the step being taken; a later stamp is refused."""
+        if now_s is not None and stamp_s > now_s + 1e-6:
+            self.counters.future += 1
+            return f"stamped {stamp_s - now_s:.3f} s after the step being taken: refused"
         p = np.asarray(p_ref_pu, dtype=float)
         if p.shape != (self.n_units,):
             self.counters.wrong_shape += 1
@@ -93,8 +112,9 @@ class LocalControl:
     def has_command_for(self, t_s: float) -> bool:
         return self._cmd_stamp is not None and abs(self._cmd_stamp - t_s) < 1e-6
 
-    def orders(self, t_s: float, delta_f_hz: float):
-        """(mode, p_cmd, dp_droop) per unit for the step starting at t_s."""
+    def orders(self, t_s: float, delta_f_hz: float, omega_r_pu=None, p_mppt_pu=None, p_e_pu=None):
+        """(mode, p_cmd, dp_droop) per unit for the step starting at t_s; with the units'
+        rotor speed, MPPT order and electrical power, inside the safety envelope (module doc)."""
         local = LOCAL_MODES[self.local_mode]
         mode = np.full(self.n_units, local, dtype=np.int8)
         p_cmd = np.zeros(self.n_units)
@@ -103,9 +123,25 @@ class LocalControl:
         if fresh:
             mode = np.where(self._cmd_valid, MODE_CENTRAL, local).astype(np.int8)
             p_cmd = self._cmd
+            if p_e_pu is not None:
+                p_cmd = self._envelope(p_cmd, mode == MODE_CENTRAL, omega_r_pu, p_mppt_pu, p_e_pu)
         elif self.ever_commanded:
             self.counters.stale += 1
+        self._last_central = np.where(mode == MODE_CENTRAL, p_cmd, np.nan)
         return mode, p_cmd, np.full(self.n_units, self.local_response_pu(delta_f_hz))
+
+    def _envelope(self, p_cmd, central, omega_r_pu, p_mppt_pu, p_e_pu):
+        p = np.array(p_cmd, float)
+        if omega_r_pu is not None and p_mppt_pu is not None:
+            low = central & (np.asarray(omega_r_pu) < self.omega_min_pu) & (p > np.asarray(p_mppt_pu))
+            self.counters.underspeed += int(low.sum())
+            p = np.where(low, np.asarray(p_mppt_pu, float), p)
+        last = self._last_central if self._last_central is not None else np.full(self.n_units, np.nan)
+        base = np.where(np.isfinite(last), last, np.asarray(p_e_pu, float))
+        step = self.p_rate_pu_per_s * self.dt_s
+        limited = np.clip(p, base - step, base + step)
+        self.counters.rate_limited += int((central & (np.abs(limited - p) > 1e-12)).sum())
+        return np.where(central, np.clip(limited, self.p_min_pu, self.p_max_pu), p)
 
     def local_response_pu(self, delta_f_hz: float) -> float:
         """The local mode's frequency response offset per unit at delta_f (module doc)."""

@@ -84,6 +84,8 @@ class GroupPlant:
         control = LocalControl(n_units=n_units, local_mode=values["control_mode"],
                                kdf_pu_per_hz=values["kdf_pu_per_hz"], p_min_pu=dfig.p_min_pu,
                                p_max_pu=dfig.p_max_pu, command_timeout_s=values["command_timeout_s"],
+                               p_rate_pu_per_s=dfig.p_rate_pu_per_s, omega_min_pu=dfig.omega_min_pu,
+                               dt_s=values["dt_s"],
                                **{k: values[k] for k in ("fsm_deadband_hz", "fsm_insensitivity_hz", "lfsm_o",
                                                          "lfsm_o_threshold_hz", "lfsm_o_kdf_pu_per_hz")})
         wind = WindField(values, values["dt_s"], values["seed"], values["group_id"], n_units)

@@ -55,22 +55,31 @@ class TurbineGroupNode(Node):
 
     def diagnostics(self) -> list:
         c = self.plant.control.counters
-        new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape)
+        new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape,
+                                 future=c.future, rate_limited=c.rate_limited, underspeed=c.underspeed)
+        writers = self.count_publishers(f"/farm/group_{self.gid}/p_ref")
         local = self.plant.control.local_mode
         mode = int(self.last_sample["mode"].max()) if self.last_sample is not None else None
         values = {"mode": {0: "mppt", 1: "droop", 2: "central"}.get(mode, "-"),
                   "local_mode": local, "step": self.k if self.k is not None else "-",
                   "commands_rejected": c.rejected, "commands_clamped": c.clamped,
                   "commands_stale": c.stale, "commands_wrong_shape": c.wrong_shape,
+                  "commands_future": c.future, "commands_rate_limited": c.rate_limited,
+                  "commands_underspeed": c.underspeed, "p_ref_writers": writers,
                   "deadline_missed_in_period": self.deadline_misses.take()}
-        if new["rejected"] or new["wrong_shape"]:
-            cmd = dg.Status(dg.WARN, f"{new['rejected'] + new['wrong_shape']} P_ref value(s) or command(s) "
-                                     "rejected in the last period: those units use the local mode", values)
+        if writers > 1:  # policy: one writer per P_ref topic (the MPC); see msg_schemas/README.md
+            cmd = dg.Status(dg.WARN, f"{writers} writers on /farm/group_{self.gid}/p_ref: only one (the MPC) "
+                                     "may command; the envelope still holds", values)
+        elif new["rejected"] or new["wrong_shape"] or new["future"]:
+            cmd = dg.Status(dg.WARN, f"{new['rejected'] + new['wrong_shape'] + new['future']} P_ref value(s) or "
+                                     "command(s) rejected in the last period: those units use the local mode", values)
         elif new["stale"]:
             cmd = dg.Status(dg.WARN, f"no fresh central P_ref: local {local} in {new['stale']} step(s) "
                                      "of the last period", values)
-        elif new["clamped"]:
-            cmd = dg.Status(dg.WARN, f"{new['clamped']} P_ref value(s) clamped to the unit limits", values)
+        elif new["clamped"] or new["rate_limited"] or new["underspeed"]:
+            cmd = dg.Status(dg.WARN, f"P_ref held inside the envelope in the last period: {new['clamped']} clamped "
+                                     f"to the unit limits, {new['rate_limited']} rate-limited, {new['underspeed']} "
+                                     "held to MPPT below omega_min", values)
         elif self.plant.control.ever_commanded:
             cmd = dg.Status(dg.OK, "following the central P_ref", values)
         else:
@@ -125,7 +134,8 @@ class TurbineGroupNode(Node):
             self.plant.control.counters.wrong_shape += 1
             self.get_logger().warning(f"P_ref for group {msg.group_id} on group {self.gid}'s topic: ignored")
             return
-        reason = self.plant.control.accept_command(from_time_msg(msg.header.stamp) * 1e-9, list(msg.p_ref_pu))
+        now_s = self.k * self.values["dt_s"] if self.k is not None else None
+        reason = self.plant.control.accept_command(from_time_msg(msg.header.stamp) * 1e-9, list(msg.p_ref_pu), now_s)
         if reason:
             self.get_logger().warning(f"P_ref from '{msg.source}': {reason}")
         self.try_step()

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from wfc_ros.ros.bag import BagError, BagWriter, read_bag
+from wfc_ros.ros.bag import BagError, BagWriter, deserialize, read_bag
 
 
 def run_cli(*args, timeout=300):
@@ -322,3 +322,43 @@ def test_export_skips_a_type_it_cannot_decode(tmp_path):
     assert r.returncode == 0
     assert "/bar: cannot decode foo_msgs/msg/Bar" in r.stderr and "skipped" in r.stderr
     assert not (tmp_path / "csv" / "bar.csv").exists()
+
+
+def test_a_split_appended_to_a_bag_is_read_with_it_and_the_gap_is_shown(tmp_path):
+    """A restarted recorder adds a split (append): one bag, both files in metadata.yaml order,
+    and `wfc bag info` shows the splits, the time between them and the grid steps missing."""
+    from rclpy.serialization import serialize_message
+
+    from msg_schemas.msg import GridState
+    from wfc_ros.tools import bag_tools
+
+    def grid(step):
+        m = GridState()
+        m.step = step
+        m.header.stamp.sec, m.header.stamp.nanosec = step // 10, (step % 10) * 100_000_000
+        return serialize_message(m)
+
+    d = tmp_path / "bag"
+    w = BagWriter(d)
+    w.add_topic("/grid/state", "msg_schemas/msg/GridState")
+    for k in range(10):
+        w.write("/grid/state", k * 100_000_000, grid(k))
+    w.close()
+    with pytest.raises(FileExistsError):
+        BagWriter(d)   # without append, an existing bag is refused
+    w = BagWriter(d, append=True)
+    w.add_topic("/grid/state", "msg_schemas/msg/GridState")
+    for k in range(15, 20):
+        w.write("/grid/state", k * 100_000_000, grid(k))
+    w.close()
+    import yaml
+    meta = yaml.safe_load((d / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"] and meta["message_count"] == 15
+    assert meta["topics_with_message_count"][0]["message_count"] == 15
+    assert meta["duration"]["nanoseconds"] == 1_900_000_000
+    b = read_bag(d)
+    assert not b.problems and [int(deserialize(m).step) for m in b.messages] == [*range(10), *range(15, 20)]
+    i = bag_tools.info(b)
+    assert [s["messages"] for s in i["splits"]] == [10, 5]
+    assert i["split_gaps"][0]["gap_s"] == pytest.approx(0.6)
+    assert i["grid_steps_missing"] == [[10, 14]]

@@ -209,3 +209,37 @@ def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     assert g["mpc"]["fallbacks"] == 0
     assert abs(g["nadir_hz"] - i["nadir_hz"]) < 1e-6
     assert g["rotor_speed_distortion_pu_per_s"] == pytest.approx(i["rotor_speed_distortion_pu_per_s"], rel=1e-9)
+
+
+def test_two_writers_are_reported_and_a_hostile_one_moves_the_unit_only_at_the_rate_limit(tmp_path, paper_case):
+    """The issue's case: a second writer on /farm/group_1/p_ref answering every step with 0.0
+    or 1.2 pu. The group's envelope holds (rate limit, limits) and /diagnostics says WARN."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DIAGNOSTICS
+    probe = Probe(gid=1)
+    probe.node.create_publisher(probe.PowerCommand, "/farm/group_1/p_ref", QOS_COMMAND)  # the second writer
+    diags = []
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS_DIAGNOSTICS)
+    ch, _ = start_plant(tmp_path, paper_case, 1, real_time=True)
+    try:
+        probe.spin_until(lambda: probe.grid and probe.grid[-1].step >= 3)
+
+        def send():
+            if probe.grid:
+                m = probe.PowerCommand()
+                m.header.stamp = probe.grid[-1].header.stamp
+                m.group_id = 1
+                m.p_ref_pu = [0.0] if probe.grid[-1].step % 2 else [1.2]
+                m.source = "hostile"
+                probe.pub.publish(m)
+
+        def warned():
+            return any(s.name.startswith("turbine_group_1") and "2 writers on /farm/group_1/p_ref" in s.message
+                       for a in diags for s in a.status)
+        probe.spin_until(lambda: warned() and len(probe.state) > 40, each=send)
+        p = np.array([s.p_ref_pu[0] for s in probe.state if s.header.stamp.sec or s.header.stamp.nanosec])
+        assert np.abs(np.diff(p)).max() <= 0.045 + 1e-9      # 0.45 pu/s at 0.1 s
+        assert p.min() >= probe.state[-1].p_min_pu - 1e-9 and p.max() <= probe.state[-1].p_max_pu + 1e-9
+    finally:
+        ch.stop()
+        probe.close()

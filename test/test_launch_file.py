@@ -74,6 +74,12 @@ def test_launch_file_starts_the_whole_graph(monkeypatch):
     # identification + MPC + recorder read each group's state
     assert {"min_subscribers": len(gids) + 2} in names["grid"].kw["parameters"]
     assert {"min_subscribers": 4} in names["turbine_group_1"].kw["parameters"]
+    # controller-side nodes respawn (as `wfc up` restarts them), the plant does not
+    for name, n in names.items():
+        want = name in ("identification", "mpc", "recorder")
+        assert n.kw.get("respawn", False) is want and (not want or n.kw["respawn_delay"] > 0), name
+    assert {"bag_path": "", "append": True} in names["recorder"].kw["parameters"] or \
+        any(isinstance(p, dict) and p.get("append") is True for p in names["recorder"].kw["parameters"])
     _, without = launch_nodes(monkeypatch, record="false")
     assert "recorder" not in {n.kw["name"] for n in without}
     assert {"min_subscribers": len(gids) + 1} in [n for n in without if n.kw["name"] == "grid"][0].kw["parameters"]

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from sim_nodes.dfig import MODE_CENTRAL, MODE_DROOP, MODE_MPPT
 from sim_nodes.local_control import LocalControl
@@ -89,3 +90,45 @@ def test_lfsm_o_answers_over_frequency_only_above_its_threshold():
     mode, _, dp = c.orders(0.0, 0.45)
     assert (mode == MODE_MPPT).all()
     np.testing.assert_allclose(dp, -0.1)                        # -0.4 * (0.45 - 0.2)
+
+
+def envelope_control(n=2):
+    return LocalControl(n_units=n, local_mode="droop", p_min_pu=0.1, p_max_pu=1.12, p_rate_pu_per_s=0.45,
+                        omega_min_pu=0.7, dt_s=0.1)
+
+
+def test_hostile_writer_jumping_between_the_limits_moves_a_unit_only_at_the_rate_limit():
+    c = envelope_control()
+    omega, mppt, pe = np.full(2, 1.1), np.full(2, 0.6), np.full(2, 0.6)
+    applied = []
+    for k in range(20):
+        c.accept_command(k * 0.1, [0.1, 1.12] if k % 2 else [1.12, 0.1], now_s=k * 0.1)
+        mode, p, _ = c.orders(k * 0.1, 0.0, omega, mppt, pe)
+        assert (mode == MODE_CENTRAL).all()
+        applied.append(p.copy())
+    applied = np.array(applied)
+    steps = np.abs(np.diff(np.vstack([pe, applied]), axis=0))
+    assert steps.max() <= 0.045 + 1e-12          # 0.45 pu/s x 0.1 s, from the unit's own power on
+    assert applied.min() >= 0.1 and applied.max() <= 1.12
+    assert c.counters.rate_limited == 40           # every entry of every step was held back
+
+
+def test_future_stamped_command_is_refused_and_keeps_the_current_one():
+    c = envelope_control()
+    assert c.accept_command(1.0, [0.5, 0.5], now_s=1.0) is None
+    reason = c.accept_command(1.1, [1.12, 1.12], now_s=1.0)
+    assert "after the step being taken" in reason and c.counters.future == 1
+    mode, p, _ = c.orders(1.0, 0.0, np.full(2, 1.1), np.full(2, 0.6), np.full(2, 0.5))
+    assert (mode == MODE_CENTRAL).all() and np.allclose(p, 0.5)
+
+
+def test_no_support_beyond_mppt_below_omega_min_and_a_ramp_back():
+    c = envelope_control()
+    omega, mppt, pe = np.array([0.65, 1.0]), np.array([0.2, 0.6]), np.array([0.2, 0.6])
+    c.accept_command(0.0, [0.25, 0.62], now_s=0.0)
+    _, p, _ = c.orders(0.0, 0.0, omega, mppt, pe)
+    assert p[0] == 0.2 and p[1] == 0.62 and c.counters.underspeed == 1
+    # back above omega_min: the support returns at the rate limit, not in one jump
+    c.accept_command(0.1, [0.6, 0.62], now_s=0.1)
+    _, p, _ = c.orders(0.1, 0.0, np.array([0.75, 1.0]), mppt, pe)
+    assert p[0] == pytest.approx(0.245)

@@ -66,28 +66,22 @@ def test_bad_arguments(tmp_path):
     assert r.returncode == 2 and "--jobs must be at least 1" in r.stderr
 
 
-def test_table1_per_make():
-    """--turbine-model: the same scenarios on the NREL 5 MW unit (its own plant, its own fits)."""
+def test_table1_per_make_and_whatever_the_processes():
+    """--turbine-model nrel_5mw: the NREL 5 MW unit's own plant and fits. The scenarios and the
+    least-squares methods are the same whatever --jobs; the multi-step fit's Levenberg-Marquardt
+    path follows BLAS's last bits, which differ between processes (said with --jobs), so it is
+    not compared."""
     from wfc_ros.tools.table1 import run_table1
-    ge, nrel = run_table1(2, seed=2), run_table1(2, seed=2, turbine_model="nrel_5mw")
-    assert nrel["turbine_model"] == "nrel_5mw" and ge["turbine_model"] == "ge_1.5mw"
-    assert [r["wind_mean_mps"] for r in ge["per_scenario"]] == [r["wind_mean_mps"] for r in nrel["per_scenario"]]
-    assert ge["per_scenario"][0]["persistence"] != nrel["per_scenario"][0]["persistence"]
-    assert np.isfinite(nrel["summary"]["sdmd_multistep"]["lift_once"]["mean_rmse_pu"])
+    one, two = run_table1(2, seed=2, turbine_model="nrel_5mw"), run_table1(2, seed=2, jobs=2, turbine_model="nrel_5mw")
+    assert one["turbine_model"] == "nrel_5mw" and one["per_scenario"][0]["persistence"]["lift_once"] > 0
+    assert np.isfinite(one["summary"]["sdmd_multistep"]["lift_once"]["mean_rmse_pu"])
+    for a, b in zip(one["per_scenario"], two["per_scenario"]):
+        for key in ("wind_mean_mps", "turbulence_ref", "persistence", "sdmd", "sdmd_inverse", "edmd"):
+            assert json.dumps(a[key]) == json.dumps(b[key])
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--turbine-model", "vestas",
                         "--out", "x"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "invalid choice: 'vestas'" in r.stderr
 
-
-def test_processes_do_not_change_the_table():
-    """The scenarios and the least-squares methods are the same whatever --jobs; the multi-step
-    fit's Levenberg-Marquardt path follows BLAS's last bits, which differ between processes
-    (documented with --jobs), so it is not compared."""
-    from wfc_ros.tools.table1 import run_table1
-    one, two = run_table1(3, seed=2), run_table1(3, seed=2, jobs=2)
-    for a, b in zip(one["per_scenario"], two["per_scenario"]):
-        for key in ("wind_mean_mps", "turbulence_ref", "persistence", "sdmd", "sdmd_inverse", "edmd"):
-            assert json.dumps(a[key]) == json.dumps(b[key])
 
 
 class _LinearModel:

@@ -233,3 +233,56 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
     assert p.returncode == 0
     assert not children_alive(out)
     assert np.isfinite([k for _, k, _ in modes]).all()
+
+
+def test_supervisor_backs_off_caps_and_never_restarts_the_plant():
+    from wfc_ros.tools.graph import Supervisor
+    sup = Supervisor(max_restarts=3, backoff_s=0.5)
+    delays = []
+    for k in range(4):
+        delays.append(sup.died("mpc", 100.0 * k))
+        if delays[-1] is not None:
+            assert sup.take_due(100.0 * k) == [] and sup.take_due(100.0 * k + delays[-1]) == ["mpc"]
+    assert delays == [0.5, 1.0, 2.0, None] and sup.restarts["mpc"] == 3
+    assert sup.died("grid", 0.0) is None and sup.died("turbine_group_1", 0.0) is None
+    assert Supervisor(max_restarts=10, backoff_s=1.0).died("recorder", 0.0) == 1.0
+
+
+def test_killed_mpc_and_recorder_are_restarted_and_the_run_goes_on(tmp_path):
+    """kill -9 of the MPC and of the recorder during a real-time run: `wfc up` restarts both,
+    the turbines run their local mode in between, the restarted MPC commands again (the time
+    is measured by bench/bench_restart.py), the bag gains a split and stays readable."""
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools import bag_tools
+    out = tmp_path / "run"
+    sc = scenario(tmp_path, grid={"duration_s": 14.0, "real_time": True})
+    p = start_up(str(sc), "--out", str(out))
+
+    def pid_of(node):
+        return next(int(x) for x in subprocess.run(["pgrep", "-f", f"__node:={node}"], capture_output=True,
+                                                   text=True).stdout.split() if int(x) in children_alive(out))
+    try:
+        wait_for(lambda: (out / "logs" / "grid.log").exists() and "start:" in (out / "logs" / "grid.log").read_text(),
+                 120, "the grid to start")
+        time.sleep(3.0)
+        os.kill(pid_of("mpc"), signal.SIGKILL)
+        time.sleep(3.0)
+        os.kill(pid_of("recorder"), signal.SIGKILL)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 0, err[-3000:]
+    assert "node 'mpc' exited with code -9; restarting it in 0.5 s" in err
+    assert "node 'recorder' exited with code -9; restarting it in 0.5 s" in err
+    assert not children_alive(out)
+    s = json.loads((out / "up_summary.json").read_text())
+    assert s["restarts"] == {"identification": 0, "mpc": 1, "recorder": 1}
+    assert len(s["restart_to_first_command_s"]["mpc"]) == 1 and s["restart_to_first_command_s"]["mpc"][0] > 0.0
+    assert s["grid_samples_seen"] == 141 and s["mpc_steps_seen"] < 141  # steps without the MPC: local mode
+    b = read_bag(out / "bag")
+    info = bag_tools.info(b)
+    assert len(info["splits"]) == 2 and info["split_gaps"][0]["gap_s"] > 0.0
+    assert info["grid_steps_missing"]          # the recorder's down time, shown
+    n = sum(m.topic == "/grid/state" for m in b.messages)
+    assert n + sum(b - a + 1 for a, b in info["grid_steps_missing"]) == 141 and n > 60

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from wfc_ros.core.observables import N_LIFT, OBSERVABLE_SETS, observable_set
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
@@ -330,6 +329,8 @@ def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP
                      stride: int = MULTISTEP_STRIDE, max_nfev: int = MULTISTEP_NFEV, segments=None) -> SdmdModel:
     """model's A and B refitted to minimise the omega error of horizon-step lift-once
     predictions (prediction-error method), started from model; same lift and alpha."""
+    from scipy.optimize import least_squares  # here: scipy.optimize costs the nodes' start-up 0.2 s
+
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
     st = _starts(len(omega), horizon, stride, segments)
     if st.size < 2:

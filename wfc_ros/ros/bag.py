@@ -111,13 +111,19 @@ class BagWriter:
     path: Path
     flush_period_s: float = 1.0
     topics: dict = field(default_factory=dict)
+    append: bool = False   # add a split (a new .mcap file) to an existing bag instead of refusing it
 
     def __post_init__(self):
         self.path = Path(self.path)
+        self._before = {"files": [], "counts": {}, "count": 0, "t0": None, "t1": None}
         if self.path.exists() and any(self.path.iterdir()):
-            raise FileExistsError(f"{self.path}: bag directory exists and is not empty")
+            if not (self.append and (self.path / "metadata.yaml").exists()):
+                raise FileExistsError(f"{self.path}: bag directory exists and is not empty")
+            self._before = _previous_splits(self.path)
         self.path.mkdir(parents=True, exist_ok=True)
-        self.file_name = f"{self.path.name}_0.mcap"
+        self.file_name = f"{self.path.name}_{len(self._before['files'])}.mcap"
+        if (self.path / self.file_name).exists():
+            raise FileExistsError(f"{self.path / self.file_name}: exists but metadata.yaml does not list it")
         self._fh = open(self.path / self.file_name, "wb")
         self._w = Writer(self._fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         self._w.start(profile="ros2", library="wfc_ros")
@@ -164,16 +170,25 @@ class BagWriter:
     def write_metadata(self) -> None:
         t0 = self.t_first or 0
         dur = (self.t_last - self.t_first) if self.t_first is not None else 0
+        b = self._before  # the splits written before this one (append)
+        starts = [t for t in (b["t0"], self.t_first) if t is not None]
+        ends = [t for t in (b["t1"], self.t_last) if t is not None]
+        counts = dict(b["counts"])
+        for t in self.topics.values():
+            counts[t.name] = {"meta": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                       "offered_qos_profiles": t.qos, "type_description_hash": ""},
+                              "count": counts.get(t.name, {}).get("count", 0) + t.count}
+        files = b["files"] + [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(t0)},
+                               "duration": {"nanoseconds": int(dur)}, "message_count": self.count}]
         info = {"rosbag2_bagfile_information": {
-            "version": 9, "storage_identifier": "mcap", "duration": {"nanoseconds": int(dur)},
-            "starting_time": {"nanoseconds_since_epoch": int(t0)}, "message_count": self.count,
-            "topics_with_message_count": [
-                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
-                                    "offered_qos_profiles": t.qos, "type_description_hash": ""},
-                 "message_count": t.count} for t in self.topics.values()],
-            "compression_format": "", "compression_mode": "", "relative_file_paths": [self.file_name],
-            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(t0)},
-                       "duration": {"nanoseconds": int(dur)}, "message_count": self.count}],
+            "version": 9, "storage_identifier": "mcap",
+            "duration": {"nanoseconds": int(max(ends) - min(starts)) if starts else 0},
+            "starting_time": {"nanoseconds_since_epoch": int(min(starts)) if starts else 0},
+            "message_count": b["count"] + self.count,
+            "topics_with_message_count": [{"topic_metadata": c["meta"], "message_count": c["count"]}
+                                          for c in counts.values()],
+            "compression_format": "", "compression_mode": "",
+            "relative_file_paths": [f["path"] for f in files], "files": files,
             "custom_data": dict(self.custom), "ros_distro": "jazzy"}}
         tmp = self.path / "metadata.yaml.tmp"
         tmp.write_text(yaml.safe_dump(info, sort_keys=False))
@@ -186,6 +201,17 @@ class BagWriter:
         self._fh.close()
         self.write_metadata()
         self.closed = True
+
+
+def _previous_splits(path: Path) -> dict:
+    """The files, per-topic counts and time span metadata.yaml records for an existing bag."""
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    t0 = info["starting_time"]["nanoseconds_since_epoch"]
+    return {"files": list(info.get("files") or []), "count": int(info.get("message_count", 0)),
+            "counts": {t["topic_metadata"]["name"]: {"meta": t["topic_metadata"], "count": int(t["message_count"])}
+                       for t in info.get("topics_with_message_count") or []},
+            "t0": t0 if info.get("message_count") else None,
+            "t1": t0 + info["duration"]["nanoseconds"] if info.get("message_count") else None}
 
 
 # -- reading --------------------------------------------------------------------------------
@@ -208,6 +234,7 @@ class BagContents:
     schemas: dict          # type name -> (encoding, text)
     messages: list         # BagMessage, in file order
     problems: list         # what was wrong, readable text (file named)
+    splits: list = field(default_factory=list)  # (file name, first, end index into messages), in order
 
     def topics(self) -> dict:
         out = {}
@@ -219,8 +246,8 @@ class BagContents:
         return out
 
 
-def _locate(bag: Path, problems: list) -> tuple[Path, dict | None]:
-    """(.mcap file, parsed metadata.yaml or None) of a bag directory or .mcap file."""
+def _locate(bag: Path, problems: list) -> tuple[list, dict | None]:
+    """([.mcap files, in order], parsed metadata.yaml or None) of a bag directory or .mcap file."""
     d = bag.parent if bag.is_file() else bag
     meta_file = d / "metadata.yaml"
     meta = None
@@ -231,37 +258,56 @@ def _locate(bag: Path, problems: list) -> tuple[Path, dict | None]:
             if not bag.is_file():
                 problems.append(f"{meta_file}: malformed ({exc}); using the .mcap file in {bag}")
     if bag.is_file():
-        return bag, meta
+        return [bag], meta
     if meta_file.exists() and meta is not None:
         try:
             files = meta["rosbag2_bagfile_information"].get("relative_file_paths") or []
-            if files and (bag / files[0]).exists():
-                return bag / files[0], meta
-            problems.append(f"{meta_file}: lists {files}, not found; using the .mcap file in {bag}")
+            there = [bag / f for f in files if (bag / f).exists()]
+            if there:
+                if len(there) < len(files):
+                    problems.append(f"{meta_file}: lists {files}, {len(files) - len(there)} not found")
+                return there, meta
+            problems.append(f"{meta_file}: lists {files}, not found; using the .mcap files in {bag}")
         except (KeyError, TypeError, AttributeError) as exc:
-            problems.append(f"{meta_file}: malformed ({exc!r}); using the .mcap file in {bag}")
+            problems.append(f"{meta_file}: malformed ({exc!r}); using the .mcap files in {bag}")
     elif not meta_file.exists():
-        problems.append(f"{bag}: no metadata.yaml; reading the .mcap file directly")
-    found = sorted(bag.glob("*.mcap"))
+        problems.append(f"{bag}: no metadata.yaml; reading the .mcap files directly")
+    found = sorted(bag.glob("*.mcap"), key=lambda f: (len(f.name), f.name))
     if not found:
         raise BagError(f"{bag}: no .mcap file")
-    return found[0], meta
+    return found, meta
 
 
 def read_bag(bag: str | Path) -> BagContents:
     """Every readable message of a bag (directory or .mcap file), tolerating a missing
     footer (a writer killed mid-run), a truncated or corrupt tail, and a missing or broken
-    metadata.yaml; each problem is reported, with the file named, in ``problems``."""
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-
+    metadata.yaml; each problem is reported, with the file named, in ``problems``. A bag of
+    several splits (files) is read in metadata.yaml's order; ``splits`` says where each is."""
     bag = Path(bag)
     if not bag.exists():
         raise BagError(f"{bag}: no such bag")
     problems: list[str] = []
-    f, meta = _locate(bag, problems)
-    schemas, channels, msgs = {}, {}, []
-    schema_ids = {}
+    files, meta = _locate(bag, problems)
+    schemas, msgs, splits = {}, [], []
+    for f in files:
+        first = len(msgs)
+        _read_split(f, schemas, msgs, problems)
+        splits.append((str(f.name), first, len(msgs)))
+    f = files[0] if len(files) == 1 else bag
+    if not msgs and not problems:
+        problems.append(f"{f}: the bag holds no messages")
+    missing = sorted({m.type for m in msgs} - set(schemas))
+    if missing:
+        problems.append(f"{f}: no schema for {missing}")
+    return BagContents(bag, meta, schemas, msgs, problems, splits)
+
+
+def _read_split(f: Path, schemas: dict, msgs: list, problems: list) -> None:
+    """Append one .mcap file's readable messages (ids are per file)."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    channels, schema_ids = {}, {}
     with open(f, "rb") as fh:
         try:
             for rec in StreamReader(fh, validate_crcs=True).records:
@@ -279,12 +325,6 @@ def read_bag(bag: str | Path) -> BagContents:
         except Exception as exc:  # noqa: BLE001 - any decoder error (struct, zstd, lz4, CRC) ends the readable part
             problems.append(f"{f}: stopped reading at a truncated or corrupt record ({type(exc).__name__}: {exc}); "
                             f"{len(msgs)} messages before it were read")
-    if not msgs and not problems:
-        problems.append(f"{f}: the bag holds no messages")
-    missing = sorted({m.type for m in msgs} - set(schemas))
-    if missing:
-        problems.append(f"{f}: no schema for {missing}")
-    return BagContents(bag, meta, schemas, msgs, problems)
 
 
 def deserialize(msg: BagMessage):

@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
@@ -32,7 +33,12 @@ class IdentificationNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, IDENT_NODE_PARAMS, lambda new: "restart to change identification parameters")
         self.idents = {g: GroupIdentifier(v, v["dt_s"]) for g in v["group_ids"]}
-        self.pubs = {g: self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL)
+        # transient local, and re-sent when a reader matches: Fast DDS hands a late joiner the
+        # history only after its next heartbeat (up to 3 s), a restarted MPC needs it at once
+        self.last_msg = {}
+        self.pubs = {g: self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL,
+                                              event_callbacks=PublisherEventCallbacks(
+                                                  matched=lambda st, g=g: self.on_matched(g, st)))
                      for g in v["group_ids"]}
         for g in v["group_ids"]:
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
@@ -53,8 +59,16 @@ class IdentificationNode(Node):
                 raise ParamError(f"node '{self.get_name()}': initial_model_files: {exc}") from None
             ident = self.idents[g]
             ident.model, ident.alpha = m, m.alpha
-            self.pubs[g].publish(model_msg(g, m, ident, 0))
+            self.publish(g, model_msg(g, m, ident, 0))
             self.get_logger().info(f"group {g}: initial model from {f} (alpha {m.alpha:.4g})")
+
+    def publish(self, gid: int, msg: KoopmanModel):
+        self.last_msg[gid] = msg
+        self.pubs[gid].publish(msg)
+
+    def on_matched(self, gid: int, status):
+        if getattr(status, "current_count_change", 0) > 0 and gid in self.last_msg:
+            self.pubs[gid].publish(self.last_msg[gid])  # a new reader: the latest model now
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         if msg.group_id != gid or not len(msg.omega_r_pu):
@@ -72,7 +86,7 @@ class IdentificationNode(Node):
         ident.add(t, *sample[1:])
         model, reason = ident.update(t)
         if model is not None:
-            self.pubs[gid].publish(model_msg(gid, model, ident, stamp_ns))
+            self.publish(gid, model_msg(gid, model, ident, stamp_ns))
         if reason != "not due" and reason != self.reasons.get(gid):
             self.reasons[gid] = reason
             if model is not None or "waiting" in reason:

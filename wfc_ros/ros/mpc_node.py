@@ -16,6 +16,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core.controller import MPC_NODE_PARAMS, MPC_NODE_RUNTIME_PARAMS, RUNTIME_SETTINGS, FarmController
+from wfc_ros.core.sdmd import SdmdModel
 from wfc_ros.ros.convert import (command_msg, command_source, from_time_msg, group_state, model_from_msg,
                                  status_msg, step_of)
 from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params,
@@ -30,6 +31,7 @@ class MpcNode(LifecycleNode):
         self.values = v = declare_params(self, MPC_NODE_PARAMS, self.on_param_change, MPC_NODE_RUNTIME_PARAMS)
         self.gids = list(v["group_ids"])
         self.pubs, self.status_pub, self.subs, self.tick_sub, self.join_timer = {}, None, [], None, None
+        self.joined = False
         self.ctrl = FarmController(v, self.get_logger().info)
         self.state_label = "unconfigured"   # set by the transition callbacks below
         self.last_tick_wall, self.frequency_silent = None, False
@@ -54,6 +56,20 @@ class MpcNode(LifecycleNode):
                                                       lambda m, g=g: self.on_state(g, m), QOS_DATA))
             self.subs.append(self.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
                                                       lambda m, g=g: self.on_model(g, m), QOS_MODEL))
+        files = [f for f in self.values["initial_model_files"] if f]
+        if files and len(files) != len(self.gids):
+            self.get_logger().error(f"initial_model_files has {len(files)} entries, group_ids {len(self.gids)}: ignored")
+            files = []
+        for g, f in zip(self.gids, files):
+            try:
+                self.ctrl.add_model(g, SdmdModel.load(f), -1.0)  # older than any online model
+            except ValueError as exc:
+                self.ctrl.reject_model(g, str(exc))
+                self.get_logger().warning(f"initial model of group {g}: {exc}")
+        # the tick is subscribed now, so that DDS matches it while the models arrive; it is
+        # used once every model is in (or after model_wait_s): maybe_join
+        self.joined = self.commanded = False
+        self.tick_sub = self.create_subscription(GridState, "/grid/state", self.on_tick_sample, QOS_DATA)
         self.t_configured = time.monotonic()
         self.join_timer = self.create_timer(0.05, self.maybe_join)
         self.get_logger().info("configured")
@@ -91,6 +107,7 @@ class MpcNode(LifecycleNode):
         if self.join_timer is not None:
             self.destroy_timer(self.join_timer)
         self.pubs, self.status_pub, self.subs, self.tick_sub, self.join_timer = {}, None, [], None, None
+        self.joined = False
         self.ctrl = FarmController(self.values, self.get_logger().info)
 
     @property
@@ -106,14 +123,16 @@ class MpcNode(LifecycleNode):
 
     # -- inputs ---------------------------------------------------------------------------
     def maybe_join(self):
-        """Subscribe to the tick once every model is in (or after model_wait_s)."""
-        if self.tick_sub is not None:
+        """Use the ticks once every model is in (or after model_wait_s)."""
+        if self.joined:
             return
         if self.ctrl.has_all_models() or time.monotonic() - self.t_configured > self.values["model_wait_s"]:
             missing = sorted(set(self.gids) - set(self.ctrl.models))
             if missing:
                 self.get_logger().warning(f"no model yet for groups {missing}: droop allocation until they arrive")
-            self.tick_sub = self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
+            self.get_logger().info(f"joined the control loop {time.monotonic() - self.t_configured:.2f} s after "
+                                   "configure")
+            self.joined = True
             self.join_timer.cancel()  # not in the way of the 10 Hz steps
 
     def on_model(self, gid: int, msg: KoopmanModel):
@@ -130,6 +149,14 @@ class MpcNode(LifecycleNode):
     def on_state(self, gid: int, msg: TurbineGroupState):
         self.ctrl.add_state(gid, step_of(msg.header.stamp, self.values["dt_s"]), group_state(msg))
         self.try_step()
+
+    def on_tick_sample(self, msg: GridState):
+        """/grid/state, subscribed at configure: used once joined (maybe_join)."""
+        if not self.joined:
+            self.maybe_join()
+            if not self.joined:
+                return  # models still on their way
+        self.on_tick(msg)
 
     def on_tick(self, msg: GridState):
         now = time.monotonic()
@@ -164,6 +191,10 @@ class MpcNode(LifecycleNode):
                 self.pubs[g].publish(command_msg(g, step.p_ref_pu[g], step.stamp, command_source(step)))
             st = status_msg(step, step.stamp, time.perf_counter() - step.t0)
             self.status_pub.publish(st)
+            if not self.commanded:
+                self.commanded = True
+                self.get_logger().info(f"first P_ref (step {step.k}) {time.monotonic() - self.t_configured:.2f} s "
+                                       "after configure")
             self.ctrl.record(step, st.step_time_s)
             if step.result.fallback:
                 self.get_logger().warning(f"step {step.k}: fallback to droop allocation: {step.result.fallback}",

@@ -181,7 +181,7 @@ def node_name_from_argv(argv, default: str) -> str:
     return name
 
 
-ACK_TIMEOUT_S = 1.0  # on the way out, for every reader to acknowledge what was published
+ACK_TIMEOUT_S = 0.5  # on the way out, for every reader to acknowledge what was published
 
 
 def deliver_pending(node: Node, timeout_s: float = ACK_TIMEOUT_S) -> bool:

@@ -37,6 +37,7 @@ RECORDER_PARAMS = spec((
     Param("exclude", ["/parameter_events", "/rosout"], "", "topics never recorded", "ros2 bag record defaults"),
     Param("flush_period_s", 1.0, "s", "a chunk and metadata.yaml are written at least this often (SIGKILL loses at most this)", "issue 5", lo=0.05, hi=60.0),
     Param("discovery_period_s", 0.2, "s", "how often new topics are looked for", "our choice", lo=0.01),
+    Param("append", False, "", "if bag_path already holds a bag, add a split (a new .mcap file listed in its metadata.yaml) instead of refusing: what a restarted recorder does", "rosbag2 splits; `wfc up` supervision"),
 ))
 
 
@@ -46,7 +47,7 @@ class RecorderNode(Node):
         self.values = v = declare_params(self, RECORDER_PARAMS, lambda new: "restart the recorder to change it")
         path = v["bag_path"] or time.strftime("bag_%Y%m%d_%H%M%S", time.gmtime())
         try:
-            self.writer = BagWriter(path, v["flush_period_s"])
+            self.writer = BagWriter(path, v["flush_period_s"], append=v["append"])
         except (FileExistsError, OSError) as exc:
             raise ParamError(f"node '{self.get_name()}': bag_path: {exc}") from None
         self.listed = {t for t in v["topics"] if t}

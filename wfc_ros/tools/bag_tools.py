@@ -19,10 +19,24 @@ def info(bag: BagContents) -> dict:
     topics = bag.topics()
     t0 = min((t["first_ns"] for t in topics.values()), default=0)
     t1 = max((t["last_ns"] for t in topics.values()), default=0)
+    splits = []
+    for name, a, b in bag.splits:
+        times = [m.log_time_ns for m in bag.messages[a:b]]
+        splits.append({"file": name, "messages": b - a, "first_s": min(times, default=0) * 1e-9,
+                       "last_s": max(times, default=0) * 1e-9})
+    # a recorder restarted by its supervisor adds a split: the gap is the time it was down
+    gaps = [{"after": s0["file"], "gap_s": s1["first_s"] - s0["last_s"]} for s0, s1 in zip(splits, splits[1:])]
     return {"path": str(bag.path), "messages": len(bag.messages), "duration_s": (t1 - t0) * 1e-9,
             "size_bytes": sum(p.stat().st_size for p in f),
             "topics": {k: {"type": v["type"], "count": v["count"]} for k, v in sorted(topics.items())},
+            "splits": splits, "split_gaps": gaps, "grid_steps_missing": _missing_steps(bag),
             "problems": bag.problems}
+
+
+def _missing_steps(bag: BagContents) -> list:
+    """[first, last] ranges of /grid/state steps absent between the first and the last recorded."""
+    steps = sorted({int(m.step) for _, m in _decoded(bag, GRID_TYPE)})
+    return [[a + 1, b - 1] for a, b in zip(steps, steps[1:]) if b > a + 1]
 
 
 def _decoded(bag: BagContents, type_name: str):

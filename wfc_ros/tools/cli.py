@@ -293,7 +293,9 @@ def cmd_up(args) -> int:
                       history=not args.no_history, log=log)
     log(f"wfc up: {args.scenario} -> {out} (policy {plan.policy}, "
         f"{'until Ctrl-C' if not plan.duration_s else f'{plan.duration_s:g} s of sim time'})")
-    return up(plan, log=log)
+    if args.max_restarts < 0 or args.restart_backoff <= 0:
+        raise ParamError("--max-restarts must be >= 0 and --restart-backoff > 0")
+    return up(plan, log=log, max_restarts=args.max_restarts, restart_backoff_s=args.restart_backoff)
 
 
 def cmd_lifecycle(args) -> int:
@@ -419,6 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--policy", choices=("mppt", "droop", "mpc"), help="the MPC node's policy (default: the "
                                                                     "scenario's mpc section, else mpc)")
     u.add_argument("--no-bag", action="store_true", help="do not start the recorder")
+    u.add_argument("--max-restarts", type=int, default=3,
+                   help="restarts of each controller-side node (mpc, identification, recorder) that dies (3; 0: none)")
+    u.add_argument("--restart-backoff", type=float, default=0.5, metavar="S",
+                   help="delay before a restart, doubled for each further restart of the node, at most 8 s (0.5)")
     u.add_argument("--no-history", action="store_true",
                    help="no initial models from pre-run history: the identification node fits them online "
                         "(the MPC uses the droop allocation until they arrive)")

@@ -63,6 +63,15 @@ class Children:
         self.procs.append((name, p))
         return p
 
+    def restart(self, name: str, cmd: list[str]) -> subprocess.Popen:
+        """Start ``name`` again in place of its dead process; its log continues."""
+        out = open(self.log_dir / f"{name}.log", "a")
+        out.write(f"\n--- restarted by the supervisor at {time.strftime('%H:%M:%S')} ---\n")
+        out.flush()
+        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs = [(n, q) if n != name else (n, p) for n, q in self.procs]
+        return p
+
     def dead(self) -> list[tuple[str, int]]:
         return [(n, p.returncode) for n, p in self.procs if p.poll() is not None]
 
@@ -362,6 +371,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
         log("fitting the initial SDMD models on 10 min of pre-run history per group ...")
         paths = save_models(history_models(sc, per_unit=False), out / "models")
         ident["initial_model_files"] = [paths[g][0] for g in gids]
+    if not [f for f in mpc["initial_model_files"] if f]:
+        mpc["initial_model_files"] = list(ident["initial_model_files"])  # a restarted MPC needs no wait
     bag_dir = None
     nodes = {group_node_name(g): NODE_MODULES["turbine_group"] for g in gids}
     nodes.update(identification=NODE_MODULES["identification"], mpc=NODE_MODULES["mpc"])
@@ -399,6 +410,7 @@ class Monitor:
         self.grid = None
         self.grid_count = 0
         self.status = None
+        self.last_status_t = -1.0
         self.steps = 0
         self.step_ms = deque(maxlen=100)   # the last 100 steps, for the progress line
         self.fallbacks = 0
@@ -413,6 +425,7 @@ class Monitor:
 
     def on_status(self, m):
         self.status = m
+        self.last_status_t = time.monotonic()
         self.steps += 1
         self.step_ms.append(m.step_time_s * 1e3)
         self.fallbacks += bool(m.fallback)
@@ -442,8 +455,43 @@ class Monitor:
         return s
 
 
-def up(plan: Plan, log=None) -> int:
-    """Start the plan's nodes, show progress, stop them all. Returns the exit code."""
+RESTARTABLE = CONTROLLER_NODES   # the plant nodes (grid, groups) are the simulation: not restarted
+MAX_RESTARTS = 3                 # per node, per run
+RESTART_BACKOFF_S = 0.5          # first delay; doubled after each restart of the same node ...
+RESTART_BACKOFF_MAX_S = 8.0      # ... up to this
+
+
+@dataclass
+class Supervisor:
+    """Restarts controller-side nodes that die (up to max_restarts each, with a doubling
+    back-off), as launch_ros's respawn does; a plant node's death ends the run."""
+    max_restarts: int = MAX_RESTARTS
+    backoff_s: float = RESTART_BACKOFF_S
+    restarts: dict = field(default_factory=dict)      # node -> restarts done
+    due: dict = field(default_factory=dict)           # node -> monotonic time of its pending restart
+    started_at: dict = field(default_factory=dict)    # node -> monotonic time of its last restart
+
+    def died(self, name: str, now: float) -> float | None:
+        """A child died: the delay before its restart, or None if it is not restarted."""
+        n = self.restarts.get(name, 0)
+        if name not in RESTARTABLE or n >= self.max_restarts:
+            return None
+        delay = min(self.backoff_s * 2 ** n, RESTART_BACKOFF_MAX_S)
+        self.due[name] = now + delay
+        return delay
+
+    def take_due(self, now: float) -> list[str]:
+        names = [n for n, t in self.due.items() if t <= now]
+        for n in names:
+            del self.due[n]
+            self.restarts[n] = self.restarts.get(n, 0) + 1
+            self.started_at[n] = now
+        return names
+
+
+def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s: float = RESTART_BACKOFF_S) -> int:
+    """Start the plan's nodes, show progress, restart controller-side nodes that die
+    (Supervisor), stop them all. Returns the exit code."""
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     tty = sys.stderr.isatty()
 
@@ -457,6 +505,9 @@ def up(plan: Plan, log=None) -> int:
     code = 0
     reported: list = []
     unclean: list = []
+    sup = Supervisor(max_restarts, restart_backoff_s)
+    first_status_after: dict = {}   # "mpc" -> [seconds from each restart to its next /mpc/status]
+    waited: set = set()
     try:
         for name, module in plan.nodes.items():
             if name == "grid" and plan.record_first:
@@ -469,15 +520,36 @@ def up(plan: Plan, log=None) -> int:
             if interrupted:
                 say("interrupted: stopping the graph")
                 break
-            reported = ses.failed()
-            if reported:
-                for n, rc in reported:
-                    say(f"node '{n}' exited with code {rc}; end of its log:\n" + tail(plan.out / "logs" / f"{n}.log"))
-                log("stopping the other nodes")
-                code = 1
-                break
             if ("grid", 0) in ch.dead():
                 say("the grid finished its duration: stopping the graph")
+                break
+            now = time.monotonic()
+            fatal = []
+            for n, rc in ch.dead():
+                if n in sup.due or (rc == 0 and n not in RESTARTABLE):
+                    continue
+                delay = sup.died(n, now)
+                if delay is None:
+                    fatal.append((n, rc))
+                    continue
+                say(f"node '{n}' exited with code {rc}; restarting it in {delay:g} s "
+                    f"(restart {sup.restarts.get(n, 0) + 1} of at most {sup.max_restarts})")
+            for n in sup.take_due(now):
+                args = ["-p", "append:=true"] if n == "recorder" else []
+                ch.restart(n, node_command(plan.nodes[n], plan.params_file, n, args))
+                say(f"node '{n}' restarted (logs continue in {plan.out / 'logs' / (n + '.log')})")
+            t_mpc = sup.started_at.get("mpc")
+            if t_mpc is not None and t_mpc not in waited and mon.last_status_t > t_mpc:
+                waited.add(t_mpc)
+                first_status_after.setdefault("mpc", []).append(mon.last_status_t - t_mpc)
+                say(f"the restarted MPC commands again after {first_status_after['mpc'][-1]:.2f} s")
+            if fatal:
+                reported = fatal
+                for n, rc in reported:
+                    why = " (no restarts left)" if n in RESTARTABLE else ""
+                    say(f"node '{n}' exited with code {rc}{why}; end of its log:\n" + tail(plan.out / "logs" / f"{n}.log"))
+                log("stopping the other nodes")
+                code = 1
                 break
             if time.monotonic() - last >= 1.0:
                 last = time.monotonic()
@@ -501,6 +573,8 @@ def up(plan: Plan, log=None) -> int:
         code = code or 1
     summary = {"exit_code": code, "grid_samples_seen": mon.grid_count, "mpc_steps_seen": mon.steps,
                "mpc_fallbacks_seen": mon.fallbacks, "health": mon.health,
+               "restarts": {n: sup.restarts.get(n, 0) for n in RESTARTABLE if n in plan.nodes},
+               "restart_to_first_command_s": first_status_after,
                "bag": str(plan.bag_dir) if plan.bag_dir else None}
     if plan.bag_dir is not None and (plan.bag_dir / "metadata.yaml").exists():
         summary.update(bag_summary(plan.bag_dir))
