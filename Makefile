@@ -41,7 +41,7 @@ run: setup
 	$(VENV)/bin/wfc paper --out $(OUT)
 
 test: setup
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q --durations=15 test
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not graph and not slow" test

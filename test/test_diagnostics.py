@@ -16,11 +16,18 @@ def test_controller_levels():
     assert dg.controller_status(False, "inactive", 0, 0, set(), 0).level == dg.WARN
     assert dg.controller_status(True, "active", 10, 3, {"time budget"}, 0).level == dg.WARN
     assert dg.controller_status(True, "active", 10, 10, {"no model"}, 0).level == dg.ERROR
+    # the designed warm-up (no model yet, within model_warmup_s) is OK and says so
+    warm = dg.controller_status(True, "active", 10, 10, {"no model"}, 0, warming_up=True)
+    assert warm.level == dg.OK and warm.message.startswith("warm-up")
+    assert dg.controller_status(True, "active", 10, 10, {"no model", "time budget"}, 0, warming_up=True).level == dg.ERROR
     assert dg.controller_status(True, "active", 10, 0, set(), 2).level == dg.WARN
 
 
 def test_model_levels_and_period_counter():
-    assert dg.model_status(False, None, 300).level == dg.ERROR
+    assert dg.model_status(False, None, 300).level == dg.OK          # before the first step: warm-up
+    assert dg.model_status(False, None, 300, waited_s=120.0, warmup_limit_s=300.0).message.startswith("warm-up")
+    late = dg.model_status(False, None, 300, waited_s=301.0, warmup_limit_s=300.0)
+    assert late.level == dg.ERROR and "is the identification node running" in late.message
     assert dg.model_status(True, 10.0, 300).level == dg.OK
     assert dg.model_status(True, 400.0, 300).level == dg.WARN
     assert dg.model_status(True, 10.0, 300, rejected=1, last_reason="sizes").level == dg.WARN

@@ -47,6 +47,7 @@ class Probe:
         from msg_schemas.msg import GridState, PowerCommand, TurbineGroupState
         from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA
 
+        self.gid = gid
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         self.node = Node("probe", context=self.ctx)
@@ -66,6 +67,16 @@ class Probe:
             self.ex.spin_once(timeout_sec=0.02)
             if each:
                 each()
+
+    def command_last_step(self, p_ref_of_step, source="test"):
+        """Publish a P_ref for the latest grid step k: p_ref_of_step(k) -> list of floats."""
+        if self.grid:
+            m = self.PowerCommand()
+            m.header.stamp = self.grid[-1].header.stamp
+            m.group_id = self.gid
+            m.p_ref_pu = p_ref_of_step(self.grid[-1].step)
+            m.source = source
+            self.pub.publish(m)
 
     def close(self):
         import rclpy
@@ -122,14 +133,7 @@ def test_bad_p_ref_over_dds_is_not_applied(tmp_path, paper_case):
         probe.spin_until(lambda: probe.grid and probe.grid[-1].step >= 3)
 
         def send():
-            if probe.grid:
-                m = probe.PowerCommand()
-                m.header.stamp = probe.grid[-1].header.stamp
-                m.group_id = 1
-                k = probe.grid[-1].step
-                m.p_ref_pu = [float("nan")] if k % 2 else [7.5]
-                m.source = "test"
-                probe.pub.publish(m)
+            probe.command_last_step(lambda k: [float("nan")] if k % 2 else [7.5])
         probe.spin_until(lambda: probe.state and probe.state[-1].commands_rejected >= 3
                          and probe.state[-1].commands_clamped >= 3, each=send)
         for s in probe.state:
@@ -225,13 +229,7 @@ def test_two_writers_are_reported_and_a_hostile_one_moves_the_unit_only_at_the_r
         probe.spin_until(lambda: probe.grid and probe.grid[-1].step >= 3)
 
         def send():
-            if probe.grid:
-                m = probe.PowerCommand()
-                m.header.stamp = probe.grid[-1].header.stamp
-                m.group_id = 1
-                m.p_ref_pu = [0.0] if probe.grid[-1].step % 2 else [1.2]
-                m.source = "hostile"
-                probe.pub.publish(m)
+            probe.command_last_step(lambda k: [0.0] if k % 2 else [1.2], "hostile")
 
         def warned():
             return any(s.name.startswith("turbine_group_1") and "2 writers on /farm/group_1/p_ref" in s.message

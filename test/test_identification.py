@@ -188,3 +188,21 @@ def test_model_message_carries_the_fit_method():
     assert back.method == "multistep" and np.array_equal(back.A, m.A)
     msg.method = ""  # a publisher from before the field: eq. (20)
     assert model_from_msg(msg).method == "paper"
+
+
+def test_a_candidate_within_tolerance_is_kept_quietly_and_a_clearly_worse_one_is_not(plant, monkeypatch):
+    """Diagnostics that mean something: a candidate that loses the residual test by less than
+    candidate_tolerance is no news (counted, quiet); one clearly worse is reported."""
+    import wfc_ros.core.identification as idm
+    w, p, v = plant
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0, candidate_tolerance=0.05))
+    feed(ident, w[:1300], p[:1300], v[:1300])
+    assert ident.model is not None
+    scores = iter([1.01, 1.0, 1.2, 1.0])  # candidate, current; candidate, current
+    monkeypatch.setattr(idm, "holdout_score", lambda *a, **k: next(scores))
+    t = 1300 * 0.1
+    m, reason = ident.update(t + 10.0)
+    assert m is None and "previous model kept" in reason and ident.last_quiet
+    m, reason = ident.update(t + 20.0)
+    assert m is None and not ident.last_quiet
+    assert ident.counts.models_kept >= 2 and ident.counts.models_kept_close == 1

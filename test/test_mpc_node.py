@@ -186,10 +186,15 @@ def test_lifecycle_inactive_publishes_nothing_and_diagnostics_say_why(node):
     n.trigger_activate()
     feed_step(n, 2, -0.1)
     assert [s.step for s in out["status"]] == [0, 2]
-    # no model for any group: droop in every step is an ERROR; the model status says so
+    # no model for any group yet: the designed warm-up (droop in every step) is OK and says so
+    d = dict(n.diagnostics())
+    assert d["controller"].level_name == "OK" and d["controller"].message.startswith("warm-up: no model yet")
+    assert d["group_1"].level_name == "OK" and d["group_1"].message.startswith("warm-up")
+    # still none after model_warmup_s (300 s of sim time from the first step): someone must act
+    feed_step(n, 3100, -0.1)
     d = dict(n.diagnostics())
     assert d["controller"].level_name == "ERROR" and "no model" in d["controller"].message
-    assert d["group_1"].level_name == "ERROR"
+    assert d["group_1"].level_name == "ERROR" and "is the identification node running" in d["group_1"].message
     n.trigger_deactivate()
     n.trigger_cleanup()
     assert n.state_label == "unconfigured" and not n.pubs

@@ -29,6 +29,7 @@ CONTROLLER_PARAMS = spec((
     DT_S,
     group_ids_param("turbine groups to allocate"),
     Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
+    Param("model_warmup_s", 300.0, "s", "sim time from the first step during which a missing model is the designed warm-up (OK, droop allocation); after it, ERROR", "the identification node's first window (min_samples 1200 at 0.1 s) with margin", lo=0.0),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
@@ -116,6 +117,7 @@ class FarmController:
         self.layout = None            # [(gid, n_units)] the FarmMpc was built for
         self.unit_index: dict[int, list[int]] = {}
         self.last_k: int | None = None
+        self.first_k: int | None = None   # the first step taken (the warm-up's clock)
         self.warmed = False
         self.stale_groups: list = []
         # for diagnostics: refusals, model stamps, and the steps of the current period
@@ -224,6 +226,7 @@ class FarmController:
         res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
+        self.first_k = k if self.first_k is None else self.first_k
         return Step(k, policy, kdf, df, res, p, t0, list(self.stale_groups), stamp)
 
     def record(self, step: Step, step_time_s: float) -> None:
@@ -235,7 +238,9 @@ class FarmController:
         """/diagnostics of one period: the controller, the frequency input, each group's model
         and state (level rules of wfc_ros.core.diagnostics); starts the next period."""
         v = self.v
-        out = [("controller", self.period.status(active, state_label, policy=v["policy"],
+        waited = (self.last_k - self.first_k) * v["dt_s"] if self.last_k is not None and self.first_k is not None else None
+        warming = not self.has_all_models() and (waited is None or waited <= v["model_warmup_s"])
+        out = [("controller", self.period.status(active, state_label, warming, policy=v["policy"],
                                                  kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
                                                  **values))]
         self.period = dg.StepPeriod()
@@ -250,8 +255,8 @@ class FarmController:
             age_s = None
             if ms and self.last_k is not None:
                 age_s = self.last_k * v["dt_s"] - self.model_stamp_s.get(g, 0.0)
-            st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason,
-                                 alpha=f"{ms[0].alpha:.4g}" if ms else "-")
+            st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason, waited,
+                                 v["model_warmup_s"], alpha=f"{ms[0].alpha:.4g}" if ms else "-")
             if g in self.stale_groups and st.level < dg.ERROR:
                 st = dg.Status(dg.STALE, f"state stale (older than stale_after_s {v['stale_after_s']:g} s): "
                                          "droop allocation", st.values)

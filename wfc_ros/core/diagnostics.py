@@ -4,11 +4,14 @@ Each node reports one status per component every second on /diagnostics
 (diagnostic_msgs/DiagnosticArray), named ``<node>: <component>`` as diagnostic_updater does.
 The level rules used throughout the graph:
 
-- OK:    the component does its job.
-- WARN:  it works, degraded, or something was refused in the last period: rejected inputs,
-         fallbacks, a model older than its limit, an inactive controller.
-- ERROR: it cannot do its job: no model at all, a fallback in every step of the period,
-         a start-up that timed out.
+Levels follow what an operator must do:
+- OK:    the component does its job, or is in a designed state that says so in its message
+         (the warm-up: no model yet and the droop allocation, a first window being collected;
+         a candidate model no better than the current one, kept and counted).
+- WARN:  degraded operation that needs watching: rejected inputs, fallbacks other than the
+         warm-up's, a model older than its limit, an inactive controller.
+- ERROR: someone must act: no model after the warm-up limit, a fallback in every step for
+         another reason than the warm-up, a start-up that timed out.
 - STALE: its input stopped arriving (no sample for longer than the node's timeout).
 
 The rules are pure functions of counters and ages, so they are tested without DDS.
@@ -94,21 +97,25 @@ class StepPeriod:
         if result.fallback:
             self.reasons.add(result.fallback.split(":")[0])
 
-    def status(self, active: bool, state_label: str, **values) -> "Status":
+    def status(self, active: bool, state_label: str, warming_up: bool = False, **values) -> "Status":
         ms = np.array(self.step_s) * 1e3
         return controller_status(active, state_label, self.steps, self.fallbacks, self.reasons, self.saturated,
-                                 **values, step_time_median_ms=f"{np.median(ms):.2f}" if ms.size else "-",
+                                 warming_up, **values, step_time_median_ms=f"{np.median(ms):.2f}" if ms.size else "-",
                                  step_time_max_ms=f"{ms.max():.2f}" if ms.size else "-")
 
 
 def controller_status(active: bool, state_label: str, steps: int, fallbacks: int, reasons: set,
-                      saturated: int, **values) -> Status:
-    """The central MPC over one diagnostics period."""
+                      saturated: int, warming_up: bool = False, **values) -> Status:
+    """The central MPC over one diagnostics period; ``warming_up``: within the warm-up limit
+    and without every model (model_status)."""
     values = {"lifecycle_state": state_label, "steps_in_period": steps, "fallbacks_in_period": fallbacks,
               "saturated_in_period": saturated, **values}
     if not active:
         return Status(WARN, f"{state_label}: not commanding; the turbines use their local mode "
                             "after the P_ref timeout", values)
+    if steps and fallbacks == steps and warming_up and all(r.startswith("no model") for r in reasons):
+        return Status(OK, "warm-up: no model yet, droop allocation in every step until the identification "
+                          "node publishes one (designed)", values)
     if steps and fallbacks == steps:
         return Status(ERROR, f"droop fallback in every step: {', '.join(sorted(reasons))}", values)
     if fallbacks:
@@ -121,11 +128,16 @@ def controller_status(active: bool, state_label: str, steps: int, fallbacks: int
 
 
 def model_status(has_model: bool, age_s: float | None, max_age_s: float, rejected: int = 0,
-                 last_reason: str = "", **values) -> Status:
-    """A group's model as the MPC sees it."""
+                 last_reason: str = "", waited_s: float | None = None, warmup_limit_s: float = float("inf"),
+                 **values) -> Status:
+    """A group's model as the MPC sees it; ``waited_s``: time since the first step without one."""
     values = {"model_age_s": "none" if age_s is None else f"{age_s:.1f}", **values}
     if not has_model:
-        return Status(ERROR, "no model: droop allocation for this group", values)
+        if waited_s is None or waited_s <= warmup_limit_s:
+            return Status(OK, "warm-up: no model yet, droop allocation for this group until the "
+                              "identification node publishes one (designed)", values)
+        return Status(ERROR, f"no model after {waited_s:.0f} s (warm-up limit {warmup_limit_s:g} s): droop "
+                             "allocation for this group; is the identification node running?", values)
     if rejected:
         return Status(WARN, f"{rejected} model message(s) rejected: {last_reason}", values)
     if age_s is not None and age_s > max_age_s:

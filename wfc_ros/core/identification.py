@@ -37,6 +37,7 @@ IDENT_PARAMS = (
     Param("update_period_s", 1.0, "s", "how often a new model is solved and tested", "our choice", lo=0.1),
     Param("test_samples", 600, "samples", "recent samples of the residual test (1 min)", "our choice", lo=150),
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
+    Param("candidate_tolerance", 0.05, "", "a candidate worse than the current model by at most this share of its recent score is kept quietly (counted, no WARN, no log line)", "issue 16 (a candidate lost by 1e-4 p.u. gave WARN every period)", lo=0.0, hi=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
 )
 
@@ -59,6 +60,7 @@ class Counts:
     gaps: int = 0
     models_published: int = 0
     models_kept: int = 0
+    models_kept_close: int = 0   # of those, within candidate_tolerance of the current model
 
     @property
     def rejected(self) -> int:
@@ -85,6 +87,7 @@ class GroupIdentifier:
         self.model_skill = None      # 1 - model_score / holding omega's, on the same recent samples
         self.next_update_t = -math.inf
         self.last_reason = "waiting for data"
+        self.last_quiet = False
 
     def _new_recursive(self):
         v = self.values
@@ -145,8 +148,10 @@ class GroupIdentifier:
         score = holdout_score(cand, w, p, vv)
         old = holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
         if not score <= old:
+            close = score <= old * (1.0 + v["candidate_tolerance"])
+            self.counts.models_kept_close += close
             return self._keep(f"candidate worse on the last {len(w)} samples ({score:.4f} > {old:.4f} p.u.), "
-                              "previous model kept")
+                              "previous model kept", quiet=close)
         cand.residual_rms = one_step_rms(cand, w, p, vv)
         self.model, self.model_score = cand, score
         hold = persistence_score(w)
@@ -155,10 +160,13 @@ class GroupIdentifier:
         rho = cand.spectral_radius
         note = f"; A not strictly stable (spectral radius {rho:.4f})" if rho > RHO_MAX else ""
         self.last_reason = f"updated (recent 100-step RMSE {score:.4f} p.u.{note})"
+        self.last_quiet = False
         return cand, self.last_reason
 
-    def _keep(self, reason):
+    def _keep(self, reason, quiet: bool = False):
+        """Keep the current model; ``quiet``: a candidate within candidate_tolerance (no news)."""
         self.counts.models_kept += 1
+        self.last_quiet = quiet
         self.last_reason = reason
         return None, reason
 

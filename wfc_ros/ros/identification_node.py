@@ -3,8 +3,9 @@
 Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
 group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
 transient local) whenever GroupIdentifier accepts a new model. /diagnostics at 1 Hz, one
-status per group: WARN while collecting the first window or when samples or a candidate
-were refused, STALE when the group's measurements stop. Run:
+status per group: OK while collecting the first window (the warm-up) and when a candidate no
+worse than candidate_tolerance is kept (counted); WARN when samples were refused or a candidate
+was clearly worse; STALE when the group's measurements stop. Run:
   ros2 run wfc_ros identification_node --ros-args --params-file ident.yaml
 """
 from __future__ import annotations
@@ -87,7 +88,7 @@ class IdentificationNode(Node):
         model, reason = ident.update(t)
         if model is not None:
             self.publish(gid, model_msg(gid, model, ident, stamp_ns))
-        if reason != "not due" and reason != self.reasons.get(gid):
+        if reason != "not due" and reason != self.reasons.get(gid) and not (model is None and ident.last_quiet):
             self.reasons[gid] = reason
             if model is not None or "waiting" in reason:
                 self.get_logger().info(f"group {gid}: {reason}")
@@ -98,10 +99,11 @@ class IdentificationNode(Node):
         out = []
         for g, ident in self.idents.items():
             c = ident.counts
-            new = self.increase[g].take(rejected=c.rejected, kept=c.models_kept)
+            new = self.increase[g].take(rejected=c.rejected, kept=c.models_kept - c.models_kept_close)
             values = {"samples_accepted": c.accepted, "samples_rejected": c.rejected, "gaps": c.gaps,
                       "exact_repeats_ignored": self.repeats[g],
                       "models_published": c.models_published, "models_kept": c.models_kept,
+                      "models_kept_within_tolerance": c.models_kept_close,
                       "last_reason": self.reasons.get(g, ""),
                       "recent_rmse_pu": f"{ident.model_score:.4f}" if ident.model is not None else "-",
                       "skill_vs_persistence": f"{ident.model_skill:.3f}" if ident.model_skill is not None else "-"}
@@ -111,10 +113,11 @@ class IdentificationNode(Node):
             elif new["rejected"]:
                 st = dg.Status(dg.WARN, f"{new['rejected']} sample(s) rejected in the last period", values)
             elif ident.model is None:
-                st = dg.Status(dg.WARN, f"collecting the first window ({c.accepted} of "
-                                        f"{self.values['min_samples']} samples)", values)
+                st = dg.Status(dg.OK, f"warm-up: collecting the first window ({c.accepted} of "
+                                      f"{self.values['min_samples']} samples; designed)", values)
             elif new["kept"]:
-                st = dg.Status(dg.WARN, f"candidate refused, previous model kept: {self.reasons.get(g, '')}", values)
+                st = dg.Status(dg.WARN, f"candidate worse by more than {self.values['candidate_tolerance']:.0%}, "
+                                        f"previous model kept: {self.reasons.get(g, '')}", values)
             else:
                 st = dg.Status(dg.OK, "model published", values)
             out.append((f"group_{g}", st))
