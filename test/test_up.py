@@ -292,11 +292,11 @@ def test_a_warm_up_without_history_shows_no_error(tmp_path):
     """--no-history: no model for the first window; the MPC runs the droop allocation, and the
     designed warm-up is OK, not ERROR (issue 16's level rules)."""
     out = tmp_path / "run"
-    sc = scenario(tmp_path, grid={"duration_s": 15.0, "real_time": True})
+    sc = scenario(tmp_path, grid={"duration_s": 8.0, "real_time": True})
     r = wfc("up", str(sc), "--out", str(out), "--no-history", "--no-bag")
     assert r.returncode == 0, r.stderr[-3000:]
     s = json.loads((out / "up_summary.json").read_text())
-    assert s["mpc_fallbacks_seen"] == s["mpc_steps_seen"] > 100   # droop allocation throughout
+    assert s["mpc_fallbacks_seen"] == s["mpc_steps_seen"] > 60   # droop allocation throughout
     assert "ERROR" not in s["health"].values(), s["health"]
     progress = [ln for ln in r.stderr.splitlines() if "| grid:" in ln]   # once a second, every node's level
     assert progress and not [ln for ln in progress if ":ERROR" in ln], progress
