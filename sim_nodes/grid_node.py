@@ -19,7 +19,7 @@ from sim_nodes.grid import Grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.ros.convert import from_time_msg, to_time_msg
-from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, run_node
+from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, run_node
 
 NODE_NAME = "grid"
 
@@ -31,8 +31,8 @@ class GridNode(Node):
         self.dt_ns = int(round(v["dt_s"] * 1e9))
         self.k_end = int(round(v["duration_s"] / v["dt_s"])) if v["duration_s"] > 0 else None
         self.grid = Grid(v)
-        self.pub_state = self.create_publisher(GridState, "/grid/state", QOS_DATA)
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_state = self.create_publisher(GridState, "/grid/state", offered(QOS_DATA))
+        self.pub_clock = self.create_publisher(Clock, "/clock", offered(QOS_DATA))
         self.groups = list(v["group_ids"])
         self.latest: dict[int, TurbineGroupState] = {}   # newest state per group
         self.power_mw: dict[int, float] = {}             # last mean power per group

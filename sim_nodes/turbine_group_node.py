@@ -18,7 +18,7 @@ from sim_nodes.farm import GroupSim
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.ros.convert import from_time_msg, state_msg
-from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, run_node
+from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, offered, run_node
 
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
@@ -38,7 +38,7 @@ class TurbineGroupNode(Node):
         self.tick = None       # GridState of the step waiting to be taken
         self.tick_wall = 0.0
         self.last_sample = None
-        self.pub = self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", QOS_DATA)
+        self.pub = self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", offered(QOS_DATA))
         self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
         self.deadline_misses = dg.PeriodCounter()
         self.create_subscription(PowerCommand, f"/farm/group_{self.gid}/p_ref", self.on_command, QOS_COMMAND,

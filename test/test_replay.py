@@ -110,11 +110,14 @@ def test_replay_rate_start_topics_and_clock(tmp_path):
         node = Node("replay_probe2", context=ctx)
         node.create_subscription(GridState, "/grid/state", lambda m: grid.append((time.monotonic(), m.step)), QOS_DATA)
         node.create_subscription(TurbineGroupState, "/farm/group_2/state", other.append, QOS_DATA)
+        # a subscriber on every replayed topic, so the replay starts once they have all matched
+        node.create_subscription(TurbineGroupState, "/farm/group_1/state", lambda m: None, QOS_DATA)
         node.create_subscription(Clock, "/clock", clock.append, 10)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(bag), "--rate", "4",
-                               "--start", f"{start_s:.6f}", "--topics", "/grid/state", "/farm/group_1/state"],
+                               "--start", f"{start_s:.6f}", "--topics", "/grid/state", "/farm/group_1/state",
+                               "--wait-for-subscribers", "60"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         end = time.monotonic() + 60
         while rp.poll() is None and time.monotonic() < end:

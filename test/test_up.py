@@ -252,7 +252,7 @@ def test_killed_mpc_and_recorder_are_restarted_and_the_run_goes_on(tmp_path):
     """kill -9 of the MPC and of the recorder during a real-time run: `wfc up` restarts both,
     the turbines run their local mode in between, the restarted MPC commands again (the time
     is measured by bench/bench_restart.py), the bag gains a split and stays readable."""
-    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.ros.bag import deserialize, read_bag
     from wfc_ros.tools import bag_tools
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 14.0, "real_time": True})
@@ -283,9 +283,11 @@ def test_killed_mpc_and_recorder_are_restarted_and_the_run_goes_on(tmp_path):
     b = read_bag(out / "bag")
     info = bag_tools.info(b)
     assert len(info["splits"]) == 2 and info["split_gaps"][0]["gap_s"] > 0.0
-    assert info["grid_steps_missing"]          # the recorder's down time, shown
-    n = sum(m.topic == "/grid/state" for m in b.messages)
-    assert n + sum(b - a + 1 for a, b in info["grid_steps_missing"]) == 141 and n > 60
+    # the restarted recorder was sent again what the publishers held (transient local): the
+    # down time is in the bag, and what the first split already had is not written twice
+    steps = [deserialize(m).step for m in b.messages if m.topic == "/grid/state"]
+    assert sorted(steps) == list(range(141)) and info["grid_steps_missing"] == []
+    assert int(b.metadata["rosbag2_bagfile_information"]["custom_data"].get("messages_already_recorded", 0)) > 0
 
 
 def test_a_warm_up_without_history_shows_no_error(tmp_path):

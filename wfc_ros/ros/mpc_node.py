@@ -19,7 +19,7 @@ from wfc_ros.core.controller import MPC_NODE_PARAMS, MPC_NODE_RUNTIME_PARAMS, RU
 from wfc_ros.core.sdmd import SdmdModel
 from wfc_ros.ros.convert import (command_msg, command_source, from_time_msg, group_state, model_from_msg,
                                  status_msg, step_of)
-from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params,
+from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, offered,
                                    apply_thread_priority, guard_lifecycle_service, run_node)
 
 NODE_NAME = "mpc"
@@ -48,9 +48,9 @@ class MpcNode(LifecycleNode):
 
     # -- lifecycle ------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
-        self.pubs = {g: self.create_lifecycle_publisher(PowerCommand, f"/farm/group_{g}/p_ref", QOS_COMMAND)
+        self.pubs = {g: self.create_lifecycle_publisher(PowerCommand, f"/farm/group_{g}/p_ref", offered(QOS_COMMAND))
                      for g in self.gids}
-        self.status_pub = self.create_lifecycle_publisher(MpcStatus, "/mpc/status", QOS_DATA)
+        self.status_pub = self.create_lifecycle_publisher(MpcStatus, "/mpc/status", offered(QOS_DATA))
         for g in self.gids:
             self.subs.append(self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                                       lambda m, g=g: self.on_state(g, m), QOS_DATA))

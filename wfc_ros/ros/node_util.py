@@ -43,13 +43,21 @@ QOS_DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+def offered(qos: QoSProfile, depth: int = 1000) -> QoSProfile:
+    """The publisher side of ``qos``: transient local, keeping the last ``depth`` samples, so a
+    reader that asks for transient local (a restarted recorder) gets what it missed while it was
+    down. Volatile readers (turbines, MPC) are compatible and get only new samples."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, qos.depth), reliability=qos.reliability,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL, deadline=qos.deadline)
+
+
 class Diagnostics:
     """Publish ``tasks()`` (a list of (component, wfc_ros.core.diagnostics.Status)) as a DiagnosticArray on
     /diagnostics every ``period_s`` (1 Hz), like diagnostic_updater.Updater."""
 
     def __init__(self, node: Node, tasks: Callable[[], list], hardware_id: str = "", period_s: float = 1.0):
         self.node, self.tasks, self.hardware_id = node, tasks, hardware_id or node.get_name()
-        self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", QOS_DIAGNOSTICS)
+        self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", offered(QOS_DIAGNOSTICS, 30))
         self.timer = node.create_timer(period_s, self.publish)
 
     def publish(self) -> None:

@@ -5,7 +5,8 @@ as serialized CDR (no decode/re-encode). Topics are discovered every ``discovery
 a topic whose type has no .msg definition installed is skipped with a warning. Subscriptions
 match the publishers' QoS (transient local when they are, so latched models are recorded).
 The bag is finalised on SIGINT and SIGTERM, after taking what is already in flight (drain);
-after SIGKILL at most ``flush_period_s`` of data is lost. Messages it misses (a gap in a
+after SIGKILL at most ``flush_period_s`` of data is lost from the file, and a restarted recorder
+(``append``) gets it again from the publishers, which offer transient local (node_util.offered). Messages it misses (a gap in a
 single publisher's sequence numbers, or a DDS message-lost event) are counted, logged and
 written to metadata.yaml (custom_data messages_lost). /diagnostics at 1 Hz: OK while recording, WARN when messages were lost
 or a topic was skipped. Run:
@@ -50,6 +51,10 @@ class RecorderNode(Node):
             self.writer = BagWriter(path, v["flush_period_s"], append=v["append"])
         except (FileExistsError, OSError) as exc:
             raise ParamError(f"node '{self.get_name()}': bag_path: {exc}") from None
+        # a restarted recorder (append) is sent again what the publishers still hold (they offer
+        # transient local): what the earlier splits already have is written once
+        self.already = self.recorded_before() if v["append"] else set()
+        self.duplicates = 0
         self.listed = {t for t in v["topics"] if t}
         self.regex = re.compile(v["topic_regex"]) if v["topic_regex"] else None
         self.subs = {}
@@ -115,7 +120,23 @@ class RecorderNode(Node):
         self.lost += n
         self.get_logger().warning(f"{topic}: {n} message(s) lost before recording ({self.lost} in all)")
 
+    def recorded_before(self) -> set:
+        """(topic, CDR bytes) hashes of every message in the bag's earlier splits."""
+        from wfc_ros.ros.bag import read_bag
+        try:
+            return {hash((m.topic, m.data)) for m in read_bag(self.writer.path).messages}
+        except (OSError, ValueError) as exc:
+            self.get_logger().warning(f"{self.writer.path}: earlier splits not read ({exc}); "
+                                      "messages sent again are recorded twice")
+            return set()
+
     def on_message(self, topic: str, data: bytes, info: dict):
+        if self.already:
+            key = hash((topic, bytes(data)))
+            if key in self.already:
+                self.already.discard(key)
+                self.duplicates += 1
+                return
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
         # a gap in the publisher's sequence numbers is a message we never got (one publisher)
         # (sequence numbers are per publisher and the message info does not say which one:
@@ -144,6 +165,8 @@ class RecorderNode(Node):
 
     def destroy_node(self):
         self.writer.custom["messages_lost"] = str(self.lost)
+        if self.duplicates:
+            self.writer.custom["messages_already_recorded"] = str(self.duplicates)
         self.writer.close()
         self.get_logger().info(f"bag closed: {self.writer.count} messages in {self.writer.path}"
                                f"{f', {self.lost} lost before recording' if self.lost else ''}")

@@ -21,7 +21,7 @@ SETTLE_S = 1.0
 
 def _qos(bag: BagContents, topic: str):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    latched, reliable = False, True
+    latched, reliable, depth = False, True, 1
     info = (bag.metadata or {}).get("rosbag2_bagfile_information", {})
     for t in info.get("topics_with_message_count", []):
         md = t.get("topic_metadata", {})
@@ -30,7 +30,8 @@ def _qos(bag: BagContents, topic: str):
             if isinstance(profiles, list) and profiles:
                 latched = any(p.get("durability") == "transient_local" for p in profiles)
                 reliable = all(p.get("reliability") == "reliable" for p in profiles)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000 if not latched else 1,
+                depth = max(int(p.get("depth") or 1) for p in profiles)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth if latched else 1000,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

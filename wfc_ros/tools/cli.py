@@ -275,7 +275,8 @@ def cmd_replay(args) -> int:
     from wfc_ros.ros.replay import replay
     try:
         n = replay(args.bag, args.rate, args.start, set(args.topics) if args.topics else None, args.loop,
-                   not args.no_clock, log=lambda s: print(s, file=sys.stderr))
+                   not args.no_clock, wait_subscribers_s=args.wait_for_subscribers,
+                   log=lambda s: print(s, file=sys.stderr))
     except (BagError, ValueError) as exc:
         raise ParamError(str(exc)) from None
     except KeyboardInterrupt:
@@ -412,6 +413,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--topics", nargs="+", help="only these topics (default: all)")
     rp.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     rp.add_argument("--no-clock", action="store_true", help="do not publish /clock when the bag has none")
+    rp.add_argument("--wait-for-subscribers", type=float, default=2.0, metavar="S",
+                    help="wait up to S seconds for every known subscriber of the replayed topics to match "
+                         "before the first message [default 2]")
     rp.set_defaults(func=cmd_replay)
     u = sub.add_parser("up", help="start the whole graph from a scenario file (separate processes) until "
                                   "it finishes or Ctrl-C")
