@@ -11,7 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
@@ -29,6 +29,7 @@ setup(
             "identification_node = wfc_ros.ros.identification_node:main",
             "mpc_node = wfc_ros.ros.mpc_node:main",
             "recorder_node = wfc_ros.ros.recorder_node:main",
+            "fault_node = wfc_ros.ros.fault_node:main",
         ],
     },
 )

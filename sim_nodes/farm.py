@@ -55,6 +55,7 @@ class GroupSim:
         self.arr = TurbineArray(self.plants[0].dfig, i)
         self.arr.set_step(dt_s)
         self.lags = [p.values.get("wind_measurement_lag_steps", 0) for p in self.plants]
+        self.p_order = None   # the orders applied in the last step (the envelope's rate base)
 
     def _wind(self, k: int) -> np.ndarray:
         """The hub wind of step k."""
@@ -72,6 +73,7 @@ class GroupSim:
         v, vm = self._winds(k)
         self.arr.init_steady_state(v)
         pe, zero = self.arr.p_e, np.zeros(self.arr.n)
+        self.p_order = pe.copy()
         return [group_sample(self.arr, sl, v[sl], pe[sl], pe[sl], zero[sl], vm[sl]) for sl in self.slices]
 
     def step(self, k: int, delta_f_hz: float) -> list[dict]:
@@ -80,10 +82,13 @@ class GroupSim:
         t_k+1 per group."""
         a = self.arr
         omega, p_mppt, p_e = a.omega_r, a.p_mppt(), a.p_e
-        orders = [p.control.orders(k * self.dt, delta_f_hz, omega[sl], p_mppt[sl], p_e[sl])
+        last = self.p_order
+        orders = [p.control.orders(k * self.dt, delta_f_hz, omega[sl], p_mppt[sl], p_e[sl],
+                                   None if last is None else last[sl])
                   for p, sl in zip(self.plants, self.slices)]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
         pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp)
+        self.p_order = np.array(p_ord, float)
         v, vm = self._winds(k + 1)   # the sample is at t_k+1
         return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl], vm[sl]) for sl in self.slices]
 

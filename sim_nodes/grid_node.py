@@ -19,7 +19,8 @@ from sim_nodes.grid import Grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.ros.convert import from_time_msg, to_time_msg
-from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, run_node
+from sim_nodes.ticks import group_state_problem
+from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
 
 NODE_NAME = "grid"
 
@@ -31,8 +32,8 @@ class GridNode(Node):
         self.dt_ns = int(round(v["dt_s"] * 1e9))
         self.k_end = int(round(v["duration_s"] / v["dt_s"])) if v["duration_s"] > 0 else None
         self.grid = Grid(v)
-        self.pub_state = self.create_publisher(GridState, "/grid/state", offered(QOS_DATA))
-        self.pub_clock = self.create_publisher(Clock, "/clock", offered(QOS_DATA))
+        self.pub_state = counted(self.create_publisher(GridState, "/grid/state", offered(QOS_DATA)))
+        self.pub_clock = counted(self.create_publisher(Clock, "/clock", offered(QOS_DATA)))
         self.groups = list(v["group_ids"])
         self.latest: dict[int, TurbineGroupState] = {}   # newest state per group
         self.power_mw: dict[int, float] = {}             # last mean power per group
@@ -48,10 +49,18 @@ class GridNode(Node):
         self.exit_code = 0
         self.create_timer(0.005, self.poll)
         self.missing_steps = dg.PeriodCounter()
+        self.states_ignored = dg.PeriodCounter()
         Diagnostics(self, self.diagnostics, hardware_id="grid")
         self.get_logger().info(f"waiting for groups {self.groups}")
 
     def on_state(self, gid: int, msg: TurbineGroupState):
+        held = self.latest.get(gid)
+        why = group_state_problem(gid, msg.group_id, msg.p_e_pu, msg.p_e_mean_pu, from_time_msg(msg.header.stamp),
+                                  None if held is None else from_time_msg(held.header.stamp))
+        if why:
+            self.states_ignored.add(1, f"group {gid}: {why}")
+            self.get_logger().warning(f"state of group {gid} ignored: {why}", throttle_duration_sec=1.0)
+            return
         self.latest[gid] = msg
         self.try_advance()
 
@@ -150,6 +159,10 @@ class GridNode(Node):
         if n:
             return [("frequency", dg.Status(dg.WARN, f"{n} step(s) without every group's state "
                                                      f"({self.missing_steps.last_reason}): their power was held", values))]
+        n = self.states_ignored.take()
+        if n:
+            return [("frequency", dg.Status(dg.WARN, f"{n} group state(s) ignored in the last period "
+                                                     f"({self.states_ignored.last_reason})", values))]
         done = self.finished_wall is not None
         return [("frequency", dg.Status(dg.OK, "finished" if done else "running", values))]
 

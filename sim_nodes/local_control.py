@@ -16,7 +16,7 @@ entries outside [p_min, p_max] are clamped; both are counted.
 The safety envelope holds whatever the command's source (the DDS build has no DDS-Security):
 - a command stamped after the step being taken is refused, and does not displace the current one;
 - a central P_ref moves at most ``p_rate_pu_per_s`` per second from the unit's previous order
-  (its electrical power when it ran its local mode);
+  (the local mode's order when it ran its local mode; its electrical power if not given);
 - below ``omega_min_pu`` a unit gets no support beyond its MPPT order (the rate limit ramps it
   back afterwards).
 Each is counted (CommandCounters).
@@ -112,9 +112,11 @@ class LocalControl:
     def has_command_for(self, t_s: float) -> bool:
         return self._cmd_stamp is not None and abs(self._cmd_stamp - t_s) < 1e-6
 
-    def orders(self, t_s: float, delta_f_hz: float, omega_r_pu=None, p_mppt_pu=None, p_e_pu=None):
+    def orders(self, t_s: float, delta_f_hz: float, omega_r_pu=None, p_mppt_pu=None, p_e_pu=None,
+               p_order_pu=None):
         """(mode, p_cmd, dp_droop) per unit for the step starting at t_s; with the units'
-        rotor speed, MPPT order and electrical power, inside the safety envelope (module doc)."""
+        rotor speed, MPPT order, electrical power and last applied order, inside the safety
+        envelope (module doc)."""
         local = LOCAL_MODES[self.local_mode]
         mode = np.full(self.n_units, local, dtype=np.int8)
         p_cmd = np.zeros(self.n_units)
@@ -124,20 +126,21 @@ class LocalControl:
             mode = np.where(self._cmd_valid, MODE_CENTRAL, local).astype(np.int8)
             p_cmd = self._cmd
             if p_e_pu is not None:
-                p_cmd = self._envelope(p_cmd, mode == MODE_CENTRAL, omega_r_pu, p_mppt_pu, p_e_pu)
+                p_cmd = self._envelope(p_cmd, mode == MODE_CENTRAL, omega_r_pu, p_mppt_pu,
+                                       p_e_pu if p_order_pu is None else p_order_pu)
         elif self.ever_commanded:
             self.counters.stale += 1
         self._last_central = np.where(mode == MODE_CENTRAL, p_cmd, np.nan)
         return mode, p_cmd, np.full(self.n_units, self.local_response_pu(delta_f_hz))
 
-    def _envelope(self, p_cmd, central, omega_r_pu, p_mppt_pu, p_e_pu):
+    def _envelope(self, p_cmd, central, omega_r_pu, p_mppt_pu, p_base_pu):
         p = np.array(p_cmd, float)
         if omega_r_pu is not None and p_mppt_pu is not None:
             low = central & (np.asarray(omega_r_pu) < self.omega_min_pu) & (p > np.asarray(p_mppt_pu))
             self.counters.underspeed += int(low.sum())
             p = np.where(low, np.asarray(p_mppt_pu, float), p)
         last = self._last_central if self._last_central is not None else np.full(self.n_units, np.nan)
-        base = np.where(np.isfinite(last), last, np.asarray(p_e_pu, float))
+        base = np.where(np.isfinite(last), last, np.asarray(p_base_pu, float))
         step = self.p_rate_pu_per_s * self.dt_s
         limited = np.clip(p, base - step, base + step)
         self.counters.rate_limited += int((central & (np.abs(limited - p) > 1e-12)).sum())

@@ -18,7 +18,8 @@ from sim_nodes.farm import GroupSim
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.ros.convert import from_time_msg, state_msg
-from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, offered, run_node
+from sim_nodes.ticks import IGNORE, JOIN, NEXT, TickGate
+from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
 
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
@@ -36,9 +37,10 @@ class TurbineGroupNode(Node):
         self.dt_ns = int(round(v["dt_s"] * 1e9))
         self.k = None          # step of the current state; None until initialised
         self.tick = None       # GridState of the step waiting to be taken
+        self.gate = TickGate()  # which /grid/state samples are taken (sim_nodes.ticks)
         self.tick_wall = 0.0
         self.last_sample = None
-        self.pub = self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", offered(QOS_DATA))
+        self.pub = counted(self.create_publisher(TurbineGroupState, f"/farm/group_{self.gid}/state", offered(QOS_DATA)))
         self.create_subscription(GridState, "/grid/state", self.on_tick, QOS_DATA)
         self.deadline_misses = dg.PeriodCounter()
         self.create_subscription(PowerCommand, f"/farm/group_{self.gid}/p_ref", self.on_command, QOS_COMMAND,
@@ -47,6 +49,7 @@ class TurbineGroupNode(Node):
         self.create_timer(0.01, self.check_wait)
         self.done = False
         self.increase = dg.Increase()
+        self.ticks_ignored = dg.Increase()
         Diagnostics(self, self.diagnostics, hardware_id=f"turbine_group_{self.gid}")
 
     def on_deadline(self, status):
@@ -85,7 +88,9 @@ class TurbineGroupNode(Node):
         else:
             cmd = dg.Status(dg.OK, f"local {local} (no central command)", values)
         age = None if not self.tick_wall else time.monotonic() - self.tick_wall
-        tick = dg.input_status("grid tick", age, TICK_TIMEOUT_S)
+        ignored = sum(self.gate.ignored.values())
+        tick = dg.input_status("grid tick", age, TICK_TIMEOUT_S, self.ticks_ignored.take(n=ignored)["n"],
+                               self.gate.last_reason, ticks_ignored=ignored)
         return [("commands", cmd), ("grid tick", tick)]
 
     # -- parameters that may change at run time ------------------------------------------
@@ -113,12 +118,15 @@ class TurbineGroupNode(Node):
 
     def on_tick(self, msg: GridState):
         k = int(msg.step)
-        if self.k is None:
+        action, why = self.gate.decide(k, self.k, self.tick is not None, msg.frequency_hz, msg.f_ref_hz,
+                                       msg.delta_f_hz)
+        if action == IGNORE:
+            self.get_logger().warning(f"/grid/state step {k} ignored: {why}", throttle_duration_sec=1.0)
+            return
+        if action == JOIN:
             self.initialise(k)  # (re)started mid-run: join at the current step
             self.get_logger().info(f"joined at step {k}")
-        if k < self.k:
-            return  # old or duplicated tick
-        if k == self.k + 1 and self.tick is not None:
+        if action == NEXT and self.tick is not None:
             # the next tick came before this step's command: take the step now (local mode
             # unless the command is in), so that no state is skipped
             self.try_step(force=True)

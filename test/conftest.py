@@ -13,6 +13,9 @@ sys.path.insert(0, str(ROOT))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 os.environ["ROS_DOMAIN_ID"] = str(100 + (os.getpid() + int(_worker[2:] or 0)) % 100)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+# the DDS profile `wfc` and every node use (config/fastdds.xml), for the tests' own participants too
+from wfc_ros.ros.dds_env import use_dds_profile  # noqa: E402
+use_dds_profile()
 
 PAPER_CASE = ROOT / "config" / "paper_case.yaml"
 

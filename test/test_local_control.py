@@ -113,6 +113,17 @@ def test_hostile_writer_jumping_between_the_limits_moves_a_unit_only_at_the_rate
     assert c.counters.rate_limited == 40           # every entry of every step was held back
 
 
+def test_the_first_command_after_local_mode_moves_from_the_order_applied_in_it():
+    """Back from local mode (the MPC was away), the rate limit starts from the order the unit
+    applied in its local mode, not from its electrical power, which lags that order."""
+    c = envelope_control()
+    omega, mppt = np.full(2, 1.1), np.full(2, 0.6)
+    p_e, p_order = np.full(2, 0.58), np.full(2, 0.62)      # the converter behind the order
+    c.accept_command(0.0, [0.9, 0.3], now_s=0.0)
+    _, p, _ = c.orders(0.0, 0.0, omega, mppt, p_e, p_order)
+    np.testing.assert_allclose(p, [0.62 + 0.045, 0.62 - 0.045])
+
+
 def test_future_stamped_command_is_refused_and_keeps_the_current_one():
     c = envelope_control()
     assert c.accept_command(1.0, [0.5, 0.5], now_s=1.0) is None

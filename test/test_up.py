@@ -248,48 +248,6 @@ def test_supervisor_backs_off_caps_and_never_restarts_the_plant():
     assert Supervisor(max_restarts=10, backoff_s=1.0).died("recorder", 0.0) == 1.0
 
 
-def test_killed_mpc_and_recorder_are_restarted_and_the_run_goes_on(tmp_path):
-    """kill -9 of the MPC and of the recorder during a real-time run: `wfc up` restarts both,
-    the turbines run their local mode in between, the restarted MPC commands again (the time
-    is measured by bench/bench_restart.py), the bag gains a split and stays readable."""
-    from wfc_ros.ros.bag import deserialize, read_bag
-    from wfc_ros.tools import bag_tools
-    out = tmp_path / "run"
-    sc = scenario(tmp_path, grid={"duration_s": 14.0, "real_time": True})
-    p = start_up(str(sc), "--out", str(out))
-
-    def pid_of(node):
-        return next(int(x) for x in subprocess.run(["pgrep", "-f", f"__node:={node}"], capture_output=True,
-                                                   text=True).stdout.split() if int(x) in children_alive(out))
-    try:
-        wait_for(lambda: (out / "logs" / "grid.log").exists() and "start:" in (out / "logs" / "grid.log").read_text(),
-                 120, "the grid to start")
-        time.sleep(3.0)
-        os.kill(pid_of("mpc"), signal.SIGKILL)
-        time.sleep(3.0)
-        os.kill(pid_of("recorder"), signal.SIGKILL)
-        _, err = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-    assert p.returncode == 0, err[-3000:]
-    assert "node 'mpc' exited with code -9; restarting it in 0.5 s" in err
-    assert "node 'recorder' exited with code -9; restarting it in 0.5 s" in err
-    assert not children_alive(out)
-    s = json.loads((out / "up_summary.json").read_text())
-    assert s["restarts"] == {"identification": 0, "mpc": 1, "recorder": 1}
-    assert len(s["restart_to_first_command_s"]["mpc"]) == 1 and s["restart_to_first_command_s"]["mpc"][0] > 0.0
-    assert s["grid_samples_seen"] == 141 and s["mpc_steps_seen"] < 141  # steps without the MPC: local mode
-    b = read_bag(out / "bag")
-    info = bag_tools.info(b)
-    assert len(info["splits"]) == 2 and info["split_gaps"][0]["gap_s"] > 0.0
-    # the restarted recorder was sent again what the publishers held (transient local): the
-    # down time is in the bag, and what the first split already had is not written twice
-    steps = [deserialize(m).step for m in b.messages if m.topic == "/grid/state"]
-    assert sorted(steps) == list(range(141)) and info["grid_steps_missing"] == []
-    assert int(b.metadata["rosbag2_bagfile_information"]["custom_data"].get("messages_already_recorded", 0)) > 0
-
-
 def test_a_warm_up_without_history_shows_no_error(tmp_path):
     """--no-history: no model for the first window; the MPC runs the droop allocation, and the
     designed warm-up is OK, not ERROR (issue 16's level rules)."""

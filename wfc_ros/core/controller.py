@@ -34,6 +34,7 @@ CONTROLLER_PARAMS = spec((
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
+    Param("model_max_spectral_radius", 1.05, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP (1.05 grows 63 % in 10 steps; the identification's own limit is 1.005)", "our choice; issue 16", lo=1.0),
 ), MPC_PARAMS)
 
 # settings an operator may change while the controller runs (from the next step)
@@ -86,9 +87,35 @@ class Step:
     stamp: object = None      # the tick's stamp, as given to add_tick
 
 
+def model_problem(models, dt_s: float, max_spectral_radius: float) -> str:
+    """Why these models (one per group, or one per unit) must not reach the QP ('' = usable)."""
+    for m in models:
+        if abs(m.dt_s - dt_s) > 1e-9:
+            return f"model step {m.dt_s:g} s is not the controller's {dt_s:g} s"
+        if not (np.isfinite(m.A).all() and np.isfinite(m.B).all()):
+            return "A or B is not finite"
+        rho = float(np.max(np.abs(np.linalg.eigvals(m.A))))
+        if not rho <= max_spectral_radius:
+            return f"unstable A: spectral radius {rho:.4g} > model_max_spectral_radius {max_spectral_radius:g}"
+    return ""
+
+
+def state_problem(state: "GroupState") -> str:
+    """Why a group state must not be used ('' = usable)."""
+    n = len(state.omega_r_pu)
+    arrays = (state.omega_r_pu, state.wind_speed_mps, state.p_mppt_pu, state.p_ref_pu)
+    if n == 0 or any(len(a) != n for a in arrays):
+        return "empty or ragged arrays"
+    if not all(np.isfinite(a).all() for a in arrays):
+        return "non-finite values"
+    return ""
+
+
 def check_tick(frequency_hz: float, f_ref_hz: float, delta_f_hz: float, k: int, last_k: int | None,
-               pending, max_abs_df: float) -> str:
-    """Why a frequency sample for step k must not be used ('' = usable)."""
+               pending, max_abs_df: float, newest_state_k: int | None = None) -> str:
+    """Why a frequency sample for step k must not be used ('' = usable). The grid sends step
+    k once it has the groups' states of step k, so a sample more than one step ahead of the
+    newest state received is not the plant's."""
     df = delta_f_hz
     if not all(math.isfinite(x) for x in (df, frequency_hz, f_ref_hz)):
         return "non-finite frequency"
@@ -101,6 +128,8 @@ def check_tick(frequency_hz: float, f_ref_hz: float, delta_f_hz: float, k: int, 
         return f"step {k} is not after the last step taken ({last_k}): duplicated or out of order"
     if k in pending:
         return f"step {k} received twice: duplicated"
+    if newest_state_k is not None and k > newest_state_k + 1:
+        return f"step {k} is ahead of the newest group state (step {newest_state_k}): not the plant's"
     return ""
 
 
@@ -123,6 +152,8 @@ class FarmController:
         # for diagnostics: refusals, model stamps, and the steps of the current period
         self.rejected_ticks = dg.PeriodCounter()
         self.rejected_models = {g: dg.PeriodCounter() for g in self.gids}
+        self.rejected_states = {g: dg.PeriodCounter() for g in self.gids}
+        self.skipped_steps = dg.PeriodCounter()
         self.model_stamp_s: dict[int, float] = {}
         self.period = dg.StepPeriod()
 
@@ -140,14 +171,21 @@ class FarmController:
     def has_all_models(self) -> bool:
         return all(g in self.models for g in self.gids)
 
-    def add_model(self, gid: int, models, stamp_s: float = 0.0) -> None:
+    def add_model(self, gid: int, models, stamp_s: float = 0.0) -> str:
         """A group's new model (or one per unit; ``stamp_s``: its newest sample). Before the
-        first step it reaches the QP at once; later, after the next step's P_ref is out."""
-        self.models[gid] = list(models) if isinstance(models, (list, tuple)) else [models]
+        first step it reaches the QP at once; later, after the next step's P_ref is out.
+        Returns why it was refused ('' = taken): a refused model never reaches the QP."""
+        models = list(models) if isinstance(models, (list, tuple)) else [models]
+        why = model_problem(models, self.v["dt_s"], self.v["model_max_spectral_radius"])
+        if why:
+            self.reject_model(gid, why)
+            return why
+        self.models[gid] = models
         self.model_stamp_s[gid] = float(stamp_s)
         self.pending.add(gid)
         if self.last_k is None:
             self.apply_models()
+        return ""
 
     def apply_models(self) -> None:
         """Hand the models received since the last call to the QP (refactorises OSQP)."""
@@ -160,7 +198,12 @@ class FarmController:
         if not self.warmed and all(self.states[g] for g in self.gids):
             self._warm_up(self._latest_states())
 
-    def add_state(self, gid: int, k: int, state: GroupState) -> None:
+    def add_state(self, gid: int, k: int, state: GroupState) -> str:
+        """A group's state of step k; returns why it was refused ('' = taken; counted)."""
+        why = state_problem(state)
+        if why:
+            self.rejected_states[gid].add(1, why)
+            return why
         self.states[gid][k] = state
         if self.mpc is None and all(self.states[g] for g in self.gids):
             latest = self._latest_states()
@@ -168,6 +211,7 @@ class FarmController:
             self._warm_up(latest)
         for old in [j for j in self.states[gid] if j < k - KEEP_STEPS]:
             del self.states[gid][old]
+        return ""
 
     def reject_model(self, gid: int, reason: str) -> None:
         """A model message that could not be read (counted for diagnostics)."""
@@ -175,8 +219,9 @@ class FarmController:
 
     def check_tick(self, k: int, frequency_hz: float, f_ref_hz: float, delta_f_hz: float) -> str:
         """Why a frequency sample for step k must not be used ('' = usable); refusals are counted."""
+        newest = max((max(st) for st in self.states.values() if st), default=None)
         why = check_tick(frequency_hz, f_ref_hz, delta_f_hz, k, self.last_k, self.ticks,
-                         self.v["max_abs_delta_f_hz"])
+                         self.v["max_abs_delta_f_hz"], newest)
         if why:
             self.rejected_ticks.add(1, why)
         return why
@@ -193,6 +238,12 @@ class FarmController:
         a time: models that arrived meanwhile reach the QP after the caller has sent a step's
         P_ref, before the next step is solved."""
         dt = self.v["dt_s"]
+        # a controller that was held up (a stalled process) commands the newest step: a group
+        # that sent its state of step k has taken every step before k, so their P_ref is late
+        complete = [k for k in self.ticks if all(k in self.states[g] for g in self.gids)]
+        for k in [j for j in self.ticks if complete and j < max(complete)]:
+            del self.ticks[k]
+            self.skipped_steps.add(1, f"step {k}: the plant had moved on")
         for k in sorted(self.ticks):
             if all(k in self.states[g] for g in self.gids):
                 tick = self.ticks.pop(k)
@@ -257,6 +308,11 @@ class FarmController:
                 age_s = self.last_k * v["dt_s"] - self.model_stamp_s.get(g, 0.0)
             st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason, waited,
                                  v["model_warmup_s"], alpha=f"{ms[0].alpha:.4g}" if ms else "-")
+            rs = self.rejected_states[g]
+            n_bad = rs.take()
+            if n_bad and st.level < dg.WARN:
+                st = dg.Status(dg.WARN, f"{n_bad} state(s) rejected in the last period: {rs.last_reason}",
+                               {**st.values, "states_rejected": rs.total})
             if g in self.stale_groups and st.level < dg.ERROR:
                 st = dg.Status(dg.STALE, f"state stale (older than stale_after_s {v['stale_after_s']:g} s): "
                                          "droop allocation", st.values)

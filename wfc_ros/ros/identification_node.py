@@ -21,7 +21,7 @@ from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.identification import IDENT_NODE_PARAMS, GroupIdentifier
 from wfc_ros.ros.convert import from_time_msg, model_msg
-from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, declare_params, run_node
+from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, counted, declare_params, run_node
 from wfc_ros.core.params import ParamError
 from wfc_ros.core.sdmd import SdmdModel
 
@@ -37,9 +37,9 @@ class IdentificationNode(Node):
         # transient local, and re-sent when a reader matches: Fast DDS hands a late joiner the
         # history only after its next heartbeat (up to 3 s), a restarted MPC needs it at once
         self.last_msg = {}
-        self.pubs = {g: self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL,
-                                              event_callbacks=PublisherEventCallbacks(
-                                                  matched=lambda st, g=g: self.on_matched(g, st)))
+        self.pubs = {g: counted(self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL,
+                                                      event_callbacks=PublisherEventCallbacks(
+                                                          matched=lambda st, g=g: self.on_matched(g, st))))
                      for g in v["group_ids"]}
         for g in v["group_ids"]:
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
@@ -69,7 +69,7 @@ class IdentificationNode(Node):
 
     def on_matched(self, gid: int, status):
         if getattr(status, "current_count_change", 0) > 0 and gid in self.last_msg:
-            self.pubs[gid].publish(self.last_msg[gid])  # a new reader: the latest model now
+            self.pubs[gid].publish_again(self.last_msg[gid])  # a new reader: the latest model now
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         if msg.group_id != gid or not len(msg.omega_r_pu):

@@ -19,7 +19,7 @@ from wfc_ros.core.controller import MPC_NODE_PARAMS, MPC_NODE_RUNTIME_PARAMS, RU
 from wfc_ros.core.sdmd import SdmdModel
 from wfc_ros.ros.convert import (command_msg, command_source, from_time_msg, group_state, model_from_msg,
                                  status_msg, step_of)
-from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, offered,
+from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, offered, counted,
                                    apply_thread_priority, guard_lifecycle_service, run_node)
 
 NODE_NAME = "mpc"
@@ -48,9 +48,9 @@ class MpcNode(LifecycleNode):
 
     # -- lifecycle ------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
-        self.pubs = {g: self.create_lifecycle_publisher(PowerCommand, f"/farm/group_{g}/p_ref", offered(QOS_COMMAND))
+        self.pubs = {g: counted(self.create_lifecycle_publisher(PowerCommand, f"/farm/group_{g}/p_ref", offered(QOS_COMMAND)))
                      for g in self.gids}
-        self.status_pub = self.create_lifecycle_publisher(MpcStatus, "/mpc/status", offered(QOS_DATA))
+        self.status_pub = counted(self.create_lifecycle_publisher(MpcStatus, "/mpc/status", offered(QOS_DATA)))
         for g in self.gids:
             self.subs.append(self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                                       lambda m, g=g: self.on_state(g, m), QOS_DATA))
@@ -62,10 +62,11 @@ class MpcNode(LifecycleNode):
             files = []
         for g, f in zip(self.gids, files):
             try:
-                self.ctrl.add_model(g, SdmdModel.load(f), -1.0)  # older than any online model
+                why = self.ctrl.add_model(g, SdmdModel.load(f), -1.0)  # older than any online model
             except ValueError as exc:
-                self.ctrl.reject_model(g, str(exc))
-                self.get_logger().warning(f"initial model of group {g}: {exc}")
+                self.ctrl.reject_model(g, why := str(exc))
+            if why:
+                self.get_logger().warning(f"initial model of group {g} rejected: {why}")
         # the tick is subscribed now, so that DDS matches it while the models arrive; it is
         # used once every model is in (or after model_wait_s): maybe_join
         self.joined = self.commanded = False
@@ -142,12 +143,18 @@ class MpcNode(LifecycleNode):
             self.ctrl.reject_model(gid, str(exc))
             self.get_logger().warning(f"rejected model: {exc}")
             return
-        self.ctrl.add_model(gid, m, from_time_msg(msg.header.stamp) * 1e-9)
+        why = self.ctrl.add_model(gid, m, from_time_msg(msg.header.stamp) * 1e-9)
+        if why:
+            self.get_logger().warning(f"rejected model: group {gid}: {why}; the QP keeps the previous one")
+            return
         if not self.active:
             self.ctrl.apply_models()
 
     def on_state(self, gid: int, msg: TurbineGroupState):
-        self.ctrl.add_state(gid, step_of(msg.header.stamp, self.values["dt_s"]), group_state(msg))
+        why = self.ctrl.add_state(gid, step_of(msg.header.stamp, self.values["dt_s"]), group_state(msg))
+        if why:
+            self.get_logger().warning(f"state of group {gid} rejected: {why}", throttle_duration_sec=1.0)
+            return
         self.try_step()
 
     def on_tick_sample(self, msg: GridState):
@@ -186,7 +193,12 @@ class MpcNode(LifecycleNode):
     def try_step(self):
         if not self.active:
             return
-        for step in self.ctrl.take_steps():  # a new model reaches the QP after the P_ref is out
+        skipped = self.ctrl.skipped_steps.total
+        for step in self.ctrl.take_steps():
+            if self.ctrl.skipped_steps.total > skipped:
+                self.get_logger().warning(f"{self.ctrl.skipped_steps.total - skipped} step(s) skipped: the plant had "
+                                          f"moved on (this node was held up); commanding step {step.k}")
+                skipped = self.ctrl.skipped_steps.total  # a new model reaches the QP after the P_ref is out
             for g in self.gids:
                 self.pubs[g].publish(command_msg(g, step.p_ref_pu[g], step.stamp, command_source(step)))
             st = status_msg(step, step.stamp, time.perf_counter() - step.t0)

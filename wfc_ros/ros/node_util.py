@@ -1,6 +1,7 @@
 """rclpy glue shared by every node: parameters from a schema, QoS, stamps, and main()."""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -19,6 +20,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from wfc_ros.core.params import Param, ParamError
+from wfc_ros.ros.dds_env import use_dds_profile
 from wfc_ros.ros.params_file import load_node_params
 
 # Lock-step data (states, grid samples): reliable, deep enough that a slow recorder or
@@ -51,13 +53,30 @@ def offered(qos: QoSProfile, depth: int = 1000) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL, deadline=qos.deadline)
 
 
+# messages this process published, per topic (counted(pub)); logged at exit as
+# "published: {...}", so a fault campaign counts what a bag lost from the publishers' side
+PUBLISHED: dict[str, int] = {}
+
+
+def counted(pub):
+    """``pub`` with its publish() counted in PUBLISHED; ``pub.publish_again`` sends a message
+    already counted (the same sample once more, e.g. to a reader that just matched)."""
+    send, topic = pub.publish, pub.topic_name
+
+    def publish(msg):
+        send(msg)
+        PUBLISHED[topic] = PUBLISHED.get(topic, 0) + 1
+    pub.publish, pub.publish_again = publish, send
+    return pub
+
+
 class Diagnostics:
     """Publish ``tasks()`` (a list of (component, wfc_ros.core.diagnostics.Status)) as a DiagnosticArray on
     /diagnostics every ``period_s`` (1 Hz), like diagnostic_updater.Updater."""
 
     def __init__(self, node: Node, tasks: Callable[[], list], hardware_id: str = "", period_s: float = 1.0):
         self.node, self.tasks, self.hardware_id = node, tasks, hardware_id or node.get_name()
-        self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", offered(QOS_DIAGNOSTICS, 30))
+        self.pub = counted(node.create_publisher(DiagnosticArray, "/diagnostics", offered(QOS_DIAGNOSTICS, 30)))
         self.timer = node.create_timer(period_s, self.publish)
 
     def publish(self) -> None:
@@ -224,6 +243,7 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *a: stop.append(True))
+    use_dds_profile()
     rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     code = 0
@@ -238,6 +258,8 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
             if hasattr(node, "drain"):
                 node.drain(executor)
             deliver_pending(node)
+        if PUBLISHED:
+            node.get_logger().info("published: " + json.dumps(dict(sorted(PUBLISHED.items()))))
     except ParamError as exc:
         print(f"[{node_name}] error: {exc}", file=sys.stderr)
         code = 2

@@ -61,6 +61,7 @@ class RecorderNode(Node):
         self.skipped = set()
         self.lost = 0
         self.last_seq = {}
+        self.latest_only = set()   # latched topics (transient local, keep last 1)
         self.create_timer(v["discovery_period_s"], self.discover)
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         self.increase = dg.Increase()
@@ -100,6 +101,9 @@ class RecorderNode(Node):
             if not pubs:
                 continue
             latched = any(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+            if all(p.qos_profile.depth == 1 and p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                   for p in pubs):
+                self.latest_only.add(topic)
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -115,7 +119,11 @@ class RecorderNode(Node):
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def on_lost(self, topic: str, status):
-        """DDS reports samples lost before they reached us: count and say so."""
+        """DDS reports samples lost before they reached us: count and say so. A latched topic
+        (transient local, keep last 1: the models) keeps only its newest sample, so one
+        superseded on its way is not a loss (a model re-sent to a new reader, say)."""
+        if topic in self.latest_only:
+            return
         n = int(getattr(status, "total_count_change", 0) or 0)
         self.lost += n
         self.get_logger().warning(f"{topic}: {n} message(s) lost before recording ({self.lost} in all)")
@@ -131,6 +139,7 @@ class RecorderNode(Node):
             return set()
 
     def on_message(self, topic: str, data: bytes, info: dict):
+        self.check_sequence(topic, info)
         if self.already:
             key = hash((topic, bytes(data)))
             if key in self.already:
@@ -138,14 +147,18 @@ class RecorderNode(Node):
                 self.duplicates += 1
                 return
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def check_sequence(self, topic: str, info: dict):
         # a gap in the publisher's sequence numbers is a message we never got (one publisher)
         # (sequence numbers are per publisher and the message info does not say which one:
         # checked only while the topic has a single publisher, e.g. not /diagnostics)
         seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        if seq is None or self.count_publishers(topic) != 1:
+        if seq is None or topic in self.latest_only or self.count_publishers(topic) != 1:
             self.last_seq.pop(topic, None)
         else:
             last = self.last_seq.get(topic)
+            if last is not None and seq <= last:
+                last = None   # a new publisher (a restarted node): its numbers start again
             if last is not None and seq > last + 1:
                 self.lost += seq - last - 1
                 self.get_logger().warning(f"{topic}: {seq - last - 1} message(s) missed "

@@ -47,16 +47,20 @@ def _decoded(bag: BagContents, type_name: str):
     return out
 
 
-def run_log(bag: BagContents):
-    """The RunLog of a recorded run (grid and group states; repeated stamps kept once)."""
+def run_log(bag: BagContents, keep=None):
+    """The RunLog of a recorded run (grid and group states; repeated stamps kept once).
+    ``keep(msg)``: which decoded grid and group states to use (default all)."""
     from wfc_ros.ros.convert import log_from_messages
-    grid = {int(m.step): m for _, m in _decoded(bag, GRID_TYPE)}
+    keep = keep or (lambda m: True)
+    grid = {int(m.step): m for _, m in _decoded(bag, GRID_TYPE) if keep(m)}
     if not grid:
         raise ValueError(f"{bag.path}: no {GRID_TYPE} messages")
     steps = sorted(grid)
     dt = (grid[steps[1]].header.stamp.sec + grid[steps[1]].header.stamp.nanosec * 1e-9) / steps[1] if len(steps) > 1 and steps[1] else 0.1
     groups = {}
     for _, m in _decoded(bag, GROUP_TYPE):
+        if not keep(m):
+            continue
         k = round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / dt)
         groups.setdefault(int(m.group_id), {})[k] = m
     k_end = max(k for k in steps if all(k in g for g in groups.values()))

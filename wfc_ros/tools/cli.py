@@ -285,6 +285,20 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def cmd_chaos(args) -> int:
+    """A fault-injection campaign (issue 16): the graph once without a fault, then once per fault."""
+    from wfc_ros.tools.chaos import ChaosError, chaos
+    try:
+        res = chaos(Path(args.scenario), Path(args.out), args.quick, args.seed,
+                    log=lambda s: print(s, file=sys.stderr, flush=True), only=args.faults)
+    except ChaosError as exc:
+        raise ParamError(str(exc)) from None
+    t = res["total"]
+    print(f"{t['survived']} of {t['faults']} faults survived; P_ref outside envelope {t['p_ref_outside_envelope']}; "
+          f"bag messages lost {t['bag_messages_lost']}; {Path(args.out) / 'chaos.md'}")
+    return 0
+
+
 def cmd_up(args) -> int:
     """The whole graph from one scenario file, as separate processes, until it finishes or Ctrl-C."""
     from wfc_ros.tools.graph import plan_graph, up
@@ -417,6 +431,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wait up to S seconds for every known subscriber of the replayed topics to match "
                          "before the first message [default 2]")
     rp.set_defaults(func=cmd_replay)
+    ch = sub.add_parser("chaos", help="fault-injection campaign: the graph without a fault, then once per fault "
+                                      "(kills, a stalled MPC, hostile writers, garbage inputs, a bad model)")
+    ch.add_argument("scenario", help="scenario params file (run in real time)")
+    ch.add_argument("--out", required=True, help="output directory (chaos.json, chaos.md, runs/)")
+    ch.add_argument("--quick", action="store_true", help="a fault-free run and three faults (under 2 min)")
+    ch.add_argument("--seed", type=int, default=0, help="seed of the fault times [default 0]")
+    ch.add_argument("--faults", nargs="+", metavar="FAULT", help="only these faults (names as in chaos.json)")
+    ch.set_defaults(func=cmd_chaos)
     u = sub.add_parser("up", help="start the whole graph from a scenario file (separate processes) until "
                                   "it finishes or Ctrl-C")
     u.add_argument("scenario", help="scenario params file (sections grid, turbine_group_<id>, and optionally "
@@ -452,6 +474,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    from wfc_ros.ros.dds_env import use_dds_profile  # before any DDS participant, ours or a child's
+    use_dds_profile()
     try:
         return args.func(args)
     except ParamError as exc:

@@ -319,8 +319,9 @@ def node_schemas() -> dict:
     from wfc_ros.core.identification import IDENT_NODE_PARAMS
     from wfc_ros.core.controller import MPC_NODE_PARAMS
     from wfc_ros.ros.recorder_node import RECORDER_PARAMS
+    from wfc_ros.ros.fault_node import FAULT_NODE_PARAMS
     return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
-            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS}
+            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS, "fault": FAULT_NODE_PARAMS}
 
 
 @dataclass
@@ -388,6 +389,11 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
     out_sections["grid"]["min_subscribers"] = grid_min
     for g in gids:
         out_sections[group_node_name(g)]["min_subscribers"] = group_min
+        # in real time the plant does not stop for its controller: a group waits at most one
+        # step for its P_ref, then runs its local mode (unless the scenario says otherwise)
+        if sc.grid.get("real_time") and not any("command_wait_s" in sections.get(n, {})
+                                                for n in ("**", group_node_name(g))):
+            out_sections[group_node_name(g)]["command_wait_s"] = sc.dt_s
     for name in CONTROLLER_NODES:
         if name in nodes:
             out_sections[name] = ctrl[name]

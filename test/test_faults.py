@@ -1,0 +1,115 @@
+"""What the nodes take from other DDS writers (issue 16): the rules, without DDS."""
+import numpy as np
+import pytest
+
+from sim_nodes.ticks import IGNORE, JOIN, NEXT, RESYNC, TAKE, TickGate, group_state_problem
+from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState, model_problem
+from wfc_ros.core.sdmd import SdmdModel
+
+F0 = 50.0
+
+
+def tick(gate, k, k_now, have=False, df=-0.1, f=None):
+    return gate.decide(k, k_now, have, F0 + df if f is None else f, F0, df)
+
+
+def test_the_tick_gate_takes_the_grid_in_sequence_and_ignores_garbage():
+    g = TickGate()
+    assert tick(g, 7, None)[0] == JOIN                     # a (re)started group joins
+    assert tick(g, 7, 7)[0] == TAKE
+    assert tick(g, 7, 7, have=True) == (IGNORE, "old or duplicated step")   # the first one counts
+    assert tick(g, 6, 7)[0] == IGNORE                      # out of order
+    assert tick(g, 8, 7, have=True)[0] == NEXT             # the grid moved on before the command
+    assert tick(g, 7, 7, df=float("nan"))[1] == "non-finite frequency"
+    assert tick(g, 7, 7, df=25.0)[0] == IGNORE             # beyond max_abs_delta_f_hz
+    assert tick(g, 7, 7, df=-0.1, f=F0 + 0.4)[1].startswith("frequency_hz - f_ref_hz disagrees")
+    # one sample from the future does not move the clock; the grid's next one clears it
+    assert tick(g, 12, 7)[0] == IGNORE and g.held_jump == 12
+    assert tick(g, 8, 7, have=True)[0] == NEXT and g.held_jump is None
+    # a jump confirmed by its successor is taken (ticks lost on the way)
+    assert tick(g, 20, 8)[0] == IGNORE
+    assert tick(g, 21, 8)[0] == RESYNC
+    assert sum(g.ignored.values()) == 7 and g.last_reason
+
+
+def test_the_grid_ignores_states_it_must_not_integrate():
+    ok = dict(p_e_pu=[0.5, 0.6], p_e_mean_pu=[0.5, 0.6])
+    assert group_state_problem(1, 1, stamp_ns=10, held_stamp_ns=5, **ok) == ""
+    assert "non-finite" in group_state_problem(1, 1, [np.nan, 0.6], [0.5, 0.6], 10, 5)
+    assert "non-finite" in group_state_problem(1, 1, [0.5, 0.6], [np.inf, 0.6], 10, 5)
+    assert "group_id 2" in group_state_problem(1, 2, stamp_ns=10, held_stamp_ns=5, **ok)
+    assert "older" in group_state_problem(1, 1, stamp_ns=4, held_stamp_ns=5, **ok)
+
+
+def _model(scale=1.0, dt_s=0.1):
+    A = np.diag([0.99, 0.95, 0.9, 0.8, 0.5]) * scale
+    B = np.zeros((5, 2))
+    B[0, 0] = -0.01
+    return SdmdModel(A, B, dt_s=dt_s)
+
+
+def _ctrl():
+    values = {k: p.default for k, p in CONTROLLER_PARAMS.items()}
+    values["group_ids"] = [1]
+    return FarmController(values)
+
+
+def test_a_bad_model_never_reaches_the_qp_and_says_why():
+    assert model_problem([_model()], 0.1, 1.05) == ""
+    assert model_problem([_model(1.5)], 0.1, 1.05).startswith("unstable A: spectral radius 1.485")
+    assert "step 0.2 s" in model_problem([_model(dt_s=0.2)], 0.1, 1.05)
+    c = _ctrl()
+    assert c.add_model(1, _model()) == ""
+    good = c.models[1]
+    why = c.add_model(1, _model(1.5), 5.0)
+    assert why.startswith("unstable A") and c.models[1] is good      # the previous model is kept
+    assert c.rejected_models[1].total == 1 and c.rejected_models[1].last_reason == why
+
+
+def test_a_state_with_nan_is_refused_and_counted():
+    c = _ctrl()
+    s = GroupState(np.array([1.0]), np.array([9.0]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)
+    bad = GroupState(np.array([np.nan]), np.array([-np.inf]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)
+    assert c.add_state(1, 3, s) == ""
+    assert c.add_state(1, 3, bad) == "non-finite values"
+    assert c.states[1][3] is s and c.rejected_states[1].total == 1
+    st = dict(c.statuses(True, "active", 0.1, 1.0, 300.0))["group_1"]
+    assert st.level_name == "WARN" and "rejected" in st.message
+
+
+@pytest.mark.parametrize("n", [0, 2])
+def test_ragged_states_are_refused(n):
+    c = _ctrl()
+    s = GroupState(np.ones(n), np.ones(1), np.ones(1), np.ones(1), 1.5, 0.1, 1.12, 0.7, 1.3)
+    assert c.add_state(1, 0, s) == "empty or ragged arrays"
+
+
+def test_a_frequency_sample_from_the_future_is_not_the_plants():
+    from wfc_ros.core.controller import check_tick
+    assert check_tick(49.9, 50.0, -0.1, 8, 6, {}, 5.0, newest_state_k=7) == ""      # the grid's next
+    assert "ahead of the newest group state" in check_tick(49.1, 50.0, -0.9, 12, 6, {}, 5.0, newest_state_k=7)
+
+
+def test_a_held_up_controller_commands_the_newest_step_only():
+    """Ticks and states of steps 3..6 all in at once (the node was stopped): only step 6 is
+    solved; 3..5 are counted as skipped (their groups have taken them already)."""
+    c = _ctrl()
+    c.add_model(1, _model())
+    s = GroupState(np.array([1.0]), np.array([9.0]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)
+    for k in range(3, 7):
+        c.add_state(1, k, s)
+        c.add_tick(k, -0.05, None)
+    assert [st.k for st in c.take_steps()] == [6] and c.skipped_steps.total == 3
+
+
+def test_the_dds_profile_is_set_unless_one_is_given():
+    import xml.etree.ElementTree as ET
+    from wfc_ros.ros.dds_env import use_dds_profile
+    env = {}
+    f = use_dds_profile(env)
+    assert f and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == f
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    hb = ET.parse(f).getroot().find(".//d:data_writer/d:times/d:heartbeatPeriod", ns)
+    assert hb.find("d:sec", ns).text == "0" and hb.find("d:nanosec", ns).text == "100000000"
+    mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
+    assert use_dds_profile(mine) is None and mine == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
