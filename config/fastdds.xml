@@ -1,11 +1,27 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS (2.x, ROS 2 Jazzy's rmw_fastrtps) profile for the graph: reliable writers send a
-     heartbeat every 100 ms instead of every 3 s, so a reader that missed samples (a stalled
-     process, a late joiner asking for transient-local history) is repaired within a control
-     step or so, not after 3 s. `wfc` sets FASTRTPS_DEFAULT_PROFILES_FILE to this file unless
-     one is set; the launch file does the same. -->
+<!-- Fast DDS (2.x, ROS 2 Jazzy's rmw_fastrtps) profile for the graph. `wfc` and every node set
+     FASTRTPS_DEFAULT_PROFILES_FILE to this file unless one is set (wfc_ros.ros.dds_env).
+     - Participants announce themselves 10 times 20 ms apart at start, then every 0.5 s (not
+       5 x 100 ms, then 3 s): a restarted node is discovered, and discovers the graph, in a
+       few hundred milliseconds rather than up to about 2 s.
+     - Reliable writers send a heartbeat every 100 ms (not 3 s): a reader that missed samples
+       (a stalled process, a late joiner asking for transient-local history) is repaired
+       within about a control step. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
+    <participant profile_name="wfc_ros_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+            <initialAnnouncements>
+              <count>10</count>
+              <period><sec>0</sec><nanosec>20000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
     <data_writer profile_name="wfc_ros_writer" is_default_profile="true">
       <times>
         <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>

@@ -314,11 +314,13 @@ def _sensitivities(A, B, z0, U):
     dz = np.zeros((S, n, n * n + n * m))
     y = np.empty((T, S))
     J = np.empty((T, S, n * n + n * m))
+    rows = np.arange(n)[:, None]
+    cols_a = rows * n + np.arange(n)[None, :]           # d(A z + B u)_i / dA_ij = z_j ...
+    cols_b = n * n + rows * m + np.arange(m)[None, :]   # ... and / dB_ij = u_j
     for k in range(T):
-        dz = np.einsum("ab,sbp->sap", A, dz)
-        for i in range(n):  # d(A z + B u)_i / dA_ij = z_j, / dB_ij = u_j
-            dz[:, i, i * n:(i + 1) * n] += z
-            dz[:, i, n * n + i * m:n * n + (i + 1) * m] += U[k]
+        dz = np.matmul(A, dz)
+        dz[:, rows, cols_a] += z[:, None, :]
+        dz[:, rows, cols_b] += U[k][:, None, :]
         z = z @ A.T + U[k] @ B.T
         y[k] = z[:, 0]
         J[k] = dz[:, 0, :]

@@ -14,7 +14,6 @@ import sys
 import time
 
 import numpy as np
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
@@ -34,12 +33,9 @@ class IdentificationNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, IDENT_NODE_PARAMS, lambda new: "restart to change identification parameters")
         self.idents = {g: GroupIdentifier(v, v["dt_s"]) for g in v["group_ids"]}
-        # transient local, and re-sent when a reader matches: Fast DDS hands a late joiner the
-        # history only after its next heartbeat (up to 3 s), a restarted MPC needs it at once
-        self.last_msg = {}
-        self.pubs = {g: counted(self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL,
-                                                      event_callbacks=PublisherEventCallbacks(
-                                                          matched=lambda st, g=g: self.on_matched(g, st))))
+        # transient local: a late joiner gets the latest model from the writer's history, at its
+        # next heartbeat (100 ms with config/fastdds.xml)
+        self.pubs = {g: counted(self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL))
                      for g in v["group_ids"]}
         for g in v["group_ids"]:
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
@@ -64,12 +60,7 @@ class IdentificationNode(Node):
             self.get_logger().info(f"group {g}: initial model from {f} (alpha {m.alpha:.4g})")
 
     def publish(self, gid: int, msg: KoopmanModel):
-        self.last_msg[gid] = msg
         self.pubs[gid].publish(msg)
-
-    def on_matched(self, gid: int, status):
-        if getattr(status, "current_count_change", 0) > 0 and gid in self.last_msg:
-            self.pubs[gid].publish_again(self.last_msg[gid])  # a new reader: the latest model now
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         if msg.group_id != gid or not len(msg.omega_r_pu):

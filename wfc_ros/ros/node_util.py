@@ -59,14 +59,13 @@ PUBLISHED: dict[str, int] = {}
 
 
 def counted(pub):
-    """``pub`` with its publish() counted in PUBLISHED; ``pub.publish_again`` sends a message
-    already counted (the same sample once more, e.g. to a reader that just matched)."""
+    """``pub`` with its publish() counted in PUBLISHED."""
     send, topic = pub.publish, pub.topic_name
 
     def publish(msg):
         send(msg)
         PUBLISHED[topic] = PUBLISHED.get(topic, 0) + 1
-    pub.publish, pub.publish_again = publish, send
+    pub.publish = publish
     return pub
 
 

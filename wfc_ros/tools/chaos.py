@@ -55,6 +55,7 @@ NODE_TOPICS = {"mpc": ("/farm/group_{g}/p_ref", "/mpc/status", "/diagnostics"),
 GOALS = {"p_ref_outside_envelope": 0, "recovery_s": 2.0, "bag_messages_lost": 0,
          "killed_recorder_lost_s": 1.0, "nadir_change_hz_short_fault": 0.010}
 SHORT_FAULT_S = 1.0
+PLANT_STALL_S = 0.5        # a longer wall time between two plant steps: the run did not keep real time
 
 
 class ChaosError(ValueError):
@@ -132,6 +133,8 @@ def run_one(name: str, doc: dict, runs: Path, kind: str | None, arg, at_s: float
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=errf, env=env, start_new_session=True)
     inj, fault_log, killed = None, None, None
     try:
+        if kind is not None:   # after the start: an extra subscriber must not count for the grid's start
+            t_start = _wait_start(out, proc, 180.0)
         if kind == "inject":
             fault_log = runs / f"{name}.fault.log"
             gid = _params(doc, "grid").get("group_ids", [1])[0]
@@ -142,7 +145,6 @@ def run_one(name: str, doc: dict, runs: Path, kind: str | None, arg, at_s: float
                                    stdout=subprocess.DEVNULL, stderr=open(fault_log, "w"), env=env,
                                    start_new_session=True)
         if kind in ("kill", "stall"):
-            t_start = _wait_start(out, proc, 180.0)
             if t_start is not None:
                 time.sleep(max(0.0, t_start + at_s - time.monotonic()))
                 node = arg if kind == "kill" else "mpc"
@@ -269,6 +271,15 @@ def score(run: Run, doc: dict, dt_s: float, duration_s: float, baseline_nadir: f
     except (ValueError, KeyError, IndexError, RuntimeError) as exc:
         entry.setdefault("problems", []).append(f"no metrics: {exc}")
     entry["diagnostics"] = _diagnostics_from(bag, run.at_s, dt_s, plant)
+    # the plant must keep real time for the numbers to mean what they say: the longest wall
+    # time between two of its steps (as the recorder received /grid/state)
+    # (not known when the recorder itself was down: what it missed came later, from history)
+    t_grid = sorted(m.log_time_ns for m in bag.messages if m.type == "msg_schemas/msg/GridState"
+                    and plant(deserialize(m)))
+    entry["plant_max_step_wall_s"] = (round(float(max(np.diff(t_grid))) * 1e-9, 3)
+                                      if len(t_grid) > 1 and run.killed != "recorder" else None)
+    entry["plant_kept_real_time"] = (None if entry["plant_max_step_wall_s"] is None
+                                     else entry["plant_max_step_wall_s"] <= PLANT_STALL_S)
     logs = list((run.out / "logs").glob("*.log")) + ([run.fault_log] if run.fault_log else [])
     sent = published_counts(logs)
     uncounted = set()
@@ -391,6 +402,7 @@ def totals(faults: list, duration_s: float) -> dict:
     rec_rate = rec[0]["messages_published"] / duration_s if rec and rec[0].get("messages_published") else None
     kills = [f["recovery_s"] for f in faults if f["fault"] == "kill_mpc" and f["recovery_s"] is not None]
     t = {"faults": len(faults), "survived": sum(bool(f["survived"]) for f in faults),
+         "plant_stalled_in": [f["fault"] for f in faults if f.get("plant_kept_real_time") is False],
          "p_ref_outside_envelope": sum(vals("p_ref_outside_envelope")),
          "local_fallback_steps": sum(vals("local_fallback_steps")),
          "max_recovery_s": max(vals("recovery_s"), default=0.0),
@@ -419,8 +431,8 @@ def markdown(res: dict) -> str:
     lines = [f"# wfc chaos: {res['scenario']} (seed {res['seed']}{', quick' if res['quick'] else ''})", "",
              f"Fault-free run: nadir {b.get('nadir_hz', float('nan')):.3f} Hz, {b['messages_published']} messages "
              f"published, {b['bag_messages_lost']} lost from the bag, {b['local_fallback_steps']} local-fallback steps.", "",
-             "| fault | at (s) | survived | P_ref outside envelope | local fallback steps | recovery (s) | nadir change | bag messages lost | note |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| fault | at (s) | survived | P_ref outside envelope | local fallback steps | recovery (s) | nadir change | bag messages lost | plant's longest step (s) | note |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for f in res["faults"]:
         note = []
         if f.get("uncounted_topics"):
@@ -431,10 +443,12 @@ def markdown(res: dict) -> str:
             note.append("restarts " + ", ".join(f"{k} {v}" for k, v in f["restarts"].items() if v))
         lines.append(f"| {f['fault']} | {f['at_s']:.1f} | {'yes' if f['survived'] else '**no**'} | "
                      f"{f['p_ref_outside_envelope']} | {f['local_fallback_steps']} | {f['recovery_s']} | "
-                     f"{_mhz(f['nadir_change_hz'])} | {f['bag_messages_lost']} | {'; '.join(note)} |")
+                     f"{_mhz(f['nadir_change_hz'])} | {f['bag_messages_lost']} | "
+                     f"{'-' if f.get('plant_max_step_wall_s') is None else f['plant_max_step_wall_s']} | {'; '.join(note)} |")
     t = res["total"]
     lines += ["", "| total | value | goal | met |", "|---|---|---|---|",
               f"| faults survived | {t['survived']} of {t['faults']} | all | {t['goals_met']['every_fault_survived']} |",
+              f"| runs whose plant stalled (> {PLANT_STALL_S:g} s between two steps) | {', '.join(t['plant_stalled_in']) or 'none'} | none: the figures assume real time | {not t['plant_stalled_in']} |",
               f"| P_ref outside envelope | {t['p_ref_outside_envelope']} | 0 | {t['goals_met']['p_ref_outside_envelope_0']} |",
               f"| MPC back after a kill (s) | {t['mpc_kill_recovery_s']} | <= 2 | {t['goals_met']['mpc_back_within_2s']} |",
               f"| bag messages lost (all but the killed recorder) | {t['bag_messages_lost_except_killed_recorder']} | 0 | {t['goals_met']['bag_messages_lost_0']} |",
