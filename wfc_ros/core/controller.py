@@ -45,7 +45,7 @@ MPC_NODE_RUNTIME_PARAMS = {*RUNTIME_SETTINGS, "frequency_timeout_s", "model_max_
 
 MPC_NODE_PARAMS = spec(CONTROLLER_PARAMS.values(), (
     Param("autostart", False, "", "configure and activate at start-up (false: wait for a lifecycle manager)", "ROS 2 managed nodes"),
-    Param("model_wait_s", 10.0, "s", "wall time to wait for every model before joining the grid's tick", "our choice", lo=0.0),
+    Param("model_wait_s", 1.0, "s", "wall time to wait for every model before joining the grid's tick (droop allocation for the groups still without one)", "our choice: transient-local models arrive within a writer heartbeat, 100 ms with config/fastdds.xml", lo=0.0),
     Param("initial_model_files", [""], "", "model JSON per group (group_ids order), used from configure until the identification node's arrive; [''] = none. A restarted MPC commands without waiting for DDS to re-deliver them", "`wfc up` sets the pre-run models"),
     Param("frequency_timeout_s", 1.0, "s", "wall time without a frequency sample before the input is reported STALE", "our choice (10 steps)", lo=0.0, lo_open=True),
     Param("model_max_age_s", 300.0, "s", "a model older than this (sim time since its newest sample) is reported WARN", "our choice (half the 10 min window)", lo=0.0, lo_open=True),
