@@ -11,6 +11,7 @@ DEPS_STAMP := $(VENV)/.stamp-deps
 MSG_STAMP  := $(VENV)/.stamp-msg
 PKG_STAMP  := $(VENV)/.stamp-pkg
 BENCH_STAMP := $(VENV)/.stamp-bench
+ANDES_STAMP := $(VENV)/.stamp-andes
 
 .PHONY: setup run test test-fast bench clean
 
@@ -33,6 +34,11 @@ $(MSG_STAMP): $(DEPS_STAMP) msg_schemas/CMakeLists.txt msg_schemas/package.xml $
 	cmake --install build/msg_schemas >> build/msg_schemas.log 2>&1 || (tail -50 build/msg_schemas.log; exit 1)
 	touch $@
 
+# ANDES (grid_model: andes), optional for the core: the tests install it
+$(ANDES_STAMP): requirements-andes.txt $(DEPS_STAMP)
+	$(PY) -m pip install -q -r requirements-andes.txt -c constraints.txt
+	touch $@
+
 $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	touch $@
@@ -40,10 +46,10 @@ $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
 run: setup
 	$(VENV)/bin/wfc paper --out $(OUT)
 
-test: setup
+test: setup $(ANDES_STAMP)
 	$(PY) -m pytest -q --durations=15 test
 
-test-fast: setup
+test-fast: setup $(ANDES_STAMP)
 	$(PY) -m pytest -q -m "not graph and not slow" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from sim_nodes.dfig import TurbineArray, aero_power_pu
-from sim_nodes.grid import Grid
+from sim_nodes.grid_andes import make_grid
 from sim_nodes.scenario import GroupPlant, Scenario
 from wfc_ros.core.runlog import RunLog
 
@@ -119,7 +119,7 @@ class FarmSim:
         self.k = 0
         samples = self._by_group(lambda sim: sim.initialise(0))
         p_e0 = np.concatenate([s["p_e_pu"] for s in samples])
-        self.grid = Grid(scenario.grid).initialise(float(p_e0 @ self.rating))
+        self.grid = make_grid(scenario.grid).initialise(float(p_e0 @ self.rating))
         self.log = RunLog(self.dt, **run_context(scenario))
         for p in self.plants:
             self.log.unit_rating_mw[p.group_id] = p.unit_rating_mw

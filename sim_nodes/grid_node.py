@@ -15,9 +15,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from msg_schemas.msg import GridState, TurbineGroupState
-from sim_nodes.grid import Grid
+from sim_nodes.grid_andes import make_grid
 from sim_nodes.scenario import GRID_NODE_PARAMS
 from wfc_ros.core import diagnostics as dg
+from wfc_ros.core.params import ParamError
 from wfc_ros.ros.convert import from_time_msg, to_time_msg
 from sim_nodes.ticks import group_state_problem
 from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
@@ -31,7 +32,10 @@ class GridNode(Node):
         self.values = v = declare_params(self, GRID_NODE_PARAMS)
         self.dt_ns = int(round(v["dt_s"] * 1e9))
         self.k_end = int(round(v["duration_s"] / v["dt_s"])) if v["duration_s"] > 0 else None
-        self.grid = Grid(v)
+        try:
+            self.grid = make_grid(v)
+        except ValueError as exc:
+            raise ParamError(f"node '{self.get_name()}': {exc}") from None
         self.pub_state = counted(self.create_publisher(GridState, "/grid/state", offered(QOS_DATA)))
         self.pub_clock = counted(self.create_publisher(Clock, "/clock", offered(QOS_DATA)))
         self.groups = list(v["group_ids"])
@@ -91,10 +95,15 @@ class GridNode(Node):
                 self.settle_since = None
             if enough and now - self.settle_since >= v["startup_settle_s"]:
                 p0 = sum(self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups)
-                self.grid.initialise(p0)
+                try:
+                    self.grid.initialise(p0)
+                except (RuntimeError, ValueError) as exc:
+                    self.get_logger().error(f"the grid could not start: {exc}")
+                    self.done, self.exit_code = True, 1
+                    return
                 self.power_mw = {g: self.group_power_mw(self.latest[g], "p_e_pu") for g in self.groups}
                 self.k = 0
-                self.t_start_wall = now
+                self.t_start_wall = time.monotonic()   # after the grid's own start-up (ANDES: about 1 s)
                 self.get_logger().info(f"start: wind {p0:.1f} MW, load {self.grid.p_load0_mw:.1f} MW, "
                                        f"hydro rating {self.grid.s_hydro_mw:.1f} MW")
                 self.publish([])

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from sim_nodes.dfig import DFIG_PARAMS, DfigParams, make_values
 from sim_nodes.grid import GRID_PARAMS
+from sim_nodes.grid_andes import ANDES_PARAMS
 from sim_nodes.local_control import LocalControl
 from sim_nodes.wind import WIND_PARAMS, WindField
 from wfc_ros.core.params import DT_S, ROS_BUILTIN, Param, ParamError, group_ids_param, spec, validate
@@ -18,7 +19,7 @@ SIM_PARAMS = (
     Param("seed", 1, "", "seed of every random draw (wind); same seed, same run", "", lo=0),
 )
 
-GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, (
+GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, ANDES_PARAMS, (
     group_ids_param("turbine groups the grid waits for each step"),
     Param("duration_s", 10.0, "s", "simulated time to run; 0 runs until stopped", "paper IV.B (10 s)", lo=0.0),
     Param("real_time", False, "", "pace steps by the wall clock instead of as fast as possible", ""),

@@ -9,6 +9,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CORE_THIRD_PARTY = {"numpy", "scipy", "osqp"}
+# the plant may also run on a power-system simulator, imported lazily and optional (issue 17)
+PLANT_OPTIONAL = {"andes"}
 
 # floor of a module: 0 core, 1 plant core, 2 ROS shell, 3 tools
 FLOOR_NAMES = {0: "wfc_ros.core", 1: "sim_nodes (plant core)", 2: "ROS shell", 3: "wfc_ros.tools"}
@@ -74,7 +76,7 @@ def test_the_core_imports_numpy_scipy_osqp_and_the_standard_library_only():
             top = imp.split(".")[0]
             if top in sys.stdlib_module_names or top in CORE_THIRD_PARTY or floor(imp) in (0, 1):
                 continue
-            if floor(name) == 1 and top == "sim_nodes":
+            if floor(name) == 1 and (top == "sim_nodes" or top in PLANT_OPTIONAL):
                 continue
             bad.append(f"{name} imports {imp}")
     assert not bad, "\n".join(bad)

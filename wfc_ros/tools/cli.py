@@ -83,6 +83,7 @@ def cmd_run(args) -> int:
         m["mpc"] = mpc_summary(mpc_status)
     m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
+              "grid_model": sc.grid.get("grid_model", "sfr"),
               "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall,
               "ros_domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")) if path == "ros-graph" else None})
     (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
