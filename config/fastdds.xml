@@ -3,7 +3,9 @@
      FASTRTPS_DEFAULT_PROFILES_FILE to this file unless one is set (wfc_ros.ros.dds_env).
      - Participants announce themselves 10 times 20 ms apart at start, then every 0.5 s (not
        5 x 100 ms, then 3 s): a restarted node is discovered, and discovers the graph, in a
-       few hundred milliseconds rather than up to about 2 s.
+       few hundred milliseconds rather than up to about 2 s. A participant not heard of for
+       2 s (not 20 s) is dropped: a killed node's writers stop counting (a restarted MPC is
+       otherwise a "second writer" on every P_ref topic for 20 s).
      - Reliable writers send a heartbeat every 100 ms (not 3 s): a reader that missed samples
        (a stalled process, a late joiner asking for transient-local history) is repaired
        within about a control step. -->
@@ -13,6 +15,7 @@
       <rtps>
         <builtin>
           <discovery_config>
+            <leaseDuration><sec>2</sec><nanosec>0</nanosec></leaseDuration>
             <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
             <initialAnnouncements>
               <count>10</count>

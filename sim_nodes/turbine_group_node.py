@@ -24,6 +24,7 @@ from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_pa
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
+MULTI_WRITER_PERIODS = 3   # periods (1 s) a second P_ref publisher must last to count as a writer
 NODE_NAME = "turbine_group"
 
 
@@ -50,6 +51,8 @@ class TurbineGroupNode(Node):
         self.done = False
         self.increase = dg.Increase()
         self.ticks_ignored = dg.Increase()
+        self.sources: set = set()          # who sent P_ref in this diagnostics period (`source`)
+        self.multi_writer_periods = 0      # consecutive periods with more than one publisher
         Diagnostics(self, self.diagnostics, hardware_id=f"turbine_group_{self.gid}")
 
     def on_deadline(self, status):
@@ -60,7 +63,16 @@ class TurbineGroupNode(Node):
         c = self.plant.control.counters
         new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape,
                                  future=c.future, rate_limited=c.rate_limited, underspeed=c.underspeed)
+        # two writers: two sources in the period, or a second publisher that stays longer than a
+        # DDS lease (a killed MPC's writer lingers until its participant's lease runs out, 2 s
+        # with config/fastdds.xml, while its restarted successor is already matched)
         writers = self.count_publishers(f"/farm/group_{self.gid}/p_ref")
+        self.multi_writer_periods = self.multi_writer_periods + 1 if writers > 1 else 0
+        sources, self.sources = self.sources, set()
+        if len(sources) > 1 or self.multi_writer_periods >= MULTI_WRITER_PERIODS:
+            writers = max(writers, len(sources))
+        else:
+            writers = min(writers, 1)
         local = self.plant.control.local_mode
         mode = int(self.last_sample["mode"].max()) if self.last_sample is not None else None
         values = {"mode": {0: "mppt", 1: "droop", 2: "central"}.get(mode, "-"),
@@ -69,6 +81,7 @@ class TurbineGroupNode(Node):
                   "commands_stale": c.stale, "commands_wrong_shape": c.wrong_shape,
                   "commands_future": c.future, "commands_rate_limited": c.rate_limited,
                   "commands_underspeed": c.underspeed, "p_ref_writers": writers,
+                  "p_ref_sources": ", ".join(sorted(sources)) or "-",
                   "deadline_missed_in_period": self.deadline_misses.take()}
         if writers > 1:  # policy: one writer per P_ref topic (the MPC); see msg_schemas/README.md
             cmd = dg.Status(dg.WARN, f"{writers} writers on /farm/group_{self.gid}/p_ref: only one (the MPC) "
@@ -138,6 +151,7 @@ class TurbineGroupNode(Node):
         self.try_step()
 
     def on_command(self, msg: PowerCommand):
+        self.sources.add(msg.source.split(":")[0] or "?")
         if msg.group_id != self.gid:
             self.plant.control.counters.wrong_shape += 1
             self.get_logger().warning(f"P_ref for group {msg.group_id} on group {self.gid}'s topic: ignored")

@@ -52,6 +52,8 @@ def test_chaos_quick(tmp_path):
     assert any(n.startswith("turbine_group_") and lv == "WARN" and "no fresh central P_ref" in msg
                for n, (lv, msg) in kill["diagnostics"].items()), kill["diagnostics"]
     assert "ERROR" not in [lv for lv, _ in kill["diagnostics"].values()]
+    # the killed MPC's lingering writer is not a second writer beside its successor
+    assert not any("writers on" in msg for _, msg in kill["diagnostics"].values()), kill["diagnostics"]
     # a second writer jumping between the limits: the envelope holds, and it is reported
     hostile = by["p_ref_writer_jumping"]
     assert hostile["local_fallback_steps"] == 0

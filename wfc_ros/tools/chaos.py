@@ -308,7 +308,8 @@ SEVERITY = {"OK": 0, "STALE": 1, "WARN": 2, "ERROR": 3}
 
 def _diagnostics_from(bag, at_s: float | None, dt_s: float, plant) -> dict:
     """The worst /diagnostics level of each status from the fault on (the whole run without
-    one) to the plant's last step, with its first message; OK statuses are left out."""
+    one) to the plant's last step, with its first (up to three) messages at that level,
+    joined by " | "; OK statuses are left out."""
     from wfc_ros.ros.bag import deserialize
     t0, t1 = None, None   # from the fault to the plant's last step (a controller sees its input stop after it)
     k0 = round(at_s / dt_s) if at_s is not None else 0
@@ -326,8 +327,13 @@ def _diagnostics_from(bag, at_s: float | None, dt_s: float, plant) -> dict:
             continue
         for st in deserialize(m).status:
             level = LEVELS.get(st.level[0] if isinstance(st.level, bytes) else int(st.level), "?")
-            if level != "OK" and SEVERITY.get(level, 9) > SEVERITY.get(worst.get(st.name, ["OK"])[0], 0):
+            if level == "OK":
+                continue
+            held = worst.get(st.name)
+            if held is None or SEVERITY.get(level, 9) > SEVERITY.get(held[0], 0):
                 worst[st.name] = [level, st.message]
+            elif level == held[0] and st.message not in held[1].split(" | ") and held[1].count(" | ") < 2:
+                held[1] += " | " + st.message      # up to three distinct messages at that level
     return dict(sorted(worst.items()))
 
 
