@@ -4,8 +4,9 @@
      - Participants announce themselves 10 times 20 ms apart at start, then every 0.5 s (not
        5 x 100 ms, then 3 s): a restarted node is discovered, and discovers the graph, in a
        few hundred milliseconds rather than up to about 2 s. A participant not heard of for
-       2 s (not 20 s) is dropped: a killed node's writers stop counting (a restarted MPC is
-       otherwise a "second writer" on every P_ref topic for 20 s).
+       5 s (not 20 s) is dropped: a killed node's writers stop counting (a restarted MPC is
+       otherwise a "second writer" on every P_ref topic for 20 s); 5 s, not less, so that a
+       process starved of CPU on a loaded machine is not dropped by its peers.
      - Reliable writers send a heartbeat every 100 ms (not 3 s): a reader that missed samples
        (a stalled process, a late joiner asking for transient-local history) is repaired
        within about a control step. -->
@@ -15,7 +16,7 @@
       <rtps>
         <builtin>
           <discovery_config>
-            <leaseDuration><sec>2</sec><nanosec>0</nanosec></leaseDuration>
+            <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>
             <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
             <initialAnnouncements>
               <count>10</count>

@@ -24,7 +24,7 @@ from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_pa
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
-MULTI_WRITER_PERIODS = 3   # periods (1 s) a second P_ref publisher must last to count as a writer
+MULTI_WRITER_PERIODS = 6   # periods (1 s) a second P_ref publisher must last to count as a writer (> the 5 s lease)
 NODE_NAME = "turbine_group"
 
 
@@ -64,7 +64,7 @@ class TurbineGroupNode(Node):
         new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape,
                                  future=c.future, rate_limited=c.rate_limited, underspeed=c.underspeed)
         # two writers: two sources in the period, or a second publisher that stays longer than a
-        # DDS lease (a killed MPC's writer lingers until its participant's lease runs out, 2 s
+        # DDS lease (a killed MPC's writer lingers until its participant's lease runs out, 5 s
         # with config/fastdds.xml, while its restarted successor is already matched)
         writers = self.count_publishers(f"/farm/group_{self.gid}/p_ref")
         self.multi_writer_periods = self.multi_writer_periods + 1 if writers > 1 else 0
