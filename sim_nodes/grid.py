@@ -36,7 +36,19 @@ GRID_PARAMS = (
 )
 
 
-class Grid:
+class GridOutputs:
+    """What every grid backend reports from its per-unit speed deviation ``w`` (eq. 25)."""
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.v["f_ref_hz"] * (1.0 + self.w)
+
+    @property
+    def delta_f_hz(self) -> float:
+        return self.v["f_ref_hz"] * self.w
+
+
+class Grid(GridOutputs):
     """Scalar frequency model integrated over a control step in sub-steps."""
 
     def __init__(self, values: dict):
@@ -73,14 +85,6 @@ class Grid:
         v = self.v
         step = v["load_step_pu"] if t >= v["load_step_time_s"] - 1e-9 else 0.0
         return self.p_load0_mw * (1.0 + step) * (1.0 + v["d_load_pu"] * w)
-
-    @property
-    def frequency_hz(self) -> float:
-        return self.v["f_ref_hz"] * (1.0 + self.w)
-
-    @property
-    def delta_f_hz(self) -> float:
-        return self.v["f_ref_hz"] * self.w
 
     def _rates(self, x, p_wind_mw: float, step_on: bool):
         """d/dt of (w, x1, x3, x_water) and the hydro power [MW], gate limits applied."""

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim_nodes.grid import GRID_PARAMS, Grid, GridOutputs
 from wfc_ros.core.params import Param
 
 FARM_IDX = "wfc_farm"
@@ -39,11 +40,10 @@ def _case_path(name: str) -> str:
     return name if Path(name).is_file() else andes.get_case(name)
 
 
-class AndesGrid:
+class AndesGrid(GridOutputs):
     """The grid node's grid (the interface of sim_nodes.grid.Grid) on an ANDES case."""
 
     def __init__(self, values: dict):
-        from sim_nodes.grid import GRID_PARAMS
         self.v = {p.name: values.get(p.name, p.default) for p in (*GRID_PARAMS, *ANDES_PARAMS)}
         self.t = 0.0
         self.w = 0.0
@@ -118,14 +118,6 @@ class AndesGrid:
         step = v["load_step_pu"] if t >= v["load_step_time_s"] - 1e-9 else 0.0
         return self.p_load0_mw * (1.0 + step)
 
-    @property
-    def frequency_hz(self) -> float:
-        return self.v["f_ref_hz"] * (1.0 + self.w)
-
-    @property
-    def delta_f_hz(self) -> float:
-        return self.v["f_ref_hz"] * self.w
-
     def integrate(self, dt: float, p_wind_mw: float):
         """Advance ANDES by dt with the farm injecting p_wind_mw over the step."""
         v, ss = self.v, self.ss
@@ -147,7 +139,6 @@ class AndesGrid:
 
 def make_grid(values: dict):
     """The grid of ``values['grid_model']``: sfr (sim_nodes.grid.Grid) or andes."""
-    from sim_nodes.grid import Grid
     if values.get("grid_model", "sfr") == "andes":
         try:
             import andes  # noqa: F401

@@ -74,3 +74,19 @@ def group_state_problem(gid: int, msg_group_id: int, p_e_pu, p_e_mean_pu, stamp_
     if held_stamp_ns is not None and stamp_ns < held_stamp_ns:
         return "older than the state held"
     return ""
+
+
+@dataclass
+class WriterCount:
+    """How many writers a P_ref topic has, each diagnostics period. Two sources seen in the
+    period count at once; a second publisher only once it has lasted ``periods`` periods, longer
+    than a DDS lease (a killed MPC's writer lingers until its participant's lease runs out, 5 s
+    with config/fastdds.xml, while its restarted successor already publishes)."""
+    periods: int = 6
+    run: int = 0          # consecutive periods with more than one publisher
+
+    def update(self, publishers: int, sources: set) -> int:
+        self.run = self.run + 1 if publishers > 1 else 0
+        if len(sources) > 1 or self.run >= self.periods:
+            return max(publishers, len(sources))
+        return min(publishers, 1)

@@ -18,13 +18,12 @@ from sim_nodes.farm import GroupSim
 from sim_nodes.scenario import GROUP_NODE_PARAMS, GroupPlant
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.ros.convert import from_time_msg, state_msg
-from sim_nodes.ticks import IGNORE, JOIN, NEXT, TickGate
+from sim_nodes.ticks import IGNORE, JOIN, NEXT, TickGate, WriterCount
 from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
 
 RUNTIME_PARAMS = {"control_mode", "kdf_pu_per_hz", "command_timeout_s"}
 TICK_TIMEOUT_S = 2.0  # wall time without a grid tick before the tick input is reported STALE
 
-MULTI_WRITER_PERIODS = 6   # periods (1 s) a second P_ref publisher must last to count as a writer (> the 5 s lease)
 NODE_NAME = "turbine_group"
 
 
@@ -52,7 +51,7 @@ class TurbineGroupNode(Node):
         self.increase = dg.Increase()
         self.ticks_ignored = dg.Increase()
         self.sources: set = set()          # who sent P_ref in this diagnostics period (`source`)
-        self.multi_writer_periods = 0      # consecutive periods with more than one publisher
+        self.writers = WriterCount()       # sim_nodes.ticks: the one-writer policy's count
         Diagnostics(self, self.diagnostics, hardware_id=f"turbine_group_{self.gid}")
 
     def on_deadline(self, status):
@@ -63,16 +62,8 @@ class TurbineGroupNode(Node):
         c = self.plant.control.counters
         new = self.increase.take(stale=c.stale, rejected=c.rejected, clamped=c.clamped, wrong_shape=c.wrong_shape,
                                  future=c.future, rate_limited=c.rate_limited, underspeed=c.underspeed)
-        # two writers: two sources in the period, or a second publisher that stays longer than a
-        # DDS lease (a killed MPC's writer lingers until its participant's lease runs out, 5 s
-        # with config/fastdds.xml, while its restarted successor is already matched)
-        writers = self.count_publishers(f"/farm/group_{self.gid}/p_ref")
-        self.multi_writer_periods = self.multi_writer_periods + 1 if writers > 1 else 0
         sources, self.sources = self.sources, set()
-        if len(sources) > 1 or self.multi_writer_periods >= MULTI_WRITER_PERIODS:
-            writers = max(writers, len(sources))
-        else:
-            writers = min(writers, 1)
+        writers = self.writers.update(self.count_publishers(f"/farm/group_{self.gid}/p_ref"), sources)
         local = self.plant.control.local_mode
         mode = int(self.last_sample["mode"].max()) if self.last_sample is not None else None
         values = {"mode": {0: "mppt", 1: "droop", 2: "central"}.get(mode, "-"),

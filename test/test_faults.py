@@ -113,3 +113,12 @@ def test_the_dds_profile_is_set_unless_one_is_given():
     assert hb.find("d:sec", ns).text == "0" and hb.find("d:nanosec", ns).text == "100000000"
     mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
     assert use_dds_profile(mine) is None and mine == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
+
+
+def test_a_second_p_ref_writer_counts_when_it_speaks_or_outlasts_a_lease():
+    from sim_nodes.ticks import WriterCount
+    w = WriterCount(periods=3)
+    assert w.update(2, {"mpc", "fault"}) == 2                        # two sources: at once
+    w = WriterCount(periods=3)
+    assert [w.update(2, {"mpc"}) for _ in range(4)] == [1, 1, 2, 2]   # a silent second publisher: after 3 periods
+    assert w.update(1, {"mpc"}) == 1 and w.run == 0                 # a killed writer's ghost gone
