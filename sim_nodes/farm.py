@@ -94,9 +94,16 @@ class GroupSim:
 
 
 def run_context(scenario: Scenario) -> dict:
-    """What a run's metrics are measured against: the load step's time, the droop K_df."""
+    """What a run's metrics are measured against: the event's time (the load step, or an ANDES
+    generator or line trip, whichever comes first), the droop K_df."""
     g = scenario.grid
-    return {"event_time_s": g["load_step_time_s"] if g["load_step_pu"] else None,
+    events = [g["load_step_time_s"]] if g["load_step_pu"] else []
+    if g.get("grid_model", "sfr") != "sfr":
+        if g.get("andes_trip_generator"):
+            events.append(g["andes_trip_time_s"])
+        if g.get("andes_trip_line"):
+            events.append(g["andes_line_trip_time_s"])
+    return {"event_time_s": min(events) if events else None,
             "kdf_pu_per_hz": scenario.groups[0]["kdf_pu_per_hz"]}
 
 

@@ -7,6 +7,12 @@ response model (Anderson & Mirheydar 1990).
     IEEEG2:  gate = clip(P_gate0 - K (1 + s T2) / ((1 + s T1)(1 + s T3)) w, Pmin, Pmax)
              P_hydro = S_hydro (1 - s T4) / (1 + 0.5 s T4) gate          (water column)
 
+``governor: tgov1`` replaces the hydro unit by a steam unit (TGOV1, as in PSS/E and ANDES), for
+one-machine equivalents of a thermal test system (sim_nodes.grid_andes.sfr_equivalent):
+
+    valve = clip(1 / (1 + s T1) (P_gate0 - w / R), Vmin, Vmax)            (anti-windup lag)
+    P_sync = S ((1 + s T2) / (1 + s T3) valve - Dt w)
+
 The system is sized from the wind farm's output at t = 0: the load is P_wind0 / penetration,
 the hydro unit supplies the rest at ``hydro_loading_pu`` of its rating. Each control step is
 integrated by RK4 sub-steps, the gate limits applied in every stage, with a sub-step boundary at
@@ -32,6 +38,14 @@ GRID_PARAMS = (
     Param("load_step_pu", 0.05, "pu", "load step as a share of the initial load", "paper IV.B (5 %)", lo=-0.5, hi=0.5),
     Param("load_step_time_s", 0.5, "s", "time of the load step", "paper IV.B (0.5 s)", lo=0.0),
     Param("grid_substep_s", 0.005, "s", "integration sub-step of the grid", "our choice: RK4 at 5 ms is within 0.1 mHz of forward Euler at 0.1 ms (test_grid.py)", lo=1e-5, hi=0.05),
+    Param("governor", "ieeeg2", "", "ieeeg2: a hydro unit (IEEEG2 and its water column); tgov1: a steam unit (TGOV1), for one-machine equivalents of thermal test systems", "issue 17 (cross-check with ANDES)", choices=("ieeeg2", "tgov1")),
+    Param("tgov1_r_pu", 0.05, "pu/pu", "TGOV1 droop R on the machine's rating", "ANDES 2.0 / PSS/E TGOV1 default", lo=0.005, hi=1.0),
+    Param("tgov1_t1_s", 0.1, "s", "TGOV1 valve time constant T1", "ANDES 2.0 TGOV1 default", lo=0.01, hi=10.0),
+    Param("tgov1_t2_s", 0.2, "s", "TGOV1 lead time constant T2", "ANDES 2.0 TGOV1 default", lo=0.0, hi=50.0),
+    Param("tgov1_t3_s", 10.0, "s", "TGOV1 lag time constant T3 (reheater)", "ANDES 2.0 TGOV1 default", lo=0.01, hi=50.0),
+    Param("tgov1_vmax_pu", 1.2, "pu", "TGOV1 valve upper limit", "ANDES 2.0 TGOV1 default", lo=0.1, hi=2.0),
+    Param("tgov1_vmin_pu", 0.0, "pu", "TGOV1 valve lower limit", "ANDES 2.0 TGOV1 default", lo=0.0, hi=1.0),
+    Param("tgov1_dt_pu", 0.0, "pu/pu", "TGOV1 turbine damping Dt (with the machines' own damping D in an equivalent)", "ANDES 2.0 TGOV1 default", lo=0.0, hi=50.0),
     Param("grid_integrator", "rk4", "", "rk4: classical Runge-Kutta per sub-step, governor limits applied in every stage; euler: forward Euler (the reference at small sub-steps)", "our choice", choices=("rk4", "euler")),
 )
 
@@ -75,6 +89,15 @@ class Grid(GridOutputs):
         self.p_wind_mw = p_wind0_mw
         self.rocof_hz_per_s = 0.0
         self.initialised = True
+        if v["governor"] == "tgov1":
+            self.x_lag1 = self.gate0    # valve position
+            self.x_lag3 = self.gate0    # lead-lag state
+            self._rates = self._rates_tgov1
+            self._c = (1.0 / v["tgov1_r_pu"], self.gate0, v["tgov1_vmin_pu"], v["tgov1_vmax_pu"], v["tgov1_t1_s"],
+                       v["tgov1_t2_s"] / v["tgov1_t3_s"], v["tgov1_t3_s"], v["tgov1_dt_pu"], self.s_hydro_mw,
+                       self.p_load0_mw * (1.0 + v["load_step_pu"]), self.p_load0_mw, v["d_load_pu"],
+                       2.0 * v["h_system_s"] * self.s_hydro_mw)
+            return self
         t2, t3 = v["gov_t2_s"], v["gov_t3_s"]
         self._c = (t2 / t3, 1.0 - t2 / t3, v["gov_k"], self.gate0, v["gov_pmin_pu"], v["gov_pmax_pu"],
                    self.s_hydro_mw, self.p_load0_mw * (1.0 + v["load_step_pu"]), self.p_load0_mw, v["d_load_pu"],
@@ -96,6 +119,18 @@ class Grid(GridOutputs):
         load = (load_on if step_on else load_off) * (1.0 + d_load * w)
         acc = (p_h + p_wind_mw - load) / two_hs
         return (acc, (w - x1) / t1, (x1 - x3) / t3, (gate - xw) / half_t4), p_h
+
+    def _rates_tgov1(self, x, p_wind_mw: float, step_on: bool):
+        """d/dt of (w, valve, lead-lag state, unused) and the steam unit's power [MW]."""
+        gain, p0, vmin, vmax, t1, lead, t3, dt_pu, s_mw, load_on, load_off, d_load, two_hs = self._c
+        w, xv, xl, _ = x
+        valve = min(max(xv, vmin), vmax)
+        dv = (p0 - gain * w - valve) / t1
+        if (valve >= vmax and dv > 0.0) or (valve <= vmin and dv < 0.0):
+            dv = 0.0                       # anti-windup: the valve stays at its limit
+        p_s = s_mw * (lead * (valve - xl) + xl - dt_pu * w)
+        load = (load_on if step_on else load_off) * (1.0 + d_load * w)
+        return ((p_s + p_wind_mw - load) / two_hs, dv, (valve - xl) / t3, 0.0), p_s
 
     def _substeps(self, dt: float) -> list[tuple[float, float]]:
         """(start, length) of the sub-steps of [t, t + dt]; one that would straddle the load
@@ -119,6 +154,7 @@ class Grid(GridOutputs):
         ts = self.v["load_step_time_s"]
         rk4 = self.v["grid_integrator"] == "rk4"
         rates = self._rates
+        valve = (self.v["tgov1_vmin_pu"], self.v["tgov1_vmax_pu"]) if self.v["governor"] == "tgov1" else None
         for a, h in self._substeps(dt):
             on = a + 0.5 * h >= ts   # the load over this sub-step (it never straddles the step)
             (d1, d2, d3, d4), _ = rates(x, p_wind_mw, on)
@@ -133,6 +169,8 @@ class Grid(GridOutputs):
                      x3 + h6 * (d3 + 2.0 * e3 + 2.0 * f3 + g3), x4 + h6 * (d4 + 2.0 * e4 + 2.0 * f4 + g4))
             else:
                 x = (x[0] + h * d1, x[1] + h * d2, x[2] + h * d3, x[3] + h * d4)
+            if valve:        # anti-windup: the valve state itself stays within its limits
+                x = (x[0], min(max(x[1], valve[0]), valve[1]), x[2], x[3])
         self.t += dt
         self.w, self.x_lag1, self.x_lag3, self.x_water = x
         _, self.p_hydro_mw = rates(x, p_wind_mw, self.t >= ts - 1e-9)

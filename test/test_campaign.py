@@ -91,6 +91,32 @@ def test_bad_specs_and_arguments(tmp_path):
     assert r.returncode == 2 and "rho_dev" in r.stderr
     r = wfc("campaign", SPEC, "--seeds", 0, "--out", tmp_path)
     assert r.returncode == 2 and "--seeds" in r.stderr
+    bad.write_text("scenarios: {a: {file: config/paper_case.yaml}}\ncompare: [[a, b]]\n")
+    r = wfc("campaign", bad, "--out", tmp_path)
+    assert r.returncode == 2 and "compare: each entry is a pair of scenario names" in r.stderr
+
+
+def test_two_scenarios_compared_paired_by_seed():
+    """compare: a grid against its equivalent, per policy and paired by seed (a minus b), and
+    each policy effect in both with its sign (synthetic rows with known differences)."""
+    from wfc_ros.tools.campaign import compare_scenarios, markdown
+    rows = []
+    for seed in (1, 2, 3):
+        for name, off in (("a", 0.0), ("b", 0.01 * seed)):
+            for pol, nadir in (("mppt", 49.3), ("droop", 49.5), ("mpc", 49.51)):
+                rows.append({"scenario": name, "policy": pol, "seed": seed, "nadir_hz": nadir - off,
+                             "rotor_speed_distortion_pu_per_s": 1e-3, "nadir_time_s": 2.0,
+                             "max_rocof_hz_per_s": None, "qss_frequency_hz": None})
+    c = compare_scenarios(rows, "a", "b", ["mppt", "droop", "mpc"])
+    assert c["mppt"]["nadir_hz"]["mean_diff"] == pytest.approx(0.02)
+    assert c["mppt"]["nadir_hz"]["max_abs_diff"] == pytest.approx(0.03) and c["mppt"]["nadir_hz"]["n"] == 3
+    assert c["droop"]["max_rocof_hz_per_s"]["n"] == 0
+    e = c["effects"]["mpc_vs_droop"]["nadir_hz"]
+    assert e["a"] == pytest.approx(0.01) and e["b"] == pytest.approx(0.01) and e["same_sign"] is True
+    spec = {"path": "x.yaml", "kdf_pu_per_hz": 0.2, "compare": [["a", "b"]]}
+    md = markdown({"results": {}, "paired": {}, "compare": {"a_vs_b": c}}, spec,
+                  {"seeds": 3, "path": "in-process", "wall_s": 1.0})
+    assert "## a against b (paired by seed, a minus b)" in md and "| mpc - droop | `nadir_hz` |" in md
 
 
 @pytest.mark.graph

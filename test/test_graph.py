@@ -101,7 +101,13 @@ def start_plant(tmp_path, paper_case, probed_gid, **grid_over):
     return ch, pf
 
 
-def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case):
+@pytest.mark.parametrize("case", ["paper_case", "ieee14_andes"])
+def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case, case):
+    """Lock-step with a group missing: the grid (one-machine or ANDES, issue 17) holds the
+    missing group's power, lists it, goes on, and takes the group back when it returns."""
+    if case == "ieee14_andes":
+        pytest.importorskip("andes")
+        paper_case = paper_case.parent / "ieee14_andes.yaml"
     probe = Probe(gid=2)
     ch, pf = start_plant(tmp_path, paper_case, 2)
     try:
@@ -120,6 +126,7 @@ def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case):
         last = probe.grid[-1]
         assert not last.groups_missing and last.step > k_killed + 5
         assert np.isfinite(probe.state[-1].omega_r_pu).all()
+        assert all(np.isfinite(m.frequency_hz) and abs(m.frequency_hz - m.f_ref_hz) < 1.0 for m in probe.grid)
     finally:
         ch.stop()
         probe.close()

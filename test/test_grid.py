@@ -59,3 +59,48 @@ def test_rk4_steps_are_within_0_1_mhz_of_a_0_1_ms_euler_reference(loading):
     assert worst["rocof_hz_per_s"] < 1e-4    # Hz/s over a 0.1 s step
     assert worst["p_hydro_mw"] < 1e-3 * fast.s_hydro_mw
     assert saturated == (loading > 0.9)
+
+
+TGOV1 = {"governor": "tgov1", "tgov1_r_pu": 0.05, "tgov1_t1_s": 0.5, "tgov1_t2_s": 3.0, "tgov1_t3_s": 10.0}
+
+
+def test_tgov1_steady_then_the_load_step_settles_at_the_droop_deviation():
+    """The steam unit (TGOV1): steady before the step; after it the frequency settles where the
+    governor's droop and the load's damping share the step: delta_w = -dP / (S / R + D_load P_load)."""
+    g = Grid({**TGOV1, "load_step_pu": 0.0}).initialise(120.0)
+    for _ in range(50):
+        g.integrate(0.1, 120.0)
+    assert abs(g.delta_f_hz) < 1e-9 and g.p_hydro_mw == pytest.approx(g.p_load0_mw - 120.0)
+    g = Grid(TGOV1).initialise(120.0)
+    f = []
+    for _ in range(1200):
+        g.integrate(0.1, 120.0)
+        f.append(g.frequency_hz)
+    v = g.v
+    dw = -v["load_step_pu"] * g.p_load0_mw / (g.s_hydro_mw / v["tgov1_r_pu"] + v["d_load_pu"] * g.p_load0_mw * 1.05)
+    assert f[-1] == pytest.approx(50.0 * (1.0 + dw), abs=2e-3)
+    assert min(f) < f[-1] - 0.05           # a nadir below the settled value
+
+
+def test_tgov1_valve_stops_at_its_limit():
+    g = Grid({**TGOV1, "tgov1_vmax_pu": 0.85, "hydro_loading_pu": 0.8}).initialise(120.0)
+    for _ in range(600):
+        g.integrate(0.1, 120.0)
+    assert g.x_lag1 <= 0.85 + 1e-9 and g.p_hydro_mw <= 0.85 * g.s_hydro_mw + 1e-6
+    free = Grid({**TGOV1, "hydro_loading_pu": 0.8}).initialise(120.0)
+    for _ in range(600):
+        free.integrate(0.1, 120.0)
+    assert free.frequency_hz > g.frequency_hz + 0.05     # the limit costs frequency
+
+
+def test_tgov1_rk4_is_within_0_1_mhz_of_a_0_1_ms_euler_reference():
+    import math
+    fast = Grid(TGOV1).initialise(120.0)
+    ref = Grid({**TGOV1, "grid_integrator": "euler", "grid_substep_s": 1e-4}).initialise(120.0)
+    worst = 0.0
+    for k in range(300):
+        p_wind = 120.0 - 6.0 * min(k / 100.0, 1.0) + 2.0 * math.sin(0.37 * k)
+        fast.integrate(0.1, p_wind)
+        ref.integrate(0.1, p_wind)
+        worst = max(worst, abs(fast.frequency_hz - ref.frequency_hz))
+    assert worst < 1e-4

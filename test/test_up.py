@@ -61,6 +61,22 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
     assert not children_alive(out)
 
 
+def test_up_runs_the_14_bus_andes_case(tmp_path):
+    """The ANDES grid backend under wfc up (issue 17): the same nodes, the MPC in command."""
+    pytest.importorskip("andes")
+    doc = yaml.safe_load((PAPER_CASE.parent / "ieee14_andes.yaml").read_text())
+    doc["grid"]["ros__parameters"]["duration_s"] = 2.0
+    sc = tmp_path / "ieee14.yaml"
+    sc.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "run"
+    r = wfc("up", str(sc), "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((out / "up_summary.json").read_text())
+    assert s["exit_code"] == 0 and s["grid_samples_seen"] == 21 and s["mpc_steps_seen"] == 21
+    assert s["mpc_fallbacks_seen"] == 0 and s["bag_topics"]["/grid/state"]["count"] == 21
+    assert not children_alive(out)
+
+
 def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     from wfc_ros.ros.bag import read_bag
     out = tmp_path / "run"

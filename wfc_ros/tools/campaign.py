@@ -67,6 +67,11 @@ def load_spec(path) -> dict:
             raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
                       "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {})}
+    compare = []
+    for pair in spec.get("compare") or []:
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and all(x in scen for x in pair)):
+            raise SpecError(f"{path}: compare: each entry is a pair of scenario names, got {pair!r}")
+        compare.append([str(pair[0]), str(pair[1])])
     from wfc_ros.core.controller import CONTROLLER_PARAMS
     from wfc_ros.core.params import ParamError, validate
     for name, sc in scen.items():
@@ -74,7 +79,7 @@ def load_spec(path) -> dict:
             validate(sc["mpc"], CONTROLLER_PARAMS, f"scenario {name}: mpc")
         except ParamError as e:
             raise SpecError(f"{path}: {e}") from e
-    return {"scenarios": scen, "policies": list(policies),
+    return {"scenarios": scen, "policies": list(policies), "compare": compare,
             "kdf_pu_per_hz": float(spec.get("kdf_pu_per_hz", 0.2)),
             "history_s": float(spec.get("history_s", 600.0)), "path": str(path)}
 
@@ -187,7 +192,46 @@ def summarise(rows: list[dict], spec: dict) -> dict:
                      and by[("mpc", s)].get(k) is not None and by[("droop", s)].get(k) is not None]
                 mean, ci = ci95(d) if d else (None, None)
                 paired[name]["mpc_vs_droop"][k] = {"mean_diff": mean, "ci95": ci, "n": len(d)}
-    return {"results": results, "paired": paired}
+    out = {"results": results, "paired": paired}
+    if spec.get("compare"):
+        out["compare"] = {f"{a}_vs_{b}": compare_scenarios(rows, a, b, spec["policies"]) for a, b in spec["compare"]}
+    return out
+
+
+EFFECTS = (("droop", "mppt"), ("mpc", "droop"))
+COMPARE_METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz",
+                   "rotor_speed_distortion_pu_per_s")
+
+
+def compare_scenarios(rows: list[dict], a: str, b: str, policies) -> dict:
+    """Scenario a against scenario b (e.g. a grid and its one-machine equivalent), per policy,
+    paired by seed: {policy: {metric: {mean_diff, ci95, max_abs_diff, n}}} (a minus b), and
+    ``effects``: each policy effect (droop - MPPT, MPC - droop) in both, with ``same_sign``."""
+    by = {(r["scenario"], r["policy"], r["seed"]): r for r in rows}
+    seeds = sorted({r["seed"] for r in rows})
+
+    def diffs(sa, pa, sb, pb, k):
+        return [float(by[(sa, pa, s)][k]) - float(by[(sb, pb, s)][k]) for s in seeds
+                if (sa, pa, s) in by and (sb, pb, s) in by
+                and by[(sa, pa, s)].get(k) is not None and by[(sb, pb, s)].get(k) is not None]
+
+    out = {}
+    for p in policies:
+        out[p] = {}
+        for k in COMPARE_METRICS:
+            d = diffs(a, p, b, p, k)
+            mean, ci = ci95(d) if d else (None, None)
+            out[p][k] = {"mean_diff": mean, "ci95": ci, "max_abs_diff": max(map(abs, d)) if d else None, "n": len(d)}
+    out["effects"] = {}
+    for hi, lo in EFFECTS:
+        if hi in policies and lo in policies:
+            e = {}
+            for k in ("nadir_hz", "rotor_speed_distortion_pu_per_s"):
+                ea, eb = diffs(a, hi, a, lo, k), diffs(b, hi, b, lo, k)
+                ma, mb = (float(np.mean(x)) if x else None for x in (ea, eb))
+                e[k] = {a: ma, b: mb, "same_sign": None if ma is None or mb is None else bool(np.sign(ma) == np.sign(mb))}
+            out["effects"][f"{hi}_vs_{lo}"] = e
+    return out
 
 
 def _fmt(stat: dict, key="mean") -> str:
@@ -210,6 +254,23 @@ def markdown(summary: dict, spec: dict, meta: dict) -> str:
             pair = summary["paired"].get(name, {}).get("mpc_vs_droop", {}).get(k)
             lines.append(f"| `{k}` | " + " | ".join(_fmt(by_policy[p][k]) for p in pols) + " | "
                          + (_fmt(pair, "mean_diff") if pair else "-") + " |")
+        lines.append("")
+    for a, b in spec.get("compare") or []:
+        comp = summary["compare"][f"{a}_vs_{b}"]
+        pols = [p for p in comp if p != "effects"]
+        lines += [f"## {a} against {b} (paired by seed, {a} minus {b})", "",
+                  "| metric | " + " | ".join(f"{p}: mean diff | {p}: max abs diff" for p in pols) + " |",
+                  "|---|" + "---|---|" * len(pols)]
+        for k in COMPARE_METRICS:
+            lines.append(f"| `{k}` | " + " | ".join(
+                f"{_fmt(comp[p][k], 'mean_diff')} | " + (f"{comp[p][k]['max_abs_diff']:.4g}" if comp[p][k]["max_abs_diff"] is not None else "-")
+                for p in pols) + " |")
+        lines += ["", f"| effect | metric | {a} | {b} | same sign |", "|---|---|---|---|---|"]
+        for eff, by_metric in comp["effects"].items():
+            for k, e in by_metric.items():
+                vals = [e[a], e[b]]
+                lines.append(f"| {eff.replace('_vs_', ' - ')} | `{k}` | " + " | ".join(
+                    "-" if x is None else f"{x:+.4g}" for x in vals) + f" | {e['same_sign']} |")
         lines.append("")
     return "\n".join(lines)
 
