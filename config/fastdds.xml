@@ -9,11 +9,24 @@
        process starved of CPU on a loaded machine is not dropped by its peers.
      - Reliable writers send a heartbeat every 100 ms (not 3 s): a reader that missed samples
        (a stalled process, a late joiner asking for transient-local history) is repaired
-       within about a control step. -->
+       within about a control step.
+     - UDPv4 only, no shared memory: the graph kills and stops its own processes (wfc up's
+       restarts, wfc chaos). Fast DDS's shared-memory transport keeps ports of a dead or
+       stopped process (eProsima/Fast-DDS issues 5053 and 5469: after a kill -9, peers and a
+       restarted reader stop receiving), and with it a plant step once waited 2.4 s while the
+       MPC was SIGSTOPped; over loopback UDP it did not. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>wfc_udp</transport_id>
+        <type>UDPv4</type>
+      </transport_descriptor>
+    </transport_descriptors>
     <participant profile_name="wfc_ros_participant" is_default_profile="true">
       <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports><transport_id>wfc_udp</transport_id></userTransports>
         <builtin>
           <discovery_config>
             <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>

@@ -18,12 +18,12 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
 
-from wfc_ros.tools.graph import startup_counts
+from wfc_ros.tools.graph import RESTART_BACKOFF_S, startup_counts
 
 GROUP_IDS = (1, 2, 3)  # the paper's three groups; keep equal to the params file's group_ids
 # Controller-side nodes are respawned when they die, as `wfc up` restarts them (the turbines run
 # their local mode meanwhile); the plant nodes are the simulation and are not.
-RESPAWN = {"respawn": True, "respawn_delay": 0.5}
+RESPAWN = {"respawn": True, "respawn_delay": RESTART_BACKOFF_S}
 
 
 def graph_nodes(context):

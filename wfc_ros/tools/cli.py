@@ -450,8 +450,9 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--no-bag", action="store_true", help="do not start the recorder")
     u.add_argument("--max-restarts", type=int, default=3,
                    help="restarts of each controller-side node (mpc, identification, recorder) that dies (3; 0: none)")
-    u.add_argument("--restart-backoff", type=float, default=0.5, metavar="S",
-                   help="delay before a restart, doubled for each further restart of the node, at most 8 s (0.5)")
+    from wfc_ros.tools.graph import RESTART_BACKOFF_S
+    u.add_argument("--restart-backoff", type=float, default=RESTART_BACKOFF_S, metavar="S",
+                   help=f"delay before a restart, doubled for each further restart of the node, at most 8 s ({RESTART_BACKOFF_S:g})")
     u.add_argument("--no-history", action="store_true",
                    help="no initial models from pre-run history: the identification node fits them online "
                         "(the MPC uses the droop allocation until they arrive)")

@@ -463,7 +463,7 @@ class Monitor:
 
 RESTARTABLE = CONTROLLER_NODES   # the plant nodes (grid, groups) are the simulation: not restarted
 MAX_RESTARTS = 3                 # per node, per run
-RESTART_BACKOFF_S = 0.5          # first delay; doubled after each restart of the same node ...
+RESTART_BACKOFF_S = 0.25         # first delay (the MPC back within 2 s of a kill); doubled after each restart ...
 RESTART_BACKOFF_MAX_S = 8.0      # ... up to this
 
 
