@@ -46,7 +46,7 @@ def test_chaos_quick(tmp_path):
     kill = by["kill_mpc"]
     assert kill["restarts"]["mpc"] == 1 and kill["local_fallback_steps"] > 0 and kill["recovery_s"] > 0
     up_log = (out / "runs" / "kill_mpc.log").read_text()   # `wfc up`'s own report
-    assert "node 'mpc' exited with code -9; restarting it in 0.5 s" in up_log
+    assert "node 'mpc' exited with code -9; restarting it in 0.25 s" in up_log
     summary = json.loads((out / "runs" / "kill_mpc" / "up_summary.json").read_text())
     assert len(summary["restart_to_first_command_s"]["mpc"]) == 1 and summary["mpc_steps_seen"] < 101
     assert any(n.startswith("turbine_group_") and lv == "WARN" and "no fresh central P_ref" in msg
@@ -61,7 +61,7 @@ def test_chaos_quick(tmp_path):
     # the recorder killed: a second split, nothing missing from /grid/state
     rec = by["kill_recorder"]
     assert rec["restarts"]["recorder"] == 1
-    assert "node 'recorder' exited with code -9; restarting it in 0.5 s" in (out / "runs" / "kill_recorder.log").read_text()
+    assert "node 'recorder' exited with code -9; restarting it in 0.25 s" in (out / "runs" / "kill_recorder.log").read_text()
     info = json.loads(subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "bag", "info",
                                       str(out / "runs" / "kill_recorder" / "bag")], capture_output=True, text=True).stdout)
     assert len(info["splits"]) == 2 and info["grid_steps_missing"] == []

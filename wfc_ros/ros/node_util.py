@@ -208,6 +208,7 @@ def node_name_from_argv(argv, default: str) -> str:
 
 
 ACK_TIMEOUT_S = 0.5  # on the way out, for every reader to acknowledge what was published
+TEARDOWN_TIMEOUT_S = 3  # then at most this for the DDS teardown, in s (wfc up stops a node after 5 s)
 
 
 def deliver_pending(node: Node, timeout_s: float = ACK_TIMEOUT_S) -> bool:
@@ -269,8 +270,16 @@ def run_node(make_node: Callable[[list], Node], default_name: str, schema: Mappi
             raise
         code = 0  # the context was shut down while the executor waited
     finally:
+        # the node's work is done (delivered and counted): a DDS teardown that hangs (seen twice
+        # in a few thousand exits, after "published:") must not hold the process. SIGALRM with
+        # its default action ends it even while a C++ call holds the interpreter.
+        if node is not None and hasattr(node, "close_outputs"):
+            node.close_outputs()      # files first (the recorder's bag), outside the bound
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.alarm(TEARDOWN_TIMEOUT_S)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        signal.alarm(0)
     return code

@@ -47,6 +47,7 @@ class RecorderNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, RECORDER_PARAMS, lambda new: "restart the recorder to change it")
         path = v["bag_path"] or time.strftime("bag_%Y%m%d_%H%M%S", time.gmtime())
+        self.closed = False
         try:
             self.writer = BagWriter(path, v["flush_period_s"], append=v["append"])
         except (FileExistsError, OSError) as exc:
@@ -176,13 +177,20 @@ class RecorderNode(Node):
             if self.writer.count != seen:
                 last, seen = time.monotonic(), self.writer.count
 
-    def destroy_node(self):
+    def close_outputs(self):
+        """Finalise the bag (once): before the DDS teardown, which run_node bounds in time."""
+        if self.closed:
+            return
+        self.closed = True
         self.writer.custom["messages_lost"] = str(self.lost)
         if self.duplicates:
             self.writer.custom["messages_already_recorded"] = str(self.duplicates)
         self.writer.close()
         self.get_logger().info(f"bag closed: {self.writer.count} messages in {self.writer.path}"
                                f"{f', {self.lost} lost before recording' if self.lost else ''}")
+
+    def destroy_node(self):
+        self.close_outputs()
         return super().destroy_node()
 
 
