@@ -10,14 +10,23 @@
      - Reliable writers send a heartbeat every 100 ms (not 3 s): a reader that missed samples
        (a stalled process, a late joiner asking for transient-local history) is repaired
        within about a control step.
-     - UDPv4 only, no shared memory: the graph kills and stops its own processes (wfc up's
-       restarts, wfc chaos). Fast DDS's shared-memory transport keeps ports of a dead or
-       stopped process (eProsima/Fast-DDS issues 5053 and 5469: after a kill -9, peers and a
-       restarted reader stop receiving), and with it a plant step once waited 2.4 s while the
-       MPC was SIGSTOPped; over loopback UDP it did not. -->
+     - Shared memory between the graph's processes, with a port queue of 4096 messages (not
+       512) and a port health check of 50 ms (not 1 s); UDPv4 beside it (discovery, other
+       hosts). The graph stops and kills its own processes (wfc up's
+       restarts, wfc chaos): with the defaults the plant once waited 2.4 s while the MPC was
+       SIGSTOPped, and once 3 s after a kill. Suspected: the stopped reader's port fills (10 Hz
+       data and every writer's 100 ms heartbeat) and the writer waits on the port's health
+       check. UDP alone did not stall, but its copies cost the 150-turbine loop its latency
+       goal on two cores (end-to-end p99 25-60 ms against 18-20 ms; docs/performance.md). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>wfc_shm</transport_id>
+        <type>SHM</type>
+        <port_queue_capacity>4096</port_queue_capacity>
+        <healthy_check_timeout_ms>50</healthy_check_timeout_ms>
+      </transport_descriptor>
       <transport_descriptor>
         <transport_id>wfc_udp</transport_id>
         <type>UDPv4</type>
@@ -26,7 +35,7 @@
     <participant profile_name="wfc_ros_participant" is_default_profile="true">
       <rtps>
         <useBuiltinTransports>false</useBuiltinTransports>
-        <userTransports><transport_id>wfc_udp</transport_id></userTransports>
+        <userTransports><transport_id>wfc_shm</transport_id><transport_id>wfc_udp</transport_id></userTransports>
         <builtin>
           <discovery_config>
             <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>
