@@ -91,18 +91,20 @@ def test_the_frequency_must_be_the_cases():
 
 
 @pytest.mark.graph
-def test_the_14_bus_case_through_the_graph_equals_in_process(tmp_path):
+@pytest.mark.parametrize("case, duration, nadir_range", [("ieee14_andes", [], (59.5, 60.0)),
+                                                        ("kundur_andes", ["--duration", "6"], (58.9, 59.4))])
+def test_each_andes_case_through_the_graph_equals_in_process(tmp_path, case, duration, nadir_range):
     out = {}
     for path, extra in (("in-process", ["--in-process"]), ("ros-graph", [])):
         r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--scenario",
-                            str(ROOT / "config" / "ieee14_andes.yaml"), "--policy", "mpc", "--out",
+                            str(ROOT / "config" / f"{case}.yaml"), "--policy", "mpc", *duration, "--out",
                             str(tmp_path / path), *extra], capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         out[path] = json.loads((tmp_path / path / "metrics.json").read_text())
     a, b = out["in-process"], out["ros-graph"]
     assert a["grid_model"] == b["grid_model"] == "andes"
     assert a["nadir_hz"] == pytest.approx(b["nadir_hz"], abs=1e-9)
-    assert 59.5 < a["nadir_hz"] < 60.0 and a["mpc"]["fallbacks"] == 0
+    assert nadir_range[0] < a["nadir_hz"] < nadir_range[1] and a["mpc"]["fallbacks"] == 0
 
 
 def _nadir(grid, p_farm_mw, steps):

@@ -61,12 +61,13 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
     assert not children_alive(out)
 
 
-def test_up_runs_the_14_bus_andes_case(tmp_path):
+@pytest.mark.parametrize("case", ["ieee14_andes", "kundur_andes"])
+def test_up_runs_each_andes_case(tmp_path, case):
     """The ANDES grid backend under wfc up (issue 17): the same nodes, the MPC in command."""
     pytest.importorskip("andes")
-    doc = yaml.safe_load((PAPER_CASE.parent / "ieee14_andes.yaml").read_text())
+    doc = yaml.safe_load((PAPER_CASE.parent / f"{case}.yaml").read_text())
     doc["grid"]["ros__parameters"]["duration_s"] = 2.0
-    sc = tmp_path / "ieee14.yaml"
+    sc = tmp_path / f"{case}.yaml"
     sc.write_text(yaml.safe_dump(doc))
     out = tmp_path / "run"
     r = wfc("up", str(sc), "--out", str(out))
@@ -249,6 +250,37 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
     assert p.returncode == 0
     assert not children_alive(out)
     assert np.isfinite([k for _, k, _ in modes]).all()
+
+
+HANG_NODE = '''
+import time
+import rclpy.node
+from wfc_ros.ros import node_util
+from std_msgs.msg import String
+
+class Hangs(rclpy.node.Node):
+    done = True
+    def __init__(self):
+        super().__init__("hangs")
+        node_util.counted(self.create_publisher(String, "/hangs/out", 1)).publish(String())
+    def destroy_node(self):
+        time.sleep(60)  # a DDS teardown that never returns
+
+raise SystemExit(node_util.run_node(lambda argv: Hangs(), "hangs", {}))
+'''
+
+
+def test_a_hung_dds_teardown_is_bounded_and_not_a_failure_of_the_run(tmp_path):
+    """run_node ends a node whose teardown hangs (SIGALRM, after its work was logged), and
+    wfc up reads that exit as the bound, not as a node that failed."""
+    from wfc_ros.tools.graph import teardown_bounded
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", HANG_NODE], capture_output=True, text=True, timeout=60)
+    assert r.returncode == -signal.SIGALRM, r.stderr[-2000:]
+    assert time.monotonic() - t0 < 30
+    assert teardown_bounded(r.returncode, r.stderr)
+    assert not teardown_bounded(r.returncode, "[INFO] [hangs]: start")   # died before its work was done
+    assert not teardown_bounded(1, r.stderr) and not teardown_bounded(-signal.SIGKILL, r.stderr)
 
 
 def test_supervisor_backs_off_caps_and_never_restarts_the_plant():

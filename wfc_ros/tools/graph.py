@@ -111,6 +111,12 @@ class Children:
         self.stop()
 
 
+def teardown_bounded(rc: int, log_text: str) -> bool:
+    """A node ended by its own DDS-teardown bound (``node_util.run_node``: SIGALRM) after its
+    work was delivered and its publications logged ("published: ..."): not a failure of the run."""
+    return rc == -signal.SIGALRM and "]: published: " in log_text
+
+
 RECORDER_WAIT_S = 60.0  # for the recorder to read the given topics before the grid starts
 SETTLE_S = 0.3  # then for the publishers to match it (DDS matching is not symmetric)
 STATUS_GRACE_S = 5.0  # after the grid's last step, for the MPC's last status
@@ -570,8 +576,15 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
         ses.close()
         for s, h in old.items():
             signal.signal(s, h)
+    bounded = []
     for n, rc in ch.dead():
         if rc != 0 and (n, rc) not in reported and n not in unclean:
+            node_log = plan.out / "logs" / f"{n}.log"
+            if teardown_bounded(rc, node_log.read_text(errors="replace") if node_log.exists() else ""):
+                bounded.append(n)
+                log(f"node '{n}' delivered and counted its work, but its DDS teardown hung: "
+                    "ended by its own bound (SIGALRM)")
+                continue
             log(f"node '{n}' exited with code {rc} while stopping; see {plan.out / 'logs' / (n + '.log')}")
             code = 1
     if unclean:
@@ -580,7 +593,7 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
     summary = {"exit_code": code, "grid_samples_seen": mon.grid_count, "mpc_steps_seen": mon.steps,
                "mpc_fallbacks_seen": mon.fallbacks, "health": mon.health,
                "restarts": {n: sup.restarts.get(n, 0) for n in RESTARTABLE if n in plan.nodes},
-               "restart_to_first_command_s": first_status_after,
+               "restart_to_first_command_s": first_status_after, "teardown_bounded": bounded,
                "bag": str(plan.bag_dir) if plan.bag_dir else None}
     if plan.bag_dir is not None and (plan.bag_dir / "metadata.yaml").exists():
         summary.update(bag_summary(plan.bag_dir))
