@@ -362,3 +362,16 @@ def test_a_split_appended_to_a_bag_is_read_with_it_and_the_gap_is_shown(tmp_path
     assert [s["messages"] for s in i["splits"]] == [10, 5]
     assert i["split_gaps"][0]["gap_s"] == pytest.approx(0.6)
     assert i["grid_steps_missing"] == [[10, 14]]
+
+
+def test_the_event_is_found_in_the_recorded_grid_states():
+    """A load step by its load jump; a generator trip (the load set-point stays) by its RoCoF
+    jump, dated at the start of the step whose RoCoF jumped; wind alone finds none."""
+    from types import SimpleNamespace as S
+    from wfc_ros.tools.bag_tools import event_time_s
+    calm = [S(p_load_mw=1000.0 + 0.1 * k, rocof_hz_per_s=0.002 * (-1) ** k) for k in range(30)]
+    assert event_time_s(calm, 0.1) is None
+    step = [S(p_load_mw=1000.0 if k < 5 else 1050.0, rocof_hz_per_s=0.0 if k < 6 else -0.2) for k in range(30)]
+    assert event_time_s(step, 0.1) == pytest.approx(0.5)
+    trip = [S(p_load_mw=1000.0, rocof_hz_per_s=0.003 if k <= 10 else -0.7) for k in range(30)]
+    assert event_time_s(trip, 0.1) == pytest.approx(1.0)

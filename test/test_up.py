@@ -76,6 +76,12 @@ def test_up_runs_each_andes_case(tmp_path, case):
     assert s["exit_code"] == 0 and s["grid_samples_seen"] == 21 and s["mpc_steps_seen"] == 21
     assert s["mpc_fallbacks_seen"] == 0 and s["bag_topics"]["/grid/state"]["count"] == 21
     assert not children_alive(out)
+    # the offline metrics find the event in the bag: Kundur's trip at 1 s (no load jump), the
+    # 14-bus load step at 0.5 s; the metrics start one sample before it
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools import bag_tools
+    m = bag_tools.metrics(read_bag(out / "bag"))
+    assert m["rotor_speed_distortion_from_s"] == pytest.approx({"kundur_andes": 0.9, "ieee14_andes": 0.4}[case])
 
 
 def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):

@@ -47,6 +47,24 @@ def _decoded(bag: BagContents, type_name: str):
     return out
 
 
+LOAD_JUMP_SHARE = 5e-3        # of the initial load: frequency dependence alone moves it far less per step
+ROCOF_JUMP_HZ_PER_S = 0.05    # between two steps; wind alone moved it at most 4.2 mHz/s (paper case, 14-bus, Kundur)
+
+
+def event_time_s(grid_states, dt: float) -> float | None:
+    """The recorded run's event: the first jump of the load by more than LOAD_JUMP_SHARE (a
+    load step) or, with none, the first jump of the RoCoF by more than ROCOF_JUMP_HZ_PER_S (a
+    generator trip: the load set-point stays). A sample's RoCoF is that of the step ending at
+    it, so a RoCoF jump at k dates the event at k - 1."""
+    load = [m.p_load_mw for m in grid_states]
+    jumps = [k for k in range(1, len(load)) if abs(load[k] - load[k - 1]) > LOAD_JUMP_SHARE * abs(load[0])]
+    if jumps:
+        return jumps[0] * dt
+    rocof = [m.rocof_hz_per_s for m in grid_states]
+    jumps = [k for k in range(1, len(rocof)) if abs(rocof[k] - rocof[k - 1]) > ROCOF_JUMP_HZ_PER_S]
+    return (jumps[0] - 1) * dt if jumps else None
+
+
 def run_log(bag: BagContents, keep=None):
     """The RunLog of a recorded run (grid and group states; repeated stamps kept once).
     ``keep(msg)``: which decoded grid and group states to use (default all)."""
@@ -65,11 +83,7 @@ def run_log(bag: BagContents, keep=None):
         groups.setdefault(int(m.group_id), {})[k] = m
     k_end = max(k for k in steps if all(k in g for g in groups.values()))
     log = log_from_messages(dt, grid, groups, k_end)
-    # the event: the first jump of the load by more than 0.5 % (a load step; frequency
-    # dependence alone moves it far less per step); K_df: the MPC's, when it ran
-    load = [grid[k].p_load_mw for k in range(k_end + 1)]
-    jumps = [k for k in range(1, k_end + 1) if abs(load[k] - load[k - 1]) > 5e-3 * abs(load[0])]
-    log.event_time_s = jumps[0] * dt if jumps else None
+    log.event_time_s = event_time_s([grid[k] for k in range(k_end + 1)], dt)
     first = next((m for m in bag.messages if m.type == STATUS_TYPE), None)
     log.kdf_pu_per_hz = float(deserialize(first).kdf_pu_per_hz) if first is not None else None
     return log
