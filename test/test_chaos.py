@@ -41,6 +41,7 @@ def test_chaos_quick(tmp_path):
         assert f["survived"], f
         assert f["p_ref_outside_envelope"] == 0, f
         assert f["bag_messages_lost"] == 0, f      # the killed recorder's down time is sent again
+        assert isinstance(f["teardown_bounded"], list), f
     by = {f["fault"]: f for f in res["faults"]}
     # the MPC killed: the turbines ran their local mode until it was back, and said so
     kill = by["kill_mpc"]

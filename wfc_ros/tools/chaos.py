@@ -218,6 +218,7 @@ def score(run: Run, doc: dict, dt_s: float, duration_s: float, baseline_nadir: f
     reached = grid_log.exists() and "of simulated time" in grid_log.read_text(errors="replace")
     entry["survived"] = run.exit_code == 0 and reached   # the grid says it reached duration_s
     entry["restarts"] = summary.get("restarts", {})
+    entry["teardown_bounded"] = summary.get("teardown_bounded", [])   # not failures (docs/operations.md)
     try:
         bag = read_bag(run.out / "bag")
     except BagError as exc:
@@ -447,6 +448,8 @@ def markdown(res: dict) -> str:
             note.append(f"MPC: {f.get('model_rejected') or 'NOT rejected'}")
         if any(f.get("restarts", {}).values()):
             note.append("restarts " + ", ".join(f"{k} {v}" for k, v in f["restarts"].items() if v))
+        if f.get("teardown_bounded"):
+            note.append(f"DDS teardown bounded: {', '.join(f['teardown_bounded'])}")
         lines.append(f"| {f['fault']} | {f['at_s']:.1f} | {'yes' if f['survived'] else '**no**'} | "
                      f"{f['p_ref_outside_envelope']} | {f['local_fallback_steps']} | {f['recovery_s']} | "
                      f"{_mhz(f['nadir_change_hz'])} | {f['bag_messages_lost']} | "
