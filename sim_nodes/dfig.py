@@ -63,6 +63,7 @@ DFIG_PARAMS = (
     Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
     Param("speed_ref_knee_p_pu", 0.75, "pu", "omega_ref = -0.67 P^2 + 1.42 P + 0.51 below this power, omega_rated above", "GE 2003", lo=0.1, hi=1.0),
     Param("reserve_pu", 0.0, "", "share of the available power held back as reserve (deloading; 0: MPPT). The unit orders (1 - reserve) P_avail: it over-speeds, and pitches where the speed would pass omega_max_pu", "RfG (EU 2016/631) FSM needs a reserve; value per scenario", lo=0.0, hi=0.5),
+    Param("central_order", "hold", "", "how a unit applies a central P_ref within its 0.1 s step: hold (the commanded value, held); follow_mppt (the commanded value plus the movement of the unit's own MPPT order since the step's start, as local droop follows it)", "issue 17: held orders lag GE's torque loop within the step (docs/results.md, Kundur)", choices=("hold", "follow_mppt")),
     Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v), the MPPT steady-state power at the measured hub wind", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
 )
 
@@ -100,6 +101,7 @@ class DfigParams:
     speed_ref_knee_p_pu: float = 0.75
     reserve_pu: float = 0.0
     p_avail_filter_s: float = 5.0
+    central_order: str = "hold"
 
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
@@ -450,6 +452,10 @@ class TurbineArray:
         sched = p.pitch_gain_schedule_deg
         pe_sum = np.zeros(self.n)
         v3 = v * v * v
+        # follow_mppt: a central order moves with the unit's own order (MPPT, or the deloaded
+        # one) from the value the controller saw at the step's start
+        follow = p.central_order == "follow_mppt"
+        base0 = (p_del if deload else self.p_mppt()) if follow else 0.0
         for _ in range(self.n_sub):
             lam = p.tip_speed_coeff * wr / v
             pm = p.aero_power_coeff * cp(lam, th) * v3
@@ -462,7 +468,7 @@ class TurbineArray:
                 err = wr - p.omega_rated_pu
                 pmppt = mppt_map(wr)
             base = p_del if deload else pmppt
-            p_ord = np.where(central, p_cmd_pu, base + droop_off)
+            p_ord = np.where(central, p_cmd_pu + (base - base0) if follow else p_cmd_pu, base + droop_off)
             # below omega_min a unit withdraws its support and orders no more than MPPT, whose
             # order falls with the speed (protects the rotor; a deloaded order would not)
             p_ord = np.where(wr < p.omega_min_pu, np.minimum(p_ord, pmppt), p_ord)

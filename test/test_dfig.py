@@ -134,3 +134,21 @@ def test_the_published_wind_is_the_step_own_wind_unless_a_lag_is_set(lag):
         v = log.group_array(p.group_id, "wind_speed_mps")
         for k in range(len(v)):
             np.testing.assert_array_equal(v[k], p.wind.at_step(k - lag))
+
+
+@pytest.mark.parametrize("control", ["ge", "static"])
+def test_a_central_order_that_follows_mppt_moves_as_local_droop_does(control):
+    """central_order follow_mppt: a central P_ref of MPPT + offset, sent once per step from the
+    step's start, gives exactly local droop with that offset (whose MPPT order moves within the
+    step); held (the default), it does not."""
+    v = 9.0 + 1.5 * np.sin(np.arange(150) * 0.05)
+    offset = np.array([0.06, 0.0])
+    out = {}
+    for name, order, mode in (("droop", "hold", MODE_DROOP), ("follow", "follow_mppt", MODE_CENTRAL),
+                              ("hold", "hold", MODE_CENTRAL)):
+        arr = TurbineArray(DfigParams(speed_control=control, central_order=order), 2).init_steady_state(np.full(2, v[0]))
+        for vk in v:
+            arr.integrate(np.full(2, vk), np.full(2, mode), arr.p_mppt() + offset, offset)
+        out[name] = arr.omega_r.copy()
+    np.testing.assert_allclose(out["follow"], out["droop"], rtol=0, atol=1e-12)
+    assert np.max(np.abs(out["hold"] - out["droop"])) > 1e-6

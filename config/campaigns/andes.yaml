@@ -1,5 +1,6 @@
 # The controller against grids the project did not write (issue 17): ANDES's IEEE 14-bus case
-# (5 % load step) and Kundur's two-area system (a 700 MW generator trip), each beside its
+# (5 % load step) and Kundur's two-area system (machine 4 tripped: 700 MW in the case, about 430 MW
+# with the farm displacing the machines), each beside its
 # one-machine equivalent (grid_model andes_sfr: the case's aggregate inertia and TGOV1
 # governor, sim_nodes.grid_andes.sfr_equivalent), compared paired by seed.
 #   wfc campaign config/campaigns/andes.yaml --seeds 20 --first-seed 7 --jobs 2 --out DIR
