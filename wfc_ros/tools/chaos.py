@@ -178,13 +178,14 @@ def run_one(name: str, doc: dict, runs: Path, kind: str | None, arg, at_s: float
 
 def published_counts(logs) -> dict:
     """Per topic, the sum of every "published: {...}" line in these logs."""
+    from wfc_ros.tools.graph import PUBLISHED_LINE
     total: dict[str, int] = {}
     for f in logs:
         try:
             text = Path(f).read_text(errors="replace")
         except OSError:
             continue
-        for m in re.finditer(r"published: (\{.*\})", text):
+        for m in PUBLISHED_LINE.finditer(text):
             for topic, n in json.loads(m.group(1)).items():
                 total[topic] = total.get(topic, 0) + int(n)
     return total

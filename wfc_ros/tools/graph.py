@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -47,6 +48,9 @@ def node_command(module: str, params_file: str, name: str | None = None, extra=(
     if name:
         cmd += ["-r", f"__node:={name}"]
     return cmd + list(extra)
+
+
+PUBLISHED_LINE = re.compile(r"\]: published: (\{.*\})")   # node_util.run_node's count at exit
 
 
 class Children:
@@ -113,8 +117,8 @@ class Children:
 
 def teardown_bounded(rc: int, log_text: str) -> bool:
     """A node ended by its own DDS-teardown bound (``node_util.run_node``: SIGALRM) after its
-    work was delivered and its publications logged ("published: ..."): not a failure of the run."""
-    return rc == -signal.SIGALRM and "]: published: " in log_text
+    work was delivered and its publications logged (PUBLISHED_LINE): not a failure of the run."""
+    return rc == -signal.SIGALRM and PUBLISHED_LINE.search(log_text) is not None
 
 
 RECORDER_WAIT_S = 60.0  # for the recorder to read the given topics before the grid starts
