@@ -63,7 +63,7 @@ DFIG_PARAMS = (
     Param("speed_ref_lag_s", 5.0, "s", "first-order lag of the speed reference omega_ref(P_e)", "GE 2003; OpenIPSL Turbine_Model (integrator k = 1/5)", lo=0.01),
     Param("speed_ref_knee_p_pu", 0.75, "pu", "omega_ref = -0.67 P^2 + 1.42 P + 0.51 below this power, omega_rated above", "GE 2003", lo=0.1, hi=1.0),
     Param("reserve_pu", 0.0, "", "share of the available power held back as reserve (deloading; 0: MPPT). The unit orders (1 - reserve) P_avail: it over-speeds, and pitches where the speed would pass omega_max_pu", "RfG (EU 2016/631) FSM needs a reserve; value per scenario", lo=0.0, hi=0.5),
-    Param("central_order", "hold", "", "how a unit applies a central P_ref within its 0.1 s step: hold (the commanded value, held); follow_mppt (the commanded value plus the movement of the unit's own MPPT order since the step's start, as local droop follows it)", "issue 17: held orders lag GE's torque loop within the step (docs/results.md, Kundur)", choices=("hold", "follow_mppt")),
+    Param("central_order", "follow_mppt", "", "how a unit applies a central P_ref within its 0.1 s step: hold (the commanded value, held); follow_mppt (the commanded value plus the movement of the unit's own MPPT order since the step's start, as local droop follows it)", "issue 17: held orders lag GE's torque loop within the step; follow_mppt lifted the MPC nadir on development seeds 27-46 (docs/results.md, Kundur)", choices=("hold", "follow_mppt")),
     Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v), the MPPT steady-state power at the measured hub wind", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
 )
 
@@ -101,7 +101,7 @@ class DfigParams:
     speed_ref_knee_p_pu: float = 0.75
     reserve_pu: float = 0.0
     p_avail_filter_s: float = 5.0
-    central_order: str = "hold"
+    central_order: str = "follow_mppt"
 
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
@@ -421,13 +421,15 @@ class TurbineArray:
         return self
 
     # --- one control step --------------------------------------------------------------
-    def integrate(self, v_mps, mode, p_cmd_pu, dp_droop_pu):
+    def integrate(self, v_mps, mode, p_cmd_pu, dp_droop_pu, p_band_pu=None):
         """Advance one control step dt with sub-steps.
 
         v_mps: hub wind held over the step. mode: MODE_* per unit. p_cmd_pu: central
         P_ref per unit (used where mode == MODE_CENTRAL). dp_droop_pu: the local frequency
         response offset per unit (droop, LFSM-O; used where mode != MODE_CENTRAL), added to
         the MPPT order or, with a reserve, to the deloaded order (1 - reserve) P_avail.
+        p_band_pu: (low, high) per unit that a central order stays within over the step (the
+        envelope's rate limit about the last applied order; follow_mppt moves the order).
         Returns (mean electrical power over the step, power order at the end).
         """
         p = self.p
@@ -469,6 +471,8 @@ class TurbineArray:
                 pmppt = mppt_map(wr)
             base = p_del if deload else pmppt
             p_ord = np.where(central, p_cmd_pu + (base - base0) if follow else p_cmd_pu, base + droop_off)
+            if p_band_pu is not None:
+                p_ord = np.where(central, np.clip(p_ord, p_band_pu[0], p_band_pu[1]), p_ord)
             # below omega_min a unit withdraws its support and orders no more than MPPT, whose
             # order falls with the speed (protects the rotor; a deloaded order would not)
             p_ord = np.where(wr < p.omega_min_pu, np.minimum(p_ord, pmppt), p_ord)

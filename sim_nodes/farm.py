@@ -87,7 +87,11 @@ class GroupSim:
                                    None if last is None else last[sl])
                   for p, sl in zip(self.plants, self.slices)]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
-        pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp)
+        band = None
+        if last is not None:
+            bands = [p.control.rate_band(last[sl]) for p, sl in zip(self.plants, self.slices)]
+            band = (np.concatenate([b[0] for b in bands]), np.concatenate([b[1] for b in bands]))
+        pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp, band)
         self.p_order = np.array(p_ord, float)
         v, vm = self._winds(k + 1)   # the sample is at t_k+1
         return [group_sample(self.arr, sl, v[sl], pe_mean[sl], p_ord[sl], mode[sl], vm[sl]) for sl in self.slices]

@@ -16,7 +16,9 @@ entries outside [p_min, p_max] are clamped; both are counted.
 The safety envelope holds whatever the command's source (the DDS build has no DDS-Security):
 - a command stamped after the step being taken is refused, and does not displace the current one;
 - a central P_ref moves at most ``p_rate_pu_per_s`` per second from the unit's previous order
-  (the local mode's order when it ran its local mode; its electrical power if not given);
+  (the local mode's order when it ran its local mode; its electrical power if not given), and
+  the order the unit applies over the step stays within that rate of the one it applied last
+  (``rate_band``);
 - below ``omega_min_pu`` a unit gets no support beyond its MPPT order (the rate limit ramps it
   back afterwards).
 Each is counted (CommandCounters).
@@ -132,6 +134,14 @@ class LocalControl:
             self.counters.stale += 1
         self._last_central = np.where(mode == MODE_CENTRAL, p_cmd, np.nan)
         return mode, p_cmd, np.full(self.n_units, self.local_response_pu(delta_f_hz))
+
+    def rate_band(self, p_order_pu):
+        """(low, high) an applied central order stays within over the next step: the rate limit
+        about the order applied last (a central order that follows the unit's MPPT order moves
+        within the step, and is held to this)."""
+        step = self.p_rate_pu_per_s * self.dt_s
+        p = np.asarray(p_order_pu, float)
+        return p - step, p + step
 
     def _envelope(self, p_cmd, central, omega_r_pu, p_mppt_pu, p_base_pu):
         p = np.array(p_cmd, float)

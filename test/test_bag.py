@@ -224,7 +224,7 @@ def test_identify_from_a_recorded_bag(recorded, tmp_path):
 
 
 @pytest.mark.parametrize("name, nadir, gamma", [("mppt_kdf0.2", 49.270, 1.874e-3), ("droop_kdf0.2", 49.447, 2.229e-3),
-                                                ("mpc_kdf0.2", 49.445, 2.213e-3)])
+                                                ("mpc_kdf0.2", 49.447, 2.208e-3)])
 def test_reference_bags(name, nadir, gamma):
     """The committed bags open with both readers and hold the results bags/README.md lists."""
     from pathlib import Path

@@ -143,3 +143,23 @@ def test_no_support_beyond_mppt_below_omega_min_and_a_ramp_back():
     c.accept_command(0.1, [0.6, 0.62], now_s=0.1)
     _, p, _ = c.orders(0.1, 0.0, np.array([0.75, 1.0]), mppt, pe)
     assert p[0] == pytest.approx(0.245)
+
+
+@pytest.mark.parametrize("order", ["follow_mppt", "hold"])
+def test_a_jumping_writer_moves_the_applied_order_only_at_the_rate_limit_whatever_the_central_order(order):
+    """The plant under a writer jumping between p_min and p_max: the order each unit applies
+    (p_ref_pu of its state) moves at most p_rate_pu_per_s per second, also when the central
+    order follows the unit's MPPT order within the step (central_order follow_mppt)."""
+    from pathlib import Path
+    from sim_nodes.farm import FarmSim
+    from wfc_ros.tools.scenarios import load_scenario
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml",
+                       {"central_order": order, "duration_s": 4.0})
+    sim = FarmSim(sc)
+    n = {p.group_id: p.n_units for p in sim.plants}
+    log = sim.run(4.0, lambda k, t, f, s: {g: np.full(m, 1.12 if k % 2 else 0.1) for g, m in n.items()})
+    for p in sim.plants:
+        applied = log.group_array(p.group_id, "p_ref_pu")
+        moves = np.abs(np.diff(applied[1:], axis=0))            # from the first commanded step on
+        assert moves.max() <= p.control.p_rate_pu_per_s * sc.dt_s * (1 + 1e-9)
+        assert moves.max() >= 0.9 * p.control.p_rate_pu_per_s * sc.dt_s  # the writer does push

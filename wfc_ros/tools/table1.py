@@ -17,7 +17,7 @@ import copy
 import json
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -104,9 +104,11 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
 def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at: int | None = None):
     """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
     unit's own speed controller (its deloaded order when it holds a reserve), from the steady
-    state of the first wind sample; returns (omega_r, P_ref), each (steps, units)."""
+    state of the first wind sample; returns (omega_r, P_ref), each (steps, units). The P_ref is
+    a dispatcher's set-point, held over each step (central_order hold), so the recorded input
+    is the applied order."""
     steps, n = v_mps.shape
-    arr = TurbineArray(p, n)
+    arr = TurbineArray(replace(p, central_order="hold"), n)
     arr.set_step(dt_s)
     arr.init_steady_state(v_mps[0])
     omega = np.empty((steps, n))
