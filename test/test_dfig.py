@@ -140,7 +140,7 @@ def test_the_published_wind_is_the_step_own_wind_unless_a_lag_is_set(lag):
 def test_a_central_order_that_follows_mppt_moves_as_local_droop_does(control):
     """central_order follow_mppt: a central P_ref of MPPT + offset, sent once per step from the
     step's start, gives exactly local droop with that offset (whose MPPT order moves within the
-    step); held (the default), it does not."""
+    step); held, it does not."""
     v = 9.0 + 1.5 * np.sin(np.arange(150) * 0.05)
     offset = np.array([0.06, 0.0])
     out = {}
@@ -152,3 +152,17 @@ def test_a_central_order_that_follows_mppt_moves_as_local_droop_does(control):
         out[name] = arr.omega_r.copy()
     np.testing.assert_allclose(out["follow"], out["droop"], rtol=0, atol=1e-12)
     assert np.max(np.abs(out["hold"] - out["droop"])) > 1e-6
+
+
+def test_a_deloaded_units_central_order_is_the_same_held_or_following():
+    """With a reserve the unit's own order, (1 - reserve) P_avail, is fixed within the step, so
+    follow_mppt and hold command the same: the reserve results do not depend on central_order."""
+    v = 8.0 + 1.5 * np.sin(np.arange(150) * 0.05)
+    out = {}
+    for order in ("hold", "follow_mppt"):
+        arr = TurbineArray(DfigParams(reserve_pu=0.1, central_order=order), 2).init_steady_state(np.full(2, v[0]))
+        for vk in v:
+            arr.integrate(np.full(2, vk), np.full(2, MODE_CENTRAL), arr.p_deload + np.array([0.03, 0.0]), np.zeros(2))
+        out[order] = (arr.omega_r.copy(), arr.p_e.copy())
+    np.testing.assert_array_equal(out["hold"][0], out["follow_mppt"][0])
+    np.testing.assert_array_equal(out["hold"][1], out["follow_mppt"][1])

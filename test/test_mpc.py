@@ -157,7 +157,7 @@ def test_units_sharing_a_model_get_the_same_matrices(models):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="known, issue 13: with GE's speed controller (the default) OSQP needs up "
-                   "to 285 iterations from 23 s on (rho_dev 3; 190 at rho_dev 10); it held on the static map")
+                   "to 335 iterations from 26 s on (rho_dev 3; 190 at rho_dev 10); it held on the static map")
 def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     """The graph's case (150 turbines, 3 group models) over 30 s of the paper's load step.
     With unscaled droop rows (entries w_i/W = 1/150) OSQP needed up to 415 iterations here

@@ -64,7 +64,7 @@ MPC_PARAMS = (
           "move blocking: P_ref is held over blocks of these lengths (sum = horizon_steps)", "our choice", lo=1),
     Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
-    Param("rho_dev", 3.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "development seeds 2-6 (bench/select_rho_dev.py, docs/results.md): 1, 3 and 10 tie on gamma; 3 polishes the most 150-turbine steps (bench/qp_conditioning.py)", lo=0.0),
+    Param("rho_dev", 3.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "development seeds 2-6 (bench/select_rho_dev.py, docs/results.md): 3 ties with 1 on gamma and polishes every 150-turbine step (bench/qp_conditioning.py)", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (docs/mpc.md)", lo=1e-12, hi=1e-2),
