@@ -49,8 +49,10 @@ run: setup
 test: setup $(ANDES_STAMP)
 	$(PY) -m pytest -q --durations=15 test
 
+# two workers (pytest-xdist): these tests start no multi-process DDS graph, and each worker
+# has its own ROS_DOMAIN_ID (test/conftest.py)
 test-fast: setup $(ANDES_STAMP)
-	$(PY) -m pytest -q -m "not graph and not slow" test
+	$(PY) -m pytest -q -n 2 -m "not graph and not slow" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
 $(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)
