@@ -429,7 +429,8 @@ class TurbineArray:
         response offset per unit (droop, LFSM-O; used where mode != MODE_CENTRAL), added to
         the MPPT order or, with a reserve, to the deloaded order (1 - reserve) P_avail.
         p_band_pu: (low, high) per unit that a central order stays within over the step (the
-        envelope's rate limit about the last applied order; follow_mppt moves the order).
+        envelope's rate limit about the last applied order), for an order that follows the
+        MPPT order and so moves within the step; a held order needs none.
         Returns (mean electrical power over the step, power order at the end).
         """
         p = self.p

@@ -87,8 +87,8 @@ class GroupSim:
                                    None if last is None else last[sl])
                   for p, sl in zip(self.plants, self.slices)]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
-        band = None
-        if last is not None:
+        band = None   # only an order that follows the MPPT order moves within the step
+        if last is not None and a.p.central_order == "follow_mppt":
             bands = [p.control.rate_band(last[sl]) for p, sl in zip(self.plants, self.slices)]
             band = (np.concatenate([b[0] for b in bands]), np.concatenate([b[1] for b in bands]))
         pe_mean, p_ord = self.arr.integrate(self._wind(k), mode, p_cmd, dp, band)

@@ -151,8 +151,7 @@ class LocalControl:
             p = np.where(low, np.asarray(p_mppt_pu, float), p)
         last = self._last_central if self._last_central is not None else np.full(self.n_units, np.nan)
         base = np.where(np.isfinite(last), last, np.asarray(p_base_pu, float))
-        step = self.p_rate_pu_per_s * self.dt_s
-        limited = np.clip(p, base - step, base + step)
+        limited = np.clip(p, *self.rate_band(base))
         self.counters.rate_limited += int((central & (np.abs(limited - p) > 1e-12)).sum())
         return np.where(central, np.clip(limited, self.p_min_pu, self.p_max_pu), p)
 
