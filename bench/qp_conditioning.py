@@ -5,6 +5,7 @@ several winds, or with other MPC values.
     python bench/qp_conditioning.py 1 3 10                 # rho_dev values, seed 1
     python bench/qp_conditioning.py --seeds 1-16           # the default rho_dev, each seed
     python bench/qp_conditioning.py --set slack_linear=1e5 --set slack_linear=1e6
+    python bench/qp_conditioning.py --seeds 1,19 --set omega_upper_bound=all_units   # eq. 27 as printed
 """
 import argparse
 import sys
@@ -49,9 +50,9 @@ def row(label: str, seed: int, values: dict) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("rho_dev", nargs="*", type=float, help="rho_dev values (seed 1)")
-    ap.add_argument("--seeds", type=seed_list, help="winds, e.g. 1-16 (the default MPC values)")
+    ap.add_argument("--seeds", type=seed_list, help="winds, e.g. 1-16 (the default MPC values, or each --set)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="an MPC value to try (seed 1), repeatable")
+                    help="an MPC value to try (on --seeds, else seed 1), repeatable")
     a = ap.parse_args(argv)
     print("| values | seed | max iterations | p99 | steps polished | first step above 100 iterations (s) "
           "| solve median / p99 (ms) | fallbacks |")
@@ -59,8 +60,13 @@ def main(argv=None):
     runs = [(f"rho_dev {r:g}", 1, {"rho_dev": r}) for r in a.rho_dev]
     for s in a.set:
         name, _, val = s.partition("=")
-        runs.append((s, 1, {name: float(val)}))
-    runs += [("defaults", seed, {}) for seed in (a.seeds or [])]
+        try:
+            value = float(val)
+        except ValueError:
+            value = val
+        runs += [(s, seed, {name: value}) for seed in (a.seeds or [1])]
+    if not a.set:
+        runs += [("defaults", seed, {}) for seed in (a.seeds or [])]
     if not runs:
         runs = [(f"rho_dev {r:g}", 1, {"rho_dev": r}) for r in (1.0, 3.0, 10.0)]
     for label, seed, values in runs:

@@ -156,13 +156,12 @@ def test_units_sharing_a_model_get_the_same_matrices(models):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known, issue 13: with GE's speed controller (the default) OSQP needs up "
-                   "to 335 iterations from 26 s on (rho_dev 3; 190 at rho_dev 10); it held on the static map")
 def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     """The graph's case (150 turbines, 3 group models) over 30 s of the paper's load step.
     With unscaled droop rows (entries w_i/W = 1/150) OSQP needed up to 415 iterations here
-    once rate limits became active (> 50 ms); the limit below is the iteration count of the
-    easy steps (25 per termination check) times 4."""
+    once rate limits became active (> 50 ms), and with the over-speed bound on every unit
+    (omega_upper_bound: all_units) 335 from 26 s on; the limit below is the iteration count
+    of the easy steps (25 per termination check) times 4."""
     from sim_nodes.farm import FarmSim
     from wfc_ros.tools.scenarios import load_scenario
     from wfc_ros.tools.closed_loop import InProcessMpc
@@ -179,6 +178,37 @@ def test_150_turbines_sharing_their_group_models_stay_well_conditioned():
     assert max(r.iterations for r in res) <= 100
     assert np.mean([r.polished for r in res]) > 0.95
     assert max(abs(r.tracking_error_pu) for r in res) < 1e-9
+
+
+def test_the_over_speed_bound_applies_where_omega_upper_bound_says(models):
+    """omega_max (the upper side of eq. 27) binds every unit (all_units), none, or only the
+    units that hold a reserve, i.e. have a finite p_hi_pu (deloaded_units, the default)."""
+    ms, meas = models
+    w, v, pm, pp = measurement(meas)
+
+    def run(mode, om_max, p_hi=None):
+        mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, om_max, 0.045,
+                      validate({"omega_upper_bound": mode}, SCHEMA, "test"))
+        for i in range(3):
+            mpc.set_model(i, ms[i])
+        r = mpc.step(w, v, pm, pp, 0.1, 0.2, p_hi_pu=p_hi)   # over-frequency: P down, rotors speed up
+        assert r.fallback == "" and abs(r.tracking_error_pu) < 1e-9
+        over = (r.predicted_omega_pu[:, mpc.check] - np.broadcast_to(om_max, (3,))[:, None]).max(axis=1)
+        return r, over, r._costs[3]
+
+    peak = run("none", 1.3)[0].predicted_omega_pu.max(axis=1)
+    assert np.all(peak > w + 0.04)
+    om_max = (w + peak) / 2                                  # every unit's prediction passes it
+    r_none, over_none, s_none = run("none", om_max)
+    assert np.all(over_none > 0.02) and np.all(s_none < 1e-9)
+    r_all, over_all, s_all = run("all_units", om_max)
+    assert np.all(over_all <= s_all + 1e-6) and over_all.max() < over_none.max() - 0.01
+    r_def, over_def, _ = run("deloaded_units", om_max)      # no unit holds a reserve
+    np.testing.assert_array_equal(r_def.p_ref_pu, r_none.p_ref_pu)
+    p_hi = np.array([pp[0] + 0.1, np.inf, np.inf])           # unit 0 holds a reserve
+    _, over_res, s_res = run("deloaded_units", om_max, p_hi)
+    assert over_res[0] <= s_res[0] + 1e-6 and over_res[0] < over_none[0] - 0.02
+    assert np.all(over_res[1:] > 0.02) and np.all(s_res[1:] < 1e-9)
 
 
 def test_the_cost_split_adds_up_to_the_objective(models):

@@ -9,7 +9,8 @@ Units i = 1..N (a DFIG group modelled as one unit, or single DFIGs), each with i
   s.t.  z_i,t+1 = A_i z_i,t + B_i [P_i,t, v_i]                               (26), condensed
         sum_i (w_i / W) (P_i,t - P_MPPT,i) = -K_df delta_f   every t          (23)-(25), signed
         p_min <= P_i,t <= p_max, |P_i,t - P_i,t-1| <= rate dt                 (28), rate limits
-        omega_min - s_i <= omega_i,t <= omega_max + s_i, s_i >= 0             (27), soft
+        omega_min - s_i <= omega_i,t <= omega_max + s_i, s_i >= 0             (27), soft; the
+                                               upper side on units that hold a reserve (below)
 
 Assumptions over the horizon (the paper is silent): delta_f, wind v_i and P_MPPT,i are held at
 their latest measurements. K_df is per unit of each unit's rating, so the rating-weighted sum
@@ -33,6 +34,13 @@ bounds are exact whenever they can be met.
 Row scaling: the droop rows enter OSQP as DROOP_ROW_SCALE * w_i / mean(w), not w_i / W (the
 same equality): entries of 1/150 make the multipliers large and OSQP slow once rate limits are
 active (test_mpc.py bounds the iterations on the 150-turbine case).
+
+Over-speed: the models have no pitch, so above rated wind their free response climbs past
+omega_max while the plant's speed controller holds the rotor at rated speed (1.2 pu measured,
+1.37 predicted, on the 150-turbine case). Bounding such predictions makes the QP raise P to
+slow rotors that pitch already holds, and OSQP slow. A deloaded unit instead runs up to
+omega_max and pitches there, and the bound tells the QP that its rotor cannot store more.
+So the upper side of (27) is taken on units that hold a reserve (omega_upper_bound).
 
 Step cost: the omega rows hold only the blocks that act before their check point (causal), and
 the step's vectors come from per-model maps (E^T D F_z, E^T D f_v, ...) computed in set_model, so
@@ -67,6 +75,7 @@ MPC_PARAMS = (
     Param("rho_dev", 3.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "development seeds 2-6 (bench/select_rho_dev.py, docs/results.md): 3 ties with 1 on gamma and polishes every 150-turbine step (bench/qp_conditioning.py)", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
+    Param("omega_upper_bound", "deloaded_units", "", "where the QP bounds over-speed (the upper side of eq. 27): deloaded_units (units that hold a reserve, whose speed controller runs them up to omega_max and pitches there), all_units (eq. 27 as printed), none. A unit at MPPT is held at rated speed by its own speed controller and pitch, below omega_max", "paper eq. 27; GE 2003 (sim_nodes/dfig.py). The models have no pitch: above rated wind they predict over-speeds the plant does not reach, and bounding those made OSQP slow (150 turbines); with a reserve the bound lowered gamma on development seeds 2-6 (docs/mpc.md)", choices=("deloaded_units", "all_units", "none")),
     Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (docs/mpc.md)", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
@@ -396,7 +405,7 @@ class FarmMpc:
         om[:, 0, :, 0] = (self.om_min[:, None] - fc)
         om[:, 0, :, 1] = np.inf
         om[:, 1, :, 0] = -np.inf
-        om[:, 1, :, 1] = (self.om_max[:, None] - fc)
+        om[:, 1, :, 1] = np.where(self._bounds_overspeed(p_hi_pu)[:, None], self.om_max[:, None] - fc, np.inf)
         lo[a:b] = om[..., 0].ravel()
         hi[a:b] = om[..., 1].ravel()
         lo[b:] = 0.0
@@ -430,6 +439,16 @@ class FarmMpc:
                          polished=int(info.status_polish) == 1,
                          _prediction=(Fz, fv, GM, z0, vv, P.copy()),
                          _costs=(omega, pp, pm, x[n * nb:].copy(), v, self.block_len))
+
+    def _bounds_overspeed(self, p_hi_pu) -> np.ndarray:
+        """Units whose predicted speed the QP keeps below omega_max (omega_upper_bound): a unit
+        holds a reserve when it has a finite upper bound p_hi_pu."""
+        mode = self.v["omega_upper_bound"]
+        if mode == "all_units":
+            return np.ones(self.n, bool)
+        if mode == "none" or p_hi_pu is None:
+            return np.zeros(self.n, bool)
+        return np.isfinite(np.asarray(p_hi_pu, float))
 
     def _stacked(self):
         """Per-unit matrices stacked over units (rebuilt when a model changes)."""
