@@ -119,6 +119,29 @@ def test_two_scenarios_compared_paired_by_seed():
     assert "## a against b (paired by seed, a minus b)" in md and "| mpc - droop | `nadir_hz` |" in md
 
 
+def test_the_reserve_policy_holds_the_reserve_without_support_and_is_paired():
+    """reserve: the scenario's reserve, local MPPT mode (the deloaded order, no droop); droop
+    and the MPC are paired against it by seed (synthetic rows with known differences)."""
+    from wfc_ros.tools.campaign import METRICS, _policy_overrides, summarise
+    scen = {"set": {"load_step_pu": 0.05}, "reserve_pu": 0.1}
+    o = _policy_overrides("reserve", scen, 3, 0.2)
+    assert o["reserve_pu"] == 0.1 and o["control_mode"] == "mppt" and o["load_step_pu"] == 0.05
+    assert _policy_overrides("mppt", scen, 3, 0.2)["reserve_pu"] == 0.0
+    rows = []
+    for seed in (1, 2, 3):
+        for pol, g in (("reserve", 1.0e-3), ("droop", 1.2e-3 + 1e-5 * seed), ("mpc", 1.1e-3)):
+            rows.append({"scenario": "u", "policy": pol, "seed": seed, **{k: None for k in METRICS},
+                         "rotor_speed_distortion_pu_per_s": g})
+    spec = {"scenarios": {"u": {}}, "policies": ["reserve", "droop", "mpc"]}
+    p = summarise(rows, spec)["paired"]["u"]
+    assert set(p) == {"mpc_vs_droop", "droop_vs_reserve", "mpc_vs_reserve"}
+    g = "rotor_speed_distortion_pu_per_s"
+    assert p["droop_vs_reserve"][g]["mean_diff"] == pytest.approx(2.2e-4)
+    assert p["mpc_vs_reserve"][g]["mean_diff"] == pytest.approx(1.0e-4)
+    assert p["mpc_vs_droop"][g]["mean_diff"] == pytest.approx(-1.2e-4) and p["mpc_vs_droop"][g]["n"] == 3
+    assert "droop_vs_reserve" not in summarise(rows, {**spec, "policies": ["droop", "mpc"]})["paired"]["u"]
+
+
 @pytest.mark.graph
 def test_the_same_spec_through_the_graph(tmp_path):
     """--graph runs every run as ROS nodes; the plant is the in-process one, so local droop

@@ -66,7 +66,7 @@ class RecorderNode(Node):
         self.create_timer(v["discovery_period_s"], self.discover)
         self.create_timer(min(0.2, v["flush_period_s"] / 2), self.writer.maybe_flush)
         self.increase = dg.Increase()
-        Diagnostics(self, self.diagnostics, hardware_id="recorder")
+        self.diag = Diagnostics(self, self.diagnostics, hardware_id="recorder")
         self.get_logger().info(f"recording into {self.writer.path}")
 
     def diagnostics(self) -> list:
@@ -170,6 +170,9 @@ class RecorderNode(Node):
     def drain(self, executor, quiet_s: float = DRAIN_QUIET_S, max_s: float = DRAIN_MAX_S):
         """Asked to stop: take what DDS already holds for us until quiet_s pass without a
         message (at most max_s), so that the samples sent just before the stop are in the bag."""
+        # no status of its own from here on: one sent now could still be in flight when the
+        # drain ends, and be counted as published but not recorded
+        self.diag.timer.cancel()
         end = time.monotonic() + max_s
         last, seen = time.monotonic(), self.writer.count
         while time.monotonic() < end and time.monotonic() - last < quiet_s:

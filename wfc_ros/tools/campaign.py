@@ -4,7 +4,9 @@ A spec (YAML) names its scenarios (a scenario file, the values set on it, the re
 MPC parameters for that scenario), the policies and the droop gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
-- mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve.
+- mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve;
+- reserve: the scenario's reserve held, no frequency support (each unit on its deloaded
+  order): what holding the reserve alone does to the rotors, the floor the support adds to.
 Each seed is one task: its runs share the SDMD models fitted on the pre-run history of each
 plant (a plant is the groups' parameters: the same for every scenario that differs only in its
 grid), so models are fitted once per seed and plant and reused across policies and events.
@@ -22,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-POLICIES = ("mppt", "droop", "mpc")
+POLICIES = ("mppt", "droop", "mpc", "reserve")
 
 # the metrics every run reports (campaign.json contract), then the extra ones kept beside them
 METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
@@ -87,7 +89,7 @@ def load_spec(path) -> dict:
 def _policy_overrides(policy: str, scenario: dict, seed: int, kdf: float) -> dict:
     reserve = 0.0 if policy == "mppt" else scenario["reserve_pu"]
     return {**scenario["set"], "seed": seed, "kdf_pu_per_hz": kdf, "reserve_pu": reserve,
-            "control_mode": "mppt" if policy == "mppt" else "droop"}
+            "control_mode": "mppt" if policy in ("mppt", "reserve") else "droop"}
 
 
 def _row(name: str, policy: str, seed: int, log, mpc_status=None, **times) -> dict:
@@ -168,10 +170,14 @@ def ci95(x) -> tuple[float, list | None]:
     return mean, [mean - h, mean + h]
 
 
+PAIRS = (("mpc", "droop"), ("droop", "reserve"), ("mpc", "reserve"))   # paired.<scenario>.<a>_vs_<b>
+
+
 def summarise(rows: list[dict], spec: dict) -> dict:
     """results.<scenario>.<policy>.<metric> = {mean, ci95, n}; paired.<scenario>.mpc_vs_droop.
-    <metric> = {mean_diff, ci95, n} (MPC minus droop, paired by seed). A metric that is None
-    in a run (not defined there) is left out of its statistics; n says how many were used."""
+    <metric> = {mean_diff, ci95, n} (MPC minus droop, paired by seed), and with the reserve
+    policy, droop_vs_reserve and mpc_vs_reserve. A metric that is None in a run (not defined
+    there) is left out of its statistics; n says how many were used."""
     results, paired = {}, {}
     for name in spec["scenarios"]:
         results[name] = {}
@@ -182,16 +188,18 @@ def summarise(rows: list[dict], spec: dict) -> dict:
                 vals = [float(r[k]) for r in rs if r.get(k) is not None and math.isfinite(float(r[k]))]
                 mean, ci = ci95(vals) if vals else (None, None)
                 results[name][policy][k] = {"mean": mean, "ci95": ci, "n": len(vals)}
-        if "mpc" in spec["policies"] and "droop" in spec["policies"]:
-            by = {(r["policy"], r["seed"]): r for r in rows if r["scenario"] == name}
-            seeds = sorted({r["seed"] for r in rows if r["scenario"] == name})
-            paired[name] = {"mpc_vs_droop": {}}
+        by = {(r["policy"], r["seed"]): r for r in rows if r["scenario"] == name}
+        seeds = sorted({r["seed"] for r in rows if r["scenario"] == name})
+        for a, b in PAIRS:
+            if a not in spec["policies"] or b not in spec["policies"]:
+                continue
+            pair = paired.setdefault(name, {})[f"{a}_vs_{b}"] = {}
             for k in METRICS:
-                d = [float(by[("mpc", s)][k]) - float(by[("droop", s)][k]) for s in seeds
-                     if ("mpc", s) in by and ("droop", s) in by
-                     and by[("mpc", s)].get(k) is not None and by[("droop", s)].get(k) is not None]
+                d = [float(by[(a, s)][k]) - float(by[(b, s)][k]) for s in seeds
+                     if (a, s) in by and (b, s) in by
+                     and by[(a, s)].get(k) is not None and by[(b, s)].get(k) is not None]
                 mean, ci = ci95(d) if d else (None, None)
-                paired[name]["mpc_vs_droop"][k] = {"mean_diff": mean, "ci95": ci, "n": len(d)}
+                pair[k] = {"mean_diff": mean, "ci95": ci, "n": len(d)}
     out = {"results": results, "paired": paired}
     if spec.get("compare"):
         out["compare"] = {f"{a}_vs_{b}": compare_scenarios(rows, a, b, spec["policies"]) for a, b in spec["compare"]}
