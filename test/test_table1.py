@@ -64,6 +64,25 @@ def test_bad_arguments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--jobs", "0", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--jobs must be at least 1" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--dither-pu", "-0.1", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--dither-pu" in r.stderr
+
+
+def test_the_dither_moves_only_the_history_of_the_same_scenarios():
+    """--dither-pu adds a +/- amplitude square wave (levels held 0.5-3 s) to the history's P_ref
+    offset; the winds, the dispatch and the predicted horizon are those of the seed."""
+    from wfc_ros.tools.table1 import HISTORY_STEPS, draw_scenarios
+    a = draw_scenarios(3, seed=2)
+    b = draw_scenarios(3, seed=2, dither_pu=0.02)
+    np.testing.assert_array_equal(a.v_mps, b.v_mps)
+    np.testing.assert_array_equal(a.cap_pu, b.cap_pu)
+    np.testing.assert_array_equal(a.dp_pu[HISTORY_STEPS:], b.dp_pu[HISTORY_STEPS:])
+    d = b.dp_pu[:HISTORY_STEPS] - a.dp_pu[:HISTORY_STEPS]
+    np.testing.assert_allclose(np.abs(d), 0.02, atol=1e-15)
+    for j in range(3):                                   # each level held 5-30 steps
+        runs = np.diff(np.flatnonzero(np.diff(np.sign(d[:, j]))))
+        assert runs.min() >= 5 and runs.max() <= 30
 
 
 def test_table1_per_make_and_whatever_the_processes():

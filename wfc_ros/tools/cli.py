@@ -146,7 +146,10 @@ def cmd_table1(args) -> int:
         raise ParamError("--turbulence LO HI needs 0 <= LO <= HI <= 0.5")
     if args.jobs < 1:
         raise ParamError("--jobs must be at least 1")
-    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model)
+    if not 0.0 <= args.dither_pu <= 0.2:
+        raise ParamError("--dither-pu must be within 0 and 0.2 pu")
+    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model,
+                     dither_pu=args.dither_pu)
     write_outputs(res, Path(args.out))
     print(markdown(res))
     print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png "
@@ -391,6 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
     t1.add_argument("--turbine-model", choices=("ge_1.5mw", "nrel_5mw"), default="ge_1.5mw",
                     help="the make of the scenarios' unit (ge_1.5mw, the paper's)")
+    t1.add_argument("--dither-pu", type=float, default=0.0,
+                    help="add a +/- this P_ref square wave (held 0.5-3 s at random) to the history: an "
+                         "identification experiment's excitation; the predicted 10 s stay as they are (0)")
     t1.add_argument("--jobs", type=int, default=1, help="scenarios evaluated in this many processes (1); "
                         "the multi-step fit's figures may differ in their last digits between values")
     t1.add_argument("--out", required=True, help="output directory")

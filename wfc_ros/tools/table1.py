@@ -75,9 +75,26 @@ def dispatch_profile(rng: np.random.Generator, steps: int, dt_s: float = 0.1,
     return -kdf_pu_per_hz * df, cap
 
 
+DITHER_HOLD_S = (0.5, 3.0)   # --dither-pu: each level of the square wave held this long, at random
+
+
+def dither(rng: np.random.Generator, steps: int, amplitude_pu: float, dt_s: float = 0.1) -> np.ndarray:
+    """A +/- amplitude square wave, each level held DITHER_HOLD_S at random: a P_ref excitation
+    that does not follow omega, as an identification experiment would add."""
+    out = np.empty(steps)
+    k, level = 0, amplitude_pu
+    lo, hi = (int(round(h / dt_s)) for h in DITHER_HOLD_S)
+    while k < steps:
+        n = int(rng.integers(lo, hi + 1))
+        out[k:k + n] = level
+        level, k = -level, k + n
+    return out
+
+
 def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS, dt_s: float = 0.1,
                    turbulence=TURBULENCE_RANGE, weibull_scale_mps: float = 9.6,
-                   weibull_shape: float = 2.0, kdf_pu_per_hz: float = 0.25) -> Scenarios:
+                   weibull_shape: float = 2.0, kdf_pu_per_hz: float = 0.25,
+                   dither_pu: float = 0.0, history_steps: int = HISTORY_STEPS) -> Scenarios:
     rng = np.random.default_rng(seed)
     means = []
     while len(means) < n:
@@ -93,6 +110,11 @@ def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS
         v[:, j] = means[j] + kaimal_series(rng, steps, dt_s, means[j],
                                            turbulence_sigma_mps(means[j], irefs[j]), 80.0)
         dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt_s, kdf_pu_per_hz)
+    if dither_pu > 0.0:   # its own stream: the scenarios themselves stay those of the seed
+        drng = np.random.default_rng([seed, 1])
+        h = min(history_steps, steps)
+        for j in range(n):
+            dp[:h, j] += dither(drng, h, dither_pu, dt_s)
     return Scenarios(means, irefs, np.maximum(v, 3.0), dp, cap)
 
 
@@ -350,9 +372,9 @@ def _evaluate_scenario(args) -> dict:
 
 
 def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1,
-               turbine_model: str = "ge_1.5mw") -> dict:
+               turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0) -> dict:
     t0 = time.perf_counter()
-    sc = draw_scenarios(n, seed, turbulence=turbulence)
+    sc = draw_scenarios(n, seed, turbulence=turbulence, dither_pu=dither_pu)
     params = DfigParams.for_make(turbine_model)
     k0 = HISTORY_STEPS - 1
     w, p, state = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=k0)
@@ -377,7 +399,8 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
     for name in METHODS:
         summary[name]["data_efficiency"] = eff[name]
         summary[name]["extrapolation"] = ext[name]
-    return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "turbulence_ref_range": list(turbulence),
+    return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "dither_pu": dither_pu,
+            "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
             "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0, "jobs": jobs}
