@@ -102,3 +102,21 @@ def test_a_state_recorded_before_the_reserve_fields_reads_as_nan():
     out = group_fields(old)
     assert np.isnan(out["p_avail_pu"]).all() and out["p_avail_pu"].shape == (2,)
     np.testing.assert_allclose(out["omega_r_pu"], [1.0, 1.1])
+
+
+def test_the_p_ref_bound_of_a_deloaded_unit_is_its_available_power_or_p_max():
+    """The controller bounds a reserve-holding unit's P_ref by its published p_avail_pu (the
+    default) or, with p_ref_upper_bound p_max, by its converter limit; the droop requirement
+    is taken on the deloaded order either way, and a unit without a reserve gets no bound."""
+    from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState
+    from wfc_ros.core.params import validate
+    one = np.ones(2)
+    states = {1: GroupState(one, 9 * one, 0.5 * one, 0.45 * one, 1.5, 0.1, 1.12, 0.7, 1.3,
+                            np.array([0.5, 0.6]), np.array([0.45, 0.54])),
+              2: GroupState(one, 9 * one, 0.5 * one, 0.5 * one, 1.5, 0.1, 1.12, 0.7, 1.3)}
+    pm = np.full(4, 0.5)
+    for mode, hi in (("p_avail", [0.5, 0.6]), ("p_max", [1.12, 1.12])):
+        ctrl = FarmController(validate({"group_ids": [1, 2], "p_ref_upper_bound": mode}, CONTROLLER_PARAMS, "t"))
+        base, p_hi = ctrl._headroom(states, pm)
+        np.testing.assert_array_equal(base, [0.45, 0.54, 0.5, 0.5])
+        np.testing.assert_array_equal(p_hi, [*hi, np.inf, np.inf])

@@ -34,6 +34,7 @@ CONTROLLER_PARAMS = spec((
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
+    Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14) or p_max (its converter limit only: shows what the available-power bound costs; the droop requirement is still taken on the deloaded order)", "issue 14; docs/results.md", choices=("p_avail", "p_max")),
     Param("model_max_spectral_radius", 1.05, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP (1.05 grows 63 % in 10 steps; the identification's own limit is 1.005)", "our choice; issue 16", lo=1.0),
 ), MPC_PARAMS)
 
@@ -375,6 +376,8 @@ class FarmController:
         held = np.isfinite(pa) & np.isfinite(pd) & (pd < pa - 1e-9)
         if not held.any():
             return pm, None
+        if self.v["p_ref_upper_bound"] == "p_max":
+            pa = np.concatenate([np.full(states[g].n_units, states[g].p_max_pu) for g in self.gids])
         return np.where(held, pd, pm), np.where(held, pa, np.inf)
 
     def _warm_up(self, states: dict) -> None:

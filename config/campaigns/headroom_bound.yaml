@@ -1,0 +1,19 @@
+# What the available-power bound costs (issue 14): the MPC with P_ref of each deloaded unit
+# bounded by its published p_avail_pu (the default) against its converter limit p_max only,
+# on the sustained campaign's 5 % step, paired by seed.
+#   wfc campaign config/campaigns/headroom_bound.yaml --seeds 20 --first-seed 7 --jobs 2 --out DIR
+kdf_pu_per_hz: 0.2
+policies: [droop, mpc]
+scenarios:
+  under_p_avail:
+    file: config/damped_grid.yaml
+    reserve_pu: 0.1
+    mpc: {rho_dev: 30.0}
+    set: {load_step_pu: 0.05}
+  under_p_max:
+    file: config/damped_grid.yaml
+    reserve_pu: 0.1
+    mpc: {rho_dev: 30.0, p_ref_upper_bound: p_max}
+    set: {load_step_pu: 0.05}
+compare:
+  - [under_p_max, under_p_avail]
