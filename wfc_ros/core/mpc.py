@@ -36,9 +36,9 @@ same equality): entries of 1/150 make the multipliers large and OSQP slow once r
 active (test_mpc.py bounds the iterations on the 150-turbine case).
 
 Over-speed: the models have no pitch, so above rated wind their free response climbs past
-omega_max while the plant's speed controller holds the rotor at rated speed (1.2 pu measured,
-1.37 predicted, on the 150-turbine case). Bounding such predictions makes the QP raise P to
-slow rotors that pitch already holds, and OSQP slow. A deloaded unit instead runs up to
+omega_max while the plant's speed controller holds the rotor at rated speed (docs/results.md).
+Bounding such predictions makes the QP raise P to slow rotors that pitch already holds, and
+OSQP slow. A deloaded unit instead runs up to
 omega_max and pitches there, and the bound tells the QP that its rotor cannot store more.
 So the upper side of (27) is taken on units that hold a reserve (omega_upper_bound).
 

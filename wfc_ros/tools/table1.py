@@ -94,7 +94,7 @@ def dither(rng: np.random.Generator, steps: int, amplitude_pu: float, dt_s: floa
 def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS, dt_s: float = 0.1,
                    turbulence=TURBULENCE_RANGE, weibull_scale_mps: float = 9.6,
                    weibull_shape: float = 2.0, kdf_pu_per_hz: float = 0.25,
-                   dither_pu: float = 0.0, history_steps: int = HISTORY_STEPS) -> Scenarios:
+                   dither_pu: float = 0.0) -> Scenarios:
     rng = np.random.default_rng(seed)
     means = []
     while len(means) < n:
@@ -112,7 +112,7 @@ def draw_scenarios(n: int, seed: int, steps: int = HISTORY_STEPS + HORIZON_STEPS
         dp[:, j], cap[:, j] = dispatch_profile(rng, steps, dt_s, kdf_pu_per_hz)
     if dither_pu > 0.0:   # its own stream: the scenarios themselves stay those of the seed
         drng = np.random.default_rng([seed, 1])
-        h = min(history_steps, steps)
+        h = min(HISTORY_STEPS, steps)
         for j in range(n):
             dp[:h, j] += dither(drng, h, dither_pu, dt_s)
     return Scenarios(means, irefs, np.maximum(v, 3.0), dp, cap)
