@@ -120,3 +120,33 @@ def test_the_p_ref_bound_of_a_deloaded_unit_is_its_available_power_or_p_max():
         base, p_hi = ctrl._headroom(states, pm)
         np.testing.assert_array_equal(base, [0.45, 0.54, 0.5, 0.5])
         np.testing.assert_array_equal(p_hi, [*hi, np.inf, np.inf])
+
+
+def test_the_cp_max_estimate_is_the_headroom_a_rotor_can_hold():
+    """p_avail_estimate cp_max: a deloaded rotor at omega_max holds 98 % of its published
+    available power and cannot hold 103 %; GE's power curve understates it (the
+    rotor holds 103 % of that with pitch to spare)."""
+    winds = np.array([8.0, 10.0])     # below rated, where the rotor sits at omega_max
+
+    def ordered(share, estimate):
+        arr = TurbineArray(dataclasses.replace(DfigParams(), reserve_pu=0.1, p_avail_estimate=estimate),
+                           winds.size).init_steady_state(winds)
+        cmd = share * arr.p_avail
+        for _ in range(600):          # 60 s
+            arr.integrate(winds, np.full(winds.size, MODE_CENTRAL), cmd, np.zeros(winds.size))
+        return arr, cmd, aero_power_pu(arr.p, arr.omega_r, winds, arr.theta)
+
+    w_max = DfigParams().omega_max_pu
+    curve = TurbineArray(DfigParams(), winds.size).available_power(winds)
+    cpmax = TurbineArray(dataclasses.replace(DfigParams(), p_avail_estimate="cp_max"), winds.size)
+    assert np.all(cpmax.available_power(winds) > 1.04 * curve)
+    assert cpmax.available_power(np.array([25.0]))[0] == pytest.approx(1.0)   # at most rated
+    held, cmd, p_m = ordered(0.98, "cp_max")
+    np.testing.assert_allclose(held.p_e, cmd, atol=2e-3)
+    np.testing.assert_allclose(p_m, held.p_e, atol=2e-3)
+    assert np.all(held.omega_r > w_max - 0.01)
+    short, cmd, p_m = ordered(1.03, "cp_max")
+    assert np.all((p_m < short.p_e - 5e-3) | (short.omega_r < w_max - 0.1))   # losing speed
+    spare, cmd, p_m = ordered(1.03, "power_curve")
+    np.testing.assert_allclose(spare.p_e, cmd, atol=2e-3)
+    assert np.all(spare.theta > 0.1) and np.all(spare.omega_r > w_max - 0.01)

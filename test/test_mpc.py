@@ -250,3 +250,26 @@ def test_headroom_bounds_p_ref_and_saturates_when_the_reserve_runs_out(models):
     # a bound that falls below the last P_ref: down as fast as the rate limit allows
     r = mpc.step(w, v, p_del, p_avail, 0.0, 0.2, p_hi_pu=p_avail - 0.1)
     assert r.fallback == "" and np.all(r.p_ref_pu <= p_avail - 0.045 + 1e-9)
+
+
+def test_beyond_the_reserve_p_ref_draws_kinetic_energy_and_is_flagged(models):
+    """beyond_p_hi (p_ref_upper_bound p_avail_then_p_max): within the headroom the available
+    power still bounds P_ref; a requirement beyond it is met in full, above the available power
+    (the rotors' kinetic energy, as local droop draws it), and the step is flagged saturated."""
+    ms, meas = models
+    mpc = make(ms)
+    w, v, _, _ = measurement(meas)
+    p_avail = np.array([0.5, 0.6, 0.4])
+    p_del = 0.9 * p_avail
+    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+    assert not r.saturated and abs(r.tracking_error_pu) < 1e-9
+    assert np.all(r.p_ref_pu <= p_avail + 1e-12)
+    for _ in range(3):                                      # asks +0.1 pu: more than the reserve
+        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+        assert r.fallback == ""
+    assert r.saturated and abs(r.tracking_error_pu) < 1e-9
+    assert np.any(r.p_ref_pu > p_avail + 1e-6) and np.all(r.p_ref_pu <= 1.12 + 1e-12)
+    # its fallback is local droop's allocation, not bounded by the available power
+    w[1] = np.nan
+    r = mpc.step(w, v, p_del, p_del, -0.5, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+    assert r.fallback and np.allclose(r.p_ref_pu, p_del + 0.1)

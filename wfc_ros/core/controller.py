@@ -34,7 +34,7 @@ CONTROLLER_PARAMS = spec((
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
-    Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14) or p_max (its converter limit only: shows what the available-power bound costs; the droop requirement is still taken on the deloaded order)", "issue 14; docs/results.md", choices=("p_avail", "p_max")),
+    Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (its converter limit only: shows what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md", choices=("p_avail", "p_max", "p_avail_then_p_max")),
     Param("model_max_spectral_radius", 1.05, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP (1.05 grows 63 % in 10 steps; the identification's own limit is 1.005)", "our choice; issue 16", lo=1.0),
 ), MPC_PARAMS)
 
@@ -269,12 +269,13 @@ class FarmController:
         v = self.v
         omega, wind, pm, pref, p_hi = self._inputs(states)
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
+        beyond = v["p_ref_upper_bound"] == "p_avail_then_p_max"
         if policy == "mppt":
             res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
-        elif policy == "droop" or stale:
-            res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_hi_pu=p_hi)
+        elif policy == "droop" or stale:   # local droop's rule: beyond the reserve, kinetic energy
+            res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_hi_pu=None if beyond else p_hi)
         else:
-            res = mpc.step(omega, wind, pm, pref, df, kdf, p_hi_pu=p_hi)
+            res = mpc.step(omega, wind, pm, pref, df, kdf, p_hi_pu=p_hi, beyond_p_hi=beyond)
         res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
@@ -387,5 +388,6 @@ class FarmController:
             return
         self.warmed = True
         omega, wind, pm, pref, p_hi = self._inputs(states)
-        r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi)
+        r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi,
+                          beyond_p_hi=self.v["p_ref_upper_bound"] == "p_avail_then_p_max")
         self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

@@ -344,19 +344,23 @@ class FarmMpc:
         return np.maximum(np.minimum(self.p_max, np.where(np.isfinite(hi), hi, self.p_max)), self.p_min)
 
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz,
-             p_hi_pu=None) -> MpcResult:
+             p_hi_pu=None, beyond_p_hi: bool = False) -> MpcResult:
         """One QP step. p_mppt_pu: each unit's baseline (P_MPPT, or its deloaded order); the
         droop requirement is taken on it. p_hi_pu: per-unit upper bounds for this step (the
-        available power of units that hold a reserve), within [p_min, p_max]."""
+        available power of units that hold a reserve), within [p_min, p_max]. beyond_p_hi: a
+        block whose requirement p_hi_pu cannot deliver is bounded by p_max instead (the rotors'
+        kinetic energy beyond the reserve, as local droop draws it; eq. (27) guards omega_min),
+        and ``saturated`` says that the reserve ran out on the first block."""
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
         t0 = time.perf_counter()
         p_max = self._p_max(p_hi_pu)
+        p_fb = self.p_max if beyond_p_hi else p_max    # the fallback: local droop's bounds
         if not self.ready:
             missing = [i for i, m in enumerate(self.models) if m is None]
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0, p_max=p_max)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0, p_max=p_fb)
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0, p_max=p_max)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0, p_max=p_fb)
         n, nb, v = self.n, self.nb, self.v
         pp = np.clip(pp, self.p_min, self.p_max)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
@@ -374,14 +378,18 @@ class FarmMpc:
         lo_b = np.maximum(self.p_min, pp - self.rate * steps)       # (nb, N)
         # a unit above a fallen bound comes down as fast as its rate limit allows
         hi_b = np.maximum(np.minimum(p_max, pp + self.rate * steps), lo_b)
+        bhi = np.maximum(np.tile(p_max, (nb, 1)), lo_b)    # (nb, N) upper bounds of each block's P
+        short = req > hi_b @ self.wn + 1e-12               # blocks the reserve cannot deliver
+        if beyond_p_hi and short.any():
+            hi_b[short] = np.maximum(np.minimum(self.p_max, pp + self.rate * steps), lo_b)[short]
+            bhi[short] = np.maximum(self.p_max, lo_b)[short]
         req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
-        saturated = bool(abs(req_b[0] - req) > 1e-12)
+        saturated = bool(short[0]) if beyond_p_hi else bool(abs(req_b[0] - req) > 1e-12)
         lo = np.empty(self.m)
         hi = np.empty(self.m)
         lo[:nb] = hi[:nb] = req_b * self.eq_scale
         a, b = self.row_bound
-        blo = np.tile(self.p_min, (nb, 1))   # (nb, N) bounds of each block's P
-        bhi = np.maximum(np.tile(p_max, (nb, 1)), lo_b)
+        blo = np.tile(self.p_min, (nb, 1))
         # a saturated block has a single feasible point (every unit at its limit): pin it
         # through the bounds and free its droop row, instead of a degenerate equality
         sat_hi = req > hi_b @ self.wn - 1e-12
@@ -426,14 +434,14 @@ class FarmMpc:
             iters += int(info.iter)
         status = str(info.status)
         if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters, p_max)
+            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters, p_fb)
         x = res.x
         P = x[:n * nb].reshape(n, nb)
         p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp, hi_b[0])
         elapsed = time.perf_counter() - t0
         if elapsed > v["time_budget_s"]:
             return self._fallback(pm, delta_f_hz, kdf_pu_per_hz,
-                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters, p_max)
+                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters, p_fb)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
                          polished=int(info.status_polish) == 1,
