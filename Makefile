@@ -50,9 +50,10 @@ test: setup $(ANDES_STAMP)
 	$(PY) -m pytest -q --durations=15 test
 
 # two workers (pytest-xdist): these tests start no multi-process DDS graph, and each worker
-# has its own ROS_DOMAIN_ID (test/conftest.py)
+# has its own ROS_DOMAIN_ID (test/conftest.py); a file's tests stay on one worker, so that its
+# module fixtures are built once
 test-fast: setup $(ANDES_STAMP)
-	$(PY) -m pytest -q -n 2 -m "not graph and not slow" test
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not graph and not slow" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
 $(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)

@@ -32,6 +32,7 @@ def campaign(tmp_path_factory):
     return out, json.loads((out / "campaign.json").read_text())
 
 
+@pytest.mark.slow
 def test_files_and_contract_keys(campaign):
     out, res = campaign
     assert (out / "campaign.md").read_text().startswith("# Campaign")
@@ -45,6 +46,7 @@ def test_files_and_contract_keys(campaign):
     assert len(res["runs"]) == 6 and {r["seed"] for r in res["runs"]} == {1, 2}
 
 
+@pytest.mark.slow
 def test_statistics_are_those_of_the_runs(campaign):
     _, res = campaign
     runs = {(r["policy"], r["seed"]): r for r in res["runs"]}
@@ -61,6 +63,7 @@ def test_statistics_are_those_of_the_runs(campaign):
     assert res["results"]["under_15s"]["mppt"]["fallbacks"]["n"] == 0
 
 
+@pytest.mark.slow
 def test_the_reserve_and_the_mpc_in_the_runs(campaign):
     _, res = campaign
     r = res["results"]["under_15s"]

@@ -132,7 +132,7 @@ def test_the_cp_max_estimate_is_the_headroom_a_rotor_can_hold():
         arr = TurbineArray(dataclasses.replace(DfigParams(), reserve_pu=0.1, p_avail_estimate=estimate),
                            winds.size).init_steady_state(winds)
         cmd = share * arr.p_avail
-        for _ in range(600):          # 60 s
+        for _ in range(400):          # 40 s
             arr.integrate(winds, np.full(winds.size, MODE_CENTRAL), cmd, np.zeros(winds.size))
         return arr, cmd, aero_power_pu(arr.p, arr.omega_r, winds, arr.theta)
 

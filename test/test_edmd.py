@@ -6,6 +6,7 @@ from wfc_ros.core.edmd import fit_edmd, lift_rbf
 from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 pykoop = pytest.importorskip("pykoop")
+pytestmark = pytest.mark.slow     # the 101-dimensional fits
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ IEEE14 = {"grid_model": "andes", "andes_case": "ieee14/ieee14_full.xlsx", "andes
 P_FARM_MW = 117.0
 
 pytest.importorskip("andes")
+pytestmark = pytest.mark.slow     # ANDES time-domain runs of seconds each
 
 
 def test_without_andes_the_backend_says_how_to_get_it(monkeypatch):

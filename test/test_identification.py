@@ -106,6 +106,7 @@ def test_ill_conditioned_window_keeps_the_previous_model(plant):
     assert "ill-conditioned" in ident.last_reason and "previous model kept" in ident.last_reason
 
 
+@pytest.mark.slow
 def test_a_worse_candidate_is_not_published(plant, monkeypatch):
     w, p, v = plant
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=1.0))
@@ -176,6 +177,7 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
         assert np.isfinite(msg.condition) and msg.recent_rmse_pu < 1.0
 
 
+@pytest.mark.slow
 def test_model_message_carries_the_fit_method():
     from wfc_ros.core.sdmd import fit
     from wfc_ros.ros.convert import model_from_msg, model_msg

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from wfc_ros.core.sdmd import SdmdModel
 from wfc_ros.tools.table1 import draw_scenarios, simulate
@@ -51,6 +52,7 @@ def test_identify_errors_are_clear(tmp_path):
     assert r.returncode == 2 and "cannot read" in r.stderr
 
 
+@pytest.mark.slow
 def test_identify_method_by_validation(tmp_path):
     sc = draw_scenarios(1, seed=5, steps=3000)
     w, p = simulate(sc)

@@ -128,6 +128,7 @@ def test_model_round_trip_and_bad_files(tmp_path):
         SdmdModel.load(tmp_path / "shape.json")
 
 
+@pytest.mark.slow
 def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
     from wfc_ros.core.sdmd import fit_for_control
     from wfc_ros.tools.table1 import draw_scenarios, simulate

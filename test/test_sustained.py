@@ -10,6 +10,7 @@ from wfc_ros.tools.scenarios import load_scenario
 
 DAMPED = ROOT / "config" / "damped_grid.yaml"
 STEADY = {"turbulence_ref": 0.0}
+pytestmark = pytest.mark.slow     # 120 s runs
 
 
 def metrics(**overrides):

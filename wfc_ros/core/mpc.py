@@ -350,7 +350,8 @@ class FarmMpc:
         available power of units that hold a reserve), within [p_min, p_max]. beyond_p_hi: a
         block whose requirement p_hi_pu cannot deliver is bounded by p_max instead (the rotors'
         kinetic energy beyond the reserve, as local droop draws it; eq. (27) guards omega_min),
-        and ``saturated`` says that the reserve ran out on the first block."""
+        and ``saturated`` says that p_hi_pu with the rate limits could not deliver the first
+        block's requirement (the reserve ran out)."""
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
         t0 = time.perf_counter()
         p_max = self._p_max(p_hi_pu)
