@@ -64,7 +64,7 @@ DFIG_PARAMS = (
     Param("speed_ref_knee_p_pu", 0.75, "pu", "omega_ref = -0.67 P^2 + 1.42 P + 0.51 below this power, omega_rated above", "GE 2003", lo=0.1, hi=1.0),
     Param("reserve_pu", 0.0, "", "share of the available power held back as reserve (deloading; 0: MPPT). The unit orders (1 - reserve) P_avail: it over-speeds, and pitches where the speed would pass omega_max_pu", "RfG (EU 2016/631) FSM needs a reserve; value per scenario", lo=0.0, hi=0.5),
     Param("central_order", "follow_mppt", "", "how a unit applies a central P_ref within its 0.1 s step: hold (the commanded value, held); follow_mppt (the commanded value plus the movement of the unit's own MPPT order since the step's start, as local droop follows it)", "issue 17: held orders lag GE's torque loop within the step; follow_mppt lifted the MPC nadir on development seeds 27-46 (docs/results.md, Kundur)", choices=("hold", "follow_mppt")),
-    Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v), the MPPT steady-state power at the measured hub wind", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
+    Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v) at the measured hub wind (p_avail_estimate)", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
     Param("p_avail_estimate", "power_curve", "", "the available-power curve P_avail(v) at the measured hub wind: power_curve (the MPPT steady state, what the unit's speed controller produces there) or cp_max (the most the rotor converts there at zero pitch, over omega_min..omega_max, capped at rated power: the headroom a deloaded unit reaches by unpitching)", "issue 14: GE's speed reference runs below the cp optimum, so its power curve is 7-10 % below cp_max at 6-11 m/s (docs/results.md)", choices=("power_curve", "cp_max")),
 )
 
@@ -396,7 +396,7 @@ class TurbineArray:
         self._avail_p = curve
 
     def available_power(self, v_mps) -> np.ndarray:
-        """The available power [pu] at hub wind v: what MPPT would produce there, steady."""
+        """The available power [pu] at hub wind v, on the p_avail_estimate curve."""
         return np.interp(np.asarray(v_mps, float), self._avail_v, self._avail_p)
 
     def init_steady_state(self, v_mps: np.ndarray):

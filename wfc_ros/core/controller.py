@@ -269,7 +269,7 @@ class FarmController:
         v = self.v
         omega, wind, pm, pref, p_hi = self._inputs(states)
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
-        beyond = v["p_ref_upper_bound"] == "p_avail_then_p_max"
+        beyond = self._beyond_reserve
         if policy == "mppt":
             res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
         elif policy == "droop" or stale:   # local droop's rule: beyond the reserve, kinetic energy
@@ -367,6 +367,11 @@ class FarmController:
         base, p_hi = self._headroom(states, pm)
         return omega, wind, base, pref, p_hi
 
+    @property
+    def _beyond_reserve(self) -> bool:
+        """p_ref_upper_bound p_avail_then_p_max: kinetic energy beyond the reserve."""
+        return self.v["p_ref_upper_bound"] == "p_avail_then_p_max"
+
     def _headroom(self, states: dict, pm: np.ndarray):
         """(baseline, upper bound) per unit. A unit that holds a reserve (p_deload < p_avail)
         has the droop requirement taken on its deloaded order, and P_ref at most its available
@@ -389,5 +394,5 @@ class FarmController:
         self.warmed = True
         omega, wind, pm, pref, p_hi = self._inputs(states)
         r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi,
-                          beyond_p_hi=self.v["p_ref_upper_bound"] == "p_avail_then_p_max")
+                          beyond_p_hi=self._beyond_reserve)
         self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

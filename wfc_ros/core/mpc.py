@@ -377,15 +377,16 @@ class FarmMpc:
         req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
         steps = np.arange(1, nb + 1)[:, None]
         lo_b = np.maximum(self.p_min, pp - self.rate * steps)       # (nb, N)
-        # a unit above a fallen bound comes down as fast as its rate limit allows
-        hi_b = np.maximum(np.minimum(p_max, pp + self.rate * steps), lo_b)
-        bhi = np.maximum(np.tile(p_max, (nb, 1)), lo_b)    # (nb, N) upper bounds of each block's P
+        # (nb, N) under a cap: the most each block reaches at its rate limit, and its P bound; a
+        # unit above a fallen cap comes down as fast as its rate limit allows
+        def capped(top):
+            return np.maximum(np.minimum(top, pp + self.rate * steps), lo_b), np.maximum(top, lo_b)
+        hi_b, bhi = capped(p_max)
         short = req > hi_b @ self.wn + 1e-12               # blocks the reserve cannot deliver
         if beyond_p_hi and short.any():
-            hi_b[short] = np.maximum(np.minimum(self.p_max, pp + self.rate * steps), lo_b)[short]
-            bhi[short] = np.maximum(self.p_max, lo_b)[short]
+            hi_b[short], bhi[short] = (c[short] for c in capped(self.p_max))
         req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
-        saturated = bool(short[0]) if beyond_p_hi else bool(abs(req_b[0] - req) > 1e-12)
+        saturated = bool(abs(req_b[0] - req) > 1e-12) or (beyond_p_hi and bool(short[0]))
         lo = np.empty(self.m)
         hi = np.empty(self.m)
         lo[:nb] = hi[:nb] = req_b * self.eq_scale
