@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -20,7 +21,7 @@ from sim_nodes.scenario import GRID_NODE_PARAMS
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.params import ParamError
 from wfc_ros.ros.convert import from_time_msg, to_time_msg
-from sim_nodes.ticks import group_state_problem
+from sim_nodes.ticks import EndWait, group_state_problem
 from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
 
 NODE_NAME = "grid"
@@ -50,6 +51,7 @@ class GridNode(Node):
         self.settle_since = None
         self.done = False
         self.finished_wall = None
+        self.end_wait = None
         self.exit_code = 0
         self.create_timer(0.005, self.poll)
         self.missing_steps = dg.PeriodCounter()
@@ -176,9 +178,21 @@ class GridNode(Node):
         return [("frequency", dg.Status(dg.OK, "finished" if done else "running", values))]
 
     def linger(self):
-        """After the last step, stay up briefly so reliable readers get the final samples."""
-        if self.finished_wall is not None and time.monotonic() - self.finished_wall > 0.5:
-            self.done = True
+        """After the last step: stay up until the readers have caught up (ticks.EndWait)."""
+        if self.finished_wall is None or self.done:
+            return
+        if self.end_wait is None:
+            self.end_wait = EndWait(self.finished_wall, self.values["end_wait_max_s"])
+        zero = Duration(seconds=0)
+        readers = self.pub_state.get_subscription_count()
+        acked = self.pub_state.wait_for_all_acked(zero) and self.pub_clock.wait_for_all_acked(zero)
+        verdict = self.end_wait.decide(time.monotonic(), readers >= self.values["min_subscribers"] and acked)
+        if verdict == "timeout":
+            self.get_logger().warning(
+                f"ending {self.values['end_wait_max_s']:g} s after the last step with {readers} reader(s) of "
+                f"/grid/state (min_subscribers {self.values['min_subscribers']})"
+                + ("" if acked else ", not every sample acknowledged"))
+        self.done = verdict != "wait"
 
 
 def main(argv=None):

@@ -13,7 +13,8 @@ is taken only when it is plausible and in sequence:
   step is one more): a single sample from the future cannot move the plant's clock.
 
 The grid integrates the groups' power: a group state with a non-finite power, for another
-group, or older than the one it holds is not used (``group_state_problem``).
+group, or older than the one it holds is not used (``group_state_problem``). After its last
+step it ends once its readers have caught up (``EndWait``).
 """
 from __future__ import annotations
 
@@ -62,6 +63,29 @@ class TickGate:
         self.ignored[why] = self.ignored.get(why, 0) + 1
         self.last_reason = why
         return IGNORE, why
+
+
+@dataclass
+class EndWait:
+    """When the grid may end after its last step: once its readers have been caught up (every
+    reliable reader acknowledged every sample, and enough of them) for ``linger_s``, or at the
+    latest ``max_s`` after the last step. A reader killed late stays matched, unacknowledged,
+    until its DDS lease ends; its restarted successor is sent the history only while the writer
+    lives, so ending earlier would lose the run's end from a restarted recorder's bag."""
+    finished: float
+    max_s: float
+    linger_s: float = 0.5
+    since: float | None = None     # caught up since
+
+    def decide(self, now: float, caught_up: bool) -> str:
+        """'wait', 'done' (caught up for linger_s) or 'timeout' (max_s passed first)."""
+        if not caught_up:
+            self.since = None
+        elif self.since is None:
+            self.since = now
+        if self.since is not None and now - self.since > self.linger_s:
+            return "done"
+        return "timeout" if now - self.finished > self.max_s else "wait"
 
 
 def group_state_problem(gid: int, msg_group_id: int, p_e_pu, p_e_mean_pu, stamp_ns: int,

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sim_nodes.ticks import IGNORE, JOIN, NEXT, RESYNC, TAKE, TickGate, group_state_problem
+from sim_nodes.ticks import IGNORE, JOIN, NEXT, RESYNC, TAKE, EndWait, TickGate, group_state_problem
 from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState, model_problem
 from wfc_ros.core.sdmd import SdmdModel
 
@@ -122,3 +122,16 @@ def test_a_second_p_ref_writer_counts_when_it_speaks_or_outlasts_a_lease():
     w = WriterCount(periods=3)
     assert [w.update(2, {"mpc"}) for _ in range(4)] == [1, 1, 2, 2]   # a silent second publisher: after 3 periods
     assert w.update(1, {"mpc"}) == 1 and w.run == 0                 # a killed writer's ghost gone
+
+
+def test_the_grid_ends_once_its_readers_caught_up_or_at_its_bound():
+    w = EndWait(finished=100.0, max_s=10.0, linger_s=0.5)
+    assert w.decide(100.1, True) == "wait"           # caught up: still up linger_s
+    assert w.decide(100.7, True) == "done"
+    # a killed reader is unacknowledged until its lease ends, then its successor matches late
+    w = EndWait(finished=100.0, max_s=10.0, linger_s=0.5)
+    assert [w.decide(t, ok) for t, ok in ((100.4, True), (101.0, False), (104.0, False), (105.0, True),
+                                          (105.4, True), (105.6, True))] == ["wait"] * 5 + ["done"]
+    # readers never caught up: the run ends at the bound (and the node says so)
+    w = EndWait(finished=100.0, max_s=10.0, linger_s=0.5)
+    assert w.decide(109.9, False) == "wait" and w.decide(110.1, False) == "timeout"
