@@ -1,6 +1,6 @@
 # Set-up is idempotent: each stamp is rebuilt only when its inputs change.
 #   make run    set up, then run the paper's case study through the ROS graph
-#   make test   set up, then run the test suite (what CI runs)
+#   make test   set up, then run the test suite (what CI runs; about 17 min here)
 #   make test-fast  the core and node unit tests, without multi-process DDS (under a minute)
 PYTHON ?= python3
 VENV   := .venv
@@ -46,8 +46,12 @@ $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
 run: setup
 	$(VENV)/bin/wfc paper --out $(OUT)
 
+# two workers for all but the real-time graphs, which then run alone (a loaded CPU stalls them);
+# both parts always run, and the target fails if either did
 test: setup $(ANDES_STAMP)
-	$(PY) -m pytest -q --durations=15 test
+	@$(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15 test; a=$$?; \
+	  $(PY) -m pytest -q -m realtime --durations=10 test; b=$$?; \
+	  echo "make test: not realtime exit $$a, realtime exit $$b"; [ $$a -eq 0 ] && [ $$b -eq 0 ]
 
 # two workers (pytest-xdist): these tests start no multi-process DDS graph, and each worker
 # has its own ROS_DOMAIN_ID (test/conftest.py); a file's tests stay on one worker, so that its

@@ -95,6 +95,7 @@ def test_offline_tools_agree_with_the_run(recorded, tmp_path):
     assert r.returncode == 0 and (tmp_path / "png" / "frequency_hz.png").stat().st_size > 5000
 
 
+@pytest.mark.realtime
 def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case):
     from sim_nodes.scenario import scenario_sections
     from wfc_ros.tools.scenarios import load_scenario

@@ -16,6 +16,10 @@ def test_controller_levels():
     assert dg.controller_status(False, "inactive", 0, 0, set(), 0).level == dg.WARN
     assert dg.controller_status(True, "active", 10, 3, {"time budget"}, 0).level == dg.WARN
     assert dg.controller_status(True, "active", 10, 10, {"no model"}, 0).level == dg.ERROR
+    # a (re)started controller's first, partial period: catching up with the plant is WARN
+    first = dg.controller_status(True, "active", 3, 3, {"stale measurement from groups [1]"}, 0, first=True)
+    assert first.level == dg.WARN and "since the first command" in first.message
+    assert dg.controller_status(True, "active", 10, 10, {"stale measurement from groups [1]"}, 0).level == dg.ERROR
     # the designed warm-up (no model yet, within model_warmup_s) is OK and says so
     warm = dg.controller_status(True, "active", 10, 10, {"no model"}, 0, warming_up=True)
     assert warm.level == dg.OK and warm.message.startswith("warm-up")

@@ -173,6 +173,7 @@ def test_invalid_runtime_parameter_rejected_with_reason():
         rclpy.shutdown(context=ctx)
 
 
+@pytest.mark.realtime
 def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
     sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})
     sc.grid["real_time"] = True
@@ -222,6 +223,7 @@ def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     assert g["rotor_speed_distortion_pu_per_s"] == pytest.approx(i["rotor_speed_distortion_pu_per_s"], rel=1e-9)
 
 
+@pytest.mark.realtime
 def test_two_writers_are_reported_and_a_hostile_one_moves_the_unit_only_at_the_rate_limit(tmp_path, paper_case):
     """The issue's case: a second writer on /farm/group_1/p_ref answering every step with 0.0
     or 1.2 pu. The group's envelope holds (rate limit, limits) and /diagnostics says WARN."""

@@ -148,6 +148,7 @@ class FarmController:
         self.unit_index: dict[int, list[int]] = {}
         self.last_k: int | None = None
         self.first_k: int | None = None   # the first step taken (the warm-up's clock)
+        self.periods_commanded = 0         # diagnostics periods with steps so far
         self.warmed = False
         self.stale_groups: list = []
         # for diagnostics: refusals, model stamps, and the steps of the current period
@@ -293,7 +294,9 @@ class FarmController:
         v = self.v
         waited = (self.last_k - self.first_k) * v["dt_s"] if self.last_k is not None and self.first_k is not None else None
         warming = not self.has_all_models() and (waited is None or waited <= v["model_warmup_s"])
-        out = [("controller", self.period.status(active, state_label, warming, policy=v["policy"],
+        first = self.period.steps > 0 and not self.periods_commanded
+        self.periods_commanded += self.period.steps > 0
+        out = [("controller", self.period.status(active, state_label, warming, first, policy=v["policy"],
                                                  kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
                                                  **values))]
         self.period = dg.StepPeriod()

@@ -10,8 +10,10 @@ Levels follow what an operator must do:
          a candidate model no better than the current one, kept and counted).
 - WARN:  degraded operation that needs watching: rejected inputs, fallbacks other than the
          warm-up's, a model older than its limit, an inactive controller.
-- ERROR: someone must act: no model after the warm-up limit, a fallback in every step for
-         another reason than the warm-up, a start-up that timed out.
+- ERROR: someone must act: no model after the warm-up limit, a fallback in every step of a
+         period for another reason than the warm-up, a start-up that timed out. The first
+         period a controller commands in is partial (it catches up with the plant after a
+         start or restart): a fallback in every step there is WARN.
 - STALE: its input stopped arriving (no sample for longer than the node's timeout).
 
 The rules are pure functions of counters and ages, so they are tested without DDS.
@@ -97,17 +99,19 @@ class StepPeriod:
         if result.fallback:
             self.reasons.add(result.fallback.split(":")[0])
 
-    def status(self, active: bool, state_label: str, warming_up: bool = False, **values) -> "Status":
+    def status(self, active: bool, state_label: str, warming_up: bool = False, first: bool = False,
+               **values) -> "Status":
         ms = np.array(self.step_s) * 1e3
         return controller_status(active, state_label, self.steps, self.fallbacks, self.reasons, self.saturated,
-                                 warming_up, **values, step_time_median_ms=f"{np.median(ms):.2f}" if ms.size else "-",
+                                 warming_up, first, **values, step_time_median_ms=f"{np.median(ms):.2f}" if ms.size else "-",
                                  step_time_max_ms=f"{ms.max():.2f}" if ms.size else "-")
 
 
 def controller_status(active: bool, state_label: str, steps: int, fallbacks: int, reasons: set,
-                      saturated: int, warming_up: bool = False, **values) -> Status:
+                      saturated: int, warming_up: bool = False, first: bool = False, **values) -> Status:
     """The central MPC over one diagnostics period; ``warming_up``: within the warm-up limit
-    and without every model (model_status)."""
+    and without every model (model_status); ``first``: the first period with steps since the
+    process started."""
     values = {"lifecycle_state": state_label, "steps_in_period": steps, "fallbacks_in_period": fallbacks,
               "saturated_in_period": saturated, **values}
     if not active:
@@ -116,6 +120,9 @@ def controller_status(active: bool, state_label: str, steps: int, fallbacks: int
     if steps and fallbacks == steps and warming_up and all(r.startswith("no model") for r in reasons):
         return Status(OK, "warm-up: no model yet, droop allocation in every step until the identification "
                           "node publishes one (designed)", values)
+    if steps and fallbacks == steps and first:
+        return Status(WARN, f"droop fallback in every step since the first command ({steps}; catching up with "
+                            f"the plant): {', '.join(sorted(reasons))}", values)
     if steps and fallbacks == steps:
         return Status(ERROR, f"droop fallback in every step: {', '.join(sorted(reasons))}", values)
     if fallbacks:
