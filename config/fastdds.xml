@@ -17,8 +17,18 @@
        SIGSTOPped, and once 3 s after a kill. Suspected: the stopped reader's port fills (10 Hz
        data and every writer's 100 ms heartbeat) and the writer waits on the port's health
        check. UDP alone did not stall, but its copies cost the 150-turbine loop its latency
-       goal on two cores (end-to-end p99 25-60 ms against 18-20 ms; docs/performance.md). -->
+       goal on two cores (end-to-end p99 25-60 ms against 18-20 ms; docs/performance.md).
+     - Fast DDS's own warnings and errors go to stderr (StdoutErrConsumer), not stdout, which
+       carries a command's answer (`wfc lifecycle mpc get` prints "active"): a stale
+       shared-memory port lock once put an RTPS_TRANSPORT_SHM error before it. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <log>
+    <use_default>FALSE</use_default>
+    <consumer>
+      <class>StdoutErrConsumer</class>
+      <property><name>stderr_threshold</name><value>Log::Kind::Warning</value></property>
+    </consumer>
+  </log>
   <profiles>
     <transport_descriptors>
       <transport_descriptor>

@@ -115,6 +115,25 @@ def test_the_dds_profile_is_set_unless_one_is_given():
     assert use_dds_profile(mine) is None and mine == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
 
 
+def test_fast_dds_errors_go_to_stderr_and_leave_a_commands_stdout_alone(tmp_path):
+    """The profile sends Fast DDS's own log to stderr: a copy with a bad element makes the
+    parser complain, and stdout still carries only what the process printed."""
+    import os
+    import subprocess
+    import sys
+    from wfc_ros.ros.dds_env import use_dds_profile
+    env = {}
+    text = open(use_dds_profile(env)).read()
+    bad = tmp_path / "bad.xml"
+    bad.write_text(text.replace("<heartbeatPeriod>", "<bogusElement>1</bogusElement><heartbeatPeriod>", 1))
+    code = ("import rclpy; from std_msgs.msg import String; rclpy.init(); n = rclpy.create_node('probe'); "
+            "n.create_publisher(String, '/probe', 1); print('ANSWER'); n.destroy_node(); rclpy.shutdown()")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(bad)})
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "ANSWER\n" and "XMLPARSER" in r.stderr and "bogusElement" in r.stderr
+
+
 def test_a_second_p_ref_writer_counts_when_it_speaks_or_outlasts_a_lease():
     from sim_nodes.ticks import WriterCount
     w = WriterCount(periods=3)
