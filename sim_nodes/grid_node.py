@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 import time
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -22,7 +21,7 @@ from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.params import ParamError
 from wfc_ros.ros.convert import from_time_msg, to_time_msg
 from sim_nodes.ticks import EndWait, group_state_problem
-from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, declare_params, offered, counted, run_node
+from wfc_ros.ros.node_util import QOS_DATA, Diagnostics, counted, declare_params, deliver_pending, offered, run_node
 
 NODE_NAME = "grid"
 
@@ -50,8 +49,7 @@ class GridNode(Node):
         self.t_start_wall = None
         self.settle_since = None
         self.done = False
-        self.finished_wall = None
-        self.end_wait = None
+        self.end_wait = None   # after the last step: when the run may end
         self.exit_code = 0
         self.create_timer(0.005, self.poll)
         self.missing_steps = dg.PeriodCounter()
@@ -83,7 +81,7 @@ class GridNode(Node):
         self.try_advance(timer=True)
 
     def try_advance(self, timer: bool = False):
-        if self.done or self.finished_wall is not None:
+        if self.done or self.end_wait is not None:
             self.linger()
             return
         v = self.values
@@ -150,7 +148,7 @@ class GridNode(Node):
         self.wait_since = time.monotonic()
         if self.k_end is not None and self.k >= self.k_end:
             self.get_logger().info(f"reached {self.values['duration_s']} s of simulated time")
-            self.finished_wall = time.monotonic()
+            self.end_wait = EndWait(time.monotonic(), self.values["end_wait_max_s"])
 
     def diagnostics(self) -> list:
         g, v = self.grid, self.values
@@ -174,18 +172,15 @@ class GridNode(Node):
         if n:
             return [("frequency", dg.Status(dg.WARN, f"{n} group state(s) ignored in the last period "
                                                      f"({self.states_ignored.last_reason})", values))]
-        done = self.finished_wall is not None
+        done = self.end_wait is not None
         return [("frequency", dg.Status(dg.OK, "finished" if done else "running", values))]
 
     def linger(self):
         """After the last step: stay up until the readers have caught up (ticks.EndWait)."""
-        if self.finished_wall is None or self.done:
+        if self.end_wait is None or self.done:
             return
-        if self.end_wait is None:
-            self.end_wait = EndWait(self.finished_wall, self.values["end_wait_max_s"])
-        zero = Duration(seconds=0)
         readers = self.pub_state.get_subscription_count()
-        acked = self.pub_state.wait_for_all_acked(zero) and self.pub_clock.wait_for_all_acked(zero)
+        acked = deliver_pending(self, 0.0)   # every reliable publisher, without waiting
         verdict = self.end_wait.decide(time.monotonic(), readers >= self.values["min_subscribers"] and acked)
         if verdict == "timeout":
             self.get_logger().warning(

@@ -148,7 +148,7 @@ class FarmController:
         self.unit_index: dict[int, list[int]] = {}
         self.last_k: int | None = None
         self.first_k: int | None = None   # the first step taken (the warm-up's clock)
-        self.periods_commanded = 0         # diagnostics periods with steps so far
+        self.period_reported = False       # a diagnostics period with steps was reported
         self.warmed = False
         self.stale_groups: list = []
         # for diagnostics: refusals, model stamps, and the steps of the current period
@@ -294,8 +294,8 @@ class FarmController:
         v = self.v
         waited = (self.last_k - self.first_k) * v["dt_s"] if self.last_k is not None and self.first_k is not None else None
         warming = not self.has_all_models() and (waited is None or waited <= v["model_warmup_s"])
-        first = self.period.steps > 0 and not self.periods_commanded
-        self.periods_commanded += self.period.steps > 0
+        first = self.period.steps > 0 and not self.period_reported
+        self.period_reported = self.period_reported or self.period.steps > 0
         out = [("controller", self.period.status(active, state_label, warming, first, policy=v["policy"],
                                                  kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
                                                  **values))]
