@@ -27,7 +27,7 @@ GRID_NODE_PARAMS = spec(SIM_PARAMS, GRID_PARAMS, ANDES_PARAMS, (
     Param("startup_timeout_s", 60.0, "s", "wall time to wait for every group before giving up", "our choice", lo=0.1),
     Param("min_subscribers", 0, "", "start only when this many subscribers see /grid/state", "", lo=0),
     Param("startup_settle_s", 0.3, "s", "wall time between seeing min_subscribers and the first sample (DDS matching is not symmetric: a reader counted here may not yet receive)", "our choice; a recorder lost step 0 without it", lo=0.0, hi=10.0),
-    Param("end_wait_max_s", 10.0, "s", "after the last step, wall time the grid stays up at most until every reliable reader has acknowledged /grid/state and min_subscribers read it (a restarted recorder is sent the run's end; a dead reader counts until its 5 s DDS lease ends)", "our choice; config/fastdds.xml leaseDuration", lo=0.5, hi=120.0),
+    Param("end_wait_max_s", 10.0, "s", "after the last step, wall time the grid stays up at most until every reliable reader has acknowledged every sample it published and min_subscribers read /grid/state (a restarted recorder is sent the run's end; a dead reader counts until its 5 s DDS lease ends)", "our choice; config/fastdds.xml leaseDuration", lo=0.5, hi=120.0),
 ))
 
 GROUP_NODE_PARAMS = spec(SIM_PARAMS, (
