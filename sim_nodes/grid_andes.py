@@ -23,6 +23,7 @@ ANDES is an optional dependency (requirements-andes.txt); it is imported only he
 """
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,8 @@ class AndesGrid(GridOutputs):
         v = self.v
         if p_wind0_mw <= 0.0:
             raise ValueError("the wind farm must produce power at t = 0 to size the grid")
-        andes.config_logger(stream_level=40)
+        # no log file: with no log_path ANDES makes a new /tmp/andes-* directory per call
+        andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())
         ss = andes.load(_case_path(v["andes_case"]), setup=False, no_output=True, default_config=True)
         if v["andes_load_model"] == "constant_power":   # a load step is then a set-point change
             for k in ("p2p", "q2q"):

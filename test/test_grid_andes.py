@@ -40,6 +40,14 @@ def test_a_clean_start_and_the_load_step_at_its_time():
     assert g.p_load_mw(1.0, 0.0) == pytest.approx(g.p_load0_mw * 1.05)
 
 
+def test_a_grid_leaves_no_log_directory_behind(tmp_path, monkeypatch):
+    """ANDES makes a fresh <tmp>/andes-* log directory each time its logger is set up without a
+    path; a campaign of ANDES runs used to leave hundreds in /tmp."""
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    make_grid({**IEEE14, "load_step_pu": 0.0}).initialise(P_FARM_MW)
+    assert not list(tmp_path.glob("andes-*"))
+
+
 def test_the_farm_injection_moves_the_frequency_both_ways():
     up, down = (make_grid({**IEEE14, "load_step_pu": 0.0}).initialise(P_FARM_MW) for _ in range(2))
     for _ in range(10):
