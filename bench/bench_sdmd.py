@@ -5,12 +5,18 @@
 Per call, median and p99 over repeats (the window comes from a Table I scenario):
   full refit   batch least squares on 6000 samples (SDMD: fit at a given alpha; EDMD: fit_edmd)
   multistep    the prediction-error refit (fit(..., method="multistep"): least squares, then
-               Levenberg-Marquardt on the 100-step error), against the least-squares refit
+               Levenberg-Marquardt on the 100-step error), against the least-squares refit,
+               and against scipy's least_squares (MINPACK's Levenberg-Marquardt, the same
+               Jacobian, 30 evaluations) from the same start: the solver a user would pick
   update       one recursive sliding-window update (add one sample; SDMD only: the O(1) path)
   model        solve the recursive normal equations for a model (SDMD)
   predict      one 100-step prediction (eq. 21, lift once)
+With --solver-windows N, instead: this solver against MINPACK's on N windows of each
+--solver-seeds (Table I's development scenarios), the objective each reaches and its time.
+
 Goals: SDMD update < 20 us per sample, full refit < 2 ms (issue 3); the best method's refit
-< 5 ms (issue 15); ratio to EDMD-101 (or to the least-squares refit) printed.
+< 5 ms (issue 15); ratio to EDMD-101 (or to the least-squares refit) printed. BLAS runs on
+--blas-threads threads (1: what a node gets on a shared machine).
 """
 import argparse
 import sys
@@ -22,8 +28,69 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from wfc_ros.core.edmd import fit_edmd  # noqa: E402
+from wfc_ros.core import sdmd  # noqa: E402
 from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
 from wfc_ros.tools.table1 import draw_scenarios, simulate  # noqa: E402
+
+
+def minpack_multistep(model, omega, p_ref, v, horizon=sdmd.MULTISTEP_HORIZON, stride=sdmd.MULTISTEP_STRIDE,
+                      max_nfev=30):
+    """The peer: the same objective and Jacobian as sdmd.refine_multistep, solved by scipy's
+    least_squares(method="lm") (MINPACK), scaled by the Jacobian (x_scale="jac")."""
+    from scipy.optimize import least_squares
+    st = sdmd._starts(len(omega), horizon, stride)
+    z0 = sdmd.lift(omega[st], v[st], model.observables, model.alpha)
+    idx = st[None, :] + np.arange(horizon)[:, None]
+    U, Y = np.stack([p_ref[idx], v[idx]], axis=-1), omega[idx + 1]
+    shape = (model.A.shape[0], model.A.shape[1] + model.B.shape[1])
+
+    def residuals(th):
+        with np.errstate(all="ignore"):
+            r = sdmd._trajectory(th.reshape(shape), z0, U)[1] - Y
+        return np.nan_to_num(r.ravel(), nan=1e6, posinf=1e6, neginf=-1e6)
+
+    def jacobian(th):
+        J = sdmd._jacobian(th.reshape(shape), sdmd._trajectory(th.reshape(shape), z0, U)[0])
+        return J.transpose(1, 2, 0, 3).reshape(-1, th.size)
+
+    th0 = np.hstack([model.A, model.B]).ravel()
+    return least_squares(residuals, th0, jac=jacobian, method="lm", x_scale="jac", max_nfev=max_nfev).x
+
+
+def objective(model, omega, p_ref, v):
+    """What the multi-step fit minimises: the squared 100-step omega errors from its starts."""
+    st = sdmd._starts(len(omega), sdmd.MULTISTEP_HORIZON, sdmd.MULTISTEP_STRIDE)
+    z0 = sdmd.lift(omega[st], v[st], model.observables, model.alpha)
+    idx = st[None, :] + np.arange(sdmd.MULTISTEP_HORIZON)[:, None]
+    y = sdmd._trajectory(np.hstack([model.A, model.B]), z0, np.stack([p_ref[idx], v[idx]], axis=-1))[1]
+    return float(((y - omega[idx + 1]) ** 2).sum())
+
+
+def compare_solvers(n, seeds):
+    print("| seed | window | least-squares start / MINPACK | this solver / MINPACK | MINPACK (s) | this solver (s) |")
+    print("|---|---|---|---|---|---|")
+    ratios, times = [], []
+    for seed in seeds:
+        sc = draw_scenarios(n, seed=seed)
+        W, P = simulate(sc)
+        for j in range(n):
+            w, p, v = W[:6000, j], P[:6000, j], sc.v_mps[:6000, j]
+            ls = fit(w, p, v, "paper", sdmd.select_alpha(w, p, v, "paper")[0])
+            t = time.perf_counter()
+            peer = minpack_multistep(ls, w, p, v).reshape(ls.A.shape[0], -1)
+            t_peer = time.perf_counter() - t
+            t = time.perf_counter()
+            ms = sdmd.refine_multistep(ls, w, p, v)
+            t_ms = time.perf_counter() - t
+            c_peer = objective(sdmd.SdmdModel(peer[:, :5], peer[:, 5:], ls.observables, ls.alpha), w, p, v)
+            ratios.append(objective(ms, w, p, v) / c_peer)
+            times.append((t_peer, t_ms))
+            print(f"| {seed} | {j} | {objective(ls, w, p, v) / c_peer:.3g} | {ratios[-1]:.3f} | {t_peer:.2f} | {t_ms:.2f} |",
+                  flush=True)
+    t = np.array(times)
+    print(f"\nthis solver / MINPACK: objective median {np.median(ratios):.3f}, lower on {sum(r < 1 for r in ratios)} "
+          f"of {len(ratios)}, worst {max(ratios):.3f}; time median {np.median(t[:, 1]):.2f} s against "
+          f"{np.median(t[:, 0]):.2f} s ({np.median(t[:, 0]) / np.median(t[:, 1]):.2f}x)")
 
 
 def timed(fn, repeats):
@@ -38,7 +105,14 @@ def timed(fn, repeats):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--blas-threads", type=int, default=1)
+    ap.add_argument("--solver-windows", type=int, default=0)
+    ap.add_argument("--solver-seeds", type=int, nargs="+", default=[2, 3])
     a = ap.parse_args()
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(a.blas_threads)
+    if a.solver_windows:
+        return compare_solvers(a.solver_windows, a.solver_seeds)
     sc = draw_scenarios(1, seed=1)
     w, p = simulate(sc)
     w, p, v = w[:6100, 0], p[:6100, 0], sc.v_mps[:6100, 0]
@@ -62,6 +136,9 @@ def main():
         ("multistep refit, 6000 samples (peer: least squares)",
          timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02, method="multistep"), 5),
          timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
+        ("multistep refit, 6000 samples (peer: scipy least_squares, MINPACK)",
+         timed(lambda: sdmd.refine_multistep(sd, w[:H], p[:H], v[:H]), 5),
+         timed(lambda: minpack_multistep(sd, w[:H], p[:H], v[:H]), 5)),
         ("recursive update, 1 sample", timed(update, a.repeats * 10), None),
         ("model from recursive sums", timed(rec.model, a.repeats), None),
         ("100-step prediction", timed(lambda: sd.predict(w[H - 1], v[H - 1], u), a.repeats),
@@ -74,13 +151,20 @@ def main():
         es = (fmt(np.median(e)), fmt(np.percentile(e, 99)), f"{np.median(e) / np.median(s):.3g}x") if e is not None \
             else ("-", "-", "-")
         print(f"| {name} | {fmt(np.median(s))} | {fmt(np.percentile(s, 99))} | {es[0]} | {es[1]} | {es[2]} |")
-    upd = rows[2][1]
+    upd = rows[3][1]
     ok_m = np.median(rows[1][1]) < 5e-3
     ok_u = np.median(upd) < 20e-6
     ok_f = np.median(rows[0][1]) < 2e-3
     print(f"\ngoal: update < 20 us/sample: {'met' if ok_u else 'NOT met'} (median {np.median(upd) * 1e6:.1f} us); "
           f"full refit < 2 ms: {'met' if ok_f else 'NOT met'} (median {np.median(rows[0][1]) * 1e3:.2f} ms); "
-          f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms)")
+          f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms); "
+          f"BLAS threads {a.blas_threads}")
+    score = lambda m: objective(m, w[:H], p[:H], v[:H])  # noqa: E731
+    peer = minpack_multistep(sd, w[:H], p[:H], v[:H]).reshape(sd.A.shape[0], -1)
+    peer = sdmd.SdmdModel(peer[:, :5], peer[:, 5:], sd.observables, sd.alpha)
+    ms = sdmd.refine_multistep(sd, w[:H], p[:H], v[:H])
+    print(f"multistep objective on the window, least-squares start / this solver / MINPACK's: "
+          f"{score(sd):.4g} / {score(ms):.4g} / {score(peer):.4g}")
 
 
 if __name__ == "__main__":

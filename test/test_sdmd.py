@@ -141,19 +141,39 @@ def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
 
 
 def test_multistep_sensitivities_are_the_derivatives_of_the_prediction():
-    from wfc_ros.core.sdmd import _sensitivities
+    from wfc_ros.core.sdmd import _jacobian, _normal_equations, _trajectory
     rng = np.random.default_rng(3)
-    A = 0.9 * np.eye(5) + 0.02 * rng.standard_normal((5, 5))
-    B = 0.1 * rng.standard_normal((5, 2))
+    theta = np.hstack([0.9 * np.eye(5) + 0.02 * rng.standard_normal((5, 5)), 0.1 * rng.standard_normal((5, 2))])
     z0, U = rng.standard_normal((4, 5)), rng.standard_normal((30, 4, 2))
-    y, J = _sensitivities(A, B, z0, U)
-    th = np.concatenate([A.ravel(), B.ravel()])
-    for i in (0, 7, 24, 25, 34):  # entries of A and of B
-        e = np.zeros_like(th)
-        e[i] = 1e-6
-        yp, _ = _sensitivities((th + e)[:25].reshape(5, 5), (th + e)[25:].reshape(5, 2), z0, U)
-        ym, _ = _sensitivities((th - e)[:25].reshape(5, 5), (th - e)[25:].reshape(5, 2), z0, U)
-        np.testing.assert_allclose((yp - ym) / 2e-6, J[:, :, i], rtol=1e-5, atol=1e-8)  # central differences
+    X, y = _trajectory(theta, z0, U)
+    z = z0.copy()
+    for k in range(30):                      # the plain recursion of eq. (29)
+        z = z @ theta[:, :5].T + U[k] @ theta[:, 5:].T
+        np.testing.assert_allclose(y[k], z[:, 0], rtol=1e-12)
+    J = _jacobian(theta, X)
+    for a, c in ((0, 0), (1, 2), (4, 4), (0, 5), (4, 6)):  # entries of A and of B
+        e = np.zeros_like(theta)
+        e[a, c] = 1e-6
+        dy = (_trajectory(theta + e, z0, U)[1] - _trajectory(theta - e, z0, U)[1]) / 2e-6   # central differences
+        np.testing.assert_allclose(dy, J[a, :, :, c], rtol=1e-5, atol=1e-8)
+    r = rng.standard_normal(y.shape)
+    G, g = _normal_equations(J, r)
+    Jm = J.transpose(1, 2, 0, 3).reshape(-1, 35)
+    np.testing.assert_allclose(G, Jm.T @ Jm, rtol=1e-12)
+    np.testing.assert_allclose(g, Jm.T @ r.ravel(), rtol=1e-12)
+
+
+def test_levenberg_marquardt_recovers_a_model_from_its_own_predictions():
+    from wfc_ros.core.sdmd import _trajectory, levenberg_marquardt
+    rng = np.random.default_rng(4)
+    true = np.hstack([0.95 * np.eye(5) + 0.01 * rng.standard_normal((5, 5)), 0.1 * rng.standard_normal((5, 2))])
+    z0, U = rng.standard_normal((40, 5)), rng.standard_normal((50, 40, 2))
+    Y = _trajectory(true, z0, U)[1]
+    start = true + 0.003 * rng.standard_normal(true.shape)
+    theta, costs = levenberg_marquardt(start, z0, U, Y, iterations=50)
+    assert all(b < a for a, b in zip(costs, costs[1:]))      # every accepted step lowers the cost
+    assert costs[-1] < 1e-12 * costs[0]
+    np.testing.assert_allclose(_trajectory(theta, z0, U)[1], Y, atol=1e-7)
 
 
 def test_multistep_fit_lowers_the_horizon_error_it_minimises():

@@ -86,17 +86,18 @@ def test_the_dither_moves_only_the_history_of_the_same_scenarios():
 
 
 def test_table1_per_make_and_whatever_the_processes():
-    """--turbine-model nrel_5mw: the NREL 5 MW unit's own plant and fits. The scenarios and the
-    least-squares methods are the same whatever --jobs; the multi-step fit's Levenberg-Marquardt
-    path follows BLAS's last bits, which differ between processes (said with --jobs), so it is
-    not compared."""
+    """--turbine-model nrel_5mw: the NREL 5 MW unit's own plant and fits. Every method's
+    figures are the same whatever --jobs (BLAS on one thread everywhere: the multi-step fit's
+    Levenberg-Marquardt path follows its last bits)."""
     from wfc_ros.tools.table1 import run_table1
     one, two = run_table1(2, seed=2, turbine_model="nrel_5mw"), run_table1(2, seed=2, jobs=2, turbine_model="nrel_5mw")
     assert one["turbine_model"] == "nrel_5mw" and one["per_scenario"][0]["persistence"]["lift_once"] > 0
     assert np.isfinite(one["summary"]["sdmd_multistep"]["lift_once"]["mean_rmse_pu"])
     for a, b in zip(one["per_scenario"], two["per_scenario"]):
-        for key in ("wind_mean_mps", "turbulence_ref", "persistence", "sdmd", "sdmd_inverse", "edmd"):
+        for key in ("wind_mean_mps", "turbulence_ref", "persistence", "sdmd", "sdmd_inverse", "edmd",
+                    "sdmd_multistep"):
             assert json.dumps(a[key]) == json.dumps(b[key])
+    assert json.dumps(one["summary"]) == json.dumps(two["summary"])
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--turbine-model", "vestas",
                         "--out", "x"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "invalid choice: 'vestas'" in r.stderr

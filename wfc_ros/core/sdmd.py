@@ -294,9 +294,9 @@ def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0
 # iterated over its horizon from one lift (eq. 29). The multi-step fit minimises exactly that
 # error: the eq.-(30) error of horizon-step predictions of omega from starts every ``stride``
 # samples, over A and B, by Levenberg-Marquardt from the least-squares solution.
-MULTISTEP_HORIZON = 100   # steps, Table I's and the MPC's 10 s
-MULTISTEP_STRIDE = 25     # a start every 2.5 s
-MULTISTEP_NFEV = 30       # Levenberg-Marquardt evaluations (MINPACK): about 1 s for 6000 samples
+MULTISTEP_HORIZON = 100      # steps, Table I's and the MPC's 10 s
+MULTISTEP_STRIDE = 25        # a start every 2.5 s
+MULTISTEP_ITERATIONS = 30    # Levenberg-Marquardt iterations: about 0.6 s for 6000 samples, one core
 METHODS = ("paper", "multistep")
 
 
@@ -306,33 +306,95 @@ def _starts(n: int, horizon: int, stride: int, segments=None) -> np.ndarray:
                           or [np.zeros(0, int)]).astype(int)
 
 
-def _sensitivities(A, B, z0, U):
-    """omega predictions (T, S) and their Jacobian (T, S, 35) w.r.t. [vec(A), vec(B)]."""
-    n, m = B.shape
-    T, S = U.shape[0], z0.shape[0]
-    z = z0.copy()
-    dz = np.zeros((S, n, n * n + n * m))
-    y = np.empty((T, S))
-    J = np.empty((T, S, n * n + n * m))
-    rows = np.arange(n)[:, None]
-    cols_a = rows * n + np.arange(n)[None, :]           # d(A z + B u)_i / dA_ij = z_j ...
-    cols_b = n * n + rows * m + np.arange(m)[None, :]   # ... and / dB_ij = u_j
+def _trajectory(theta, z0, U):
+    """Lift-once predictions from z0 (S, n) under inputs U (T, S, m) with [A | B] = theta:
+    the regressors X (T, S, n + m) = [z_k, u_k] and omega y (T, S) = z_k+1[0]."""
+    n = z0.shape[1]
+    T, S, m = U.shape
+    X = np.empty((T, S, n + m))
+    X[:, :, n:] = U
+    z = z0
     for k in range(T):
-        dz = np.matmul(A, dz)
-        dz[:, rows, cols_a] += z[:, None, :]
-        dz[:, rows, cols_b] += U[k][:, None, :]
-        z = z @ A.T + U[k] @ B.T
-        y[k] = z[:, 0]
-        J[k] = dz[:, 0, :]
-    return y, J
+        X[k, :, :n] = z
+        z = X[k] @ theta.T
+    y = np.empty((T, S))
+    y[:-1] = X[1:, :, 0]
+    y[-1] = z[:, 0]
+    return X, y
+
+
+def _jacobian(theta, X, blocks: int = 4):
+    """d y_k / d theta_ac = sum_{i <= k} (e0' A^(k-i))_a X_i,c, as (n, T, S, n + m): products of
+    the impulse responses' lower-triangular Toeplitz matrices with the regressors, by row
+    blocks so that the zeros above the diagonal are mostly skipped."""
+    n = theta.shape[0]
+    T, S, d = X.shape
+    h = np.empty((T, n))            # e0' A^j
+    c = np.zeros(n)
+    c[0] = 1.0
+    A = theta[:, :n]
+    for j in range(T):
+        h[j] = c
+        c = c @ A
+    lag = np.arange(T)[:, None] - np.arange(T)[None, :]
+    L = np.where(lag >= 0, h[np.clip(lag, 0, None)].transpose(2, 0, 1), 0.0)   # (n, T, T)
+    Xr = X.reshape(T, S * d)
+    J = np.empty((n, T, S * d))
+    edges = np.linspace(0, T, blocks + 1).astype(int)
+    for k0, k1 in zip(edges[:-1], edges[1:]):
+        J[:, k0:k1] = (L[:, k0:k1, :k1].reshape(n * (k1 - k0), k1) @ Xr[:k1]).reshape(n, k1 - k0, S * d)
+    return J.reshape(n, T, S, d)
+
+
+def _normal_equations(J, r):
+    """J'J and J'r of the Jacobian (n, T, S, d), theta = [A | B] row-major."""
+    n, d = J.shape[0], J.shape[3]
+    Jt = np.ascontiguousarray(J.transpose(1, 2, 0, 3)).reshape(-1, n * d)
+    return Jt.T @ Jt, Jt.T @ r.reshape(-1)
+
+
+def levenberg_marquardt(theta, z0, U, Y, iterations: int = MULTISTEP_ITERATIONS):
+    """min over theta = [A | B] of sum (y - Y)^2 by Levenberg-Marquardt on the normal
+    equations, scaled by the Jacobian's column norms, with Nielsen's damping
+    update; returns theta and the costs, first to last (each iteration that lowered it)."""
+    X, y = _trajectory(theta, z0, U)
+    r = y - Y
+    cost = float(r.ravel() @ r.ravel())
+    costs = [cost]
+    mu, nu = 1e-3, 2.0
+    for _ in range(iterations):
+        G, g = _normal_equations(_jacobian(theta, X), r)
+        dscale = np.sqrt(np.diag(G))
+        dscale[dscale == 0.0] = 1.0
+        Gs, gs = G / np.outer(dscale, dscale), g / dscale
+        while mu < 1e16:
+            try:
+                hs = -np.linalg.solve(Gs + mu * np.eye(len(gs)), gs)
+            except np.linalg.LinAlgError:
+                mu, nu = mu * nu, nu * 2.0
+                continue
+            trial = theta + (hs / dscale).reshape(theta.shape)
+            with np.errstate(all="ignore"):
+                Xt, yt = _trajectory(trial, z0, U)
+                rt = yt - Y
+                ct = float(rt.ravel() @ rt.ravel())
+                gain = (cost - ct) / -(2.0 * hs @ gs + hs @ Gs @ hs)   # actual over predicted decrease
+            if np.isfinite(ct) and gain > 0.0:
+                theta, X, r, cost = trial, Xt, rt, ct
+                mu, nu = mu * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), 2.0
+                break
+            mu, nu = mu * nu, nu * 2.0
+        else:
+            break        # no step lowers the cost: a minimum to the solver's precision
+        costs.append(cost)
+    return theta, costs
 
 
 def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP_HORIZON,
-                     stride: int = MULTISTEP_STRIDE, max_nfev: int = MULTISTEP_NFEV, segments=None) -> SdmdModel:
+                     stride: int = MULTISTEP_STRIDE, iterations: int = MULTISTEP_ITERATIONS,
+                     segments=None) -> SdmdModel:
     """model's A and B refitted to minimise the omega error of horizon-step lift-once
     predictions (prediction-error method), started from model; same lift and alpha."""
-    from scipy.optimize import least_squares  # here: scipy.optimize costs the nodes' start-up 0.2 s
-
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
     st = _starts(len(omega), horizon, stride, segments)
     if st.size < 2:
@@ -341,31 +403,15 @@ def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP
     idx = st[None, :] + np.arange(horizon)[:, None]                     # (T, S)
     U = np.stack([p_ref[idx], v[idx]], axis=-1)                          # (T, S, 2)
     Y = omega[idx + 1]
-    n, m = model.B.shape
-    theta = np.concatenate([model.A.ravel(), model.B.ravel()])
-
-    def unpack(th):
-        return th[:n * n].reshape(n, n), th[n * n:].reshape(n, m)
-
-    def residuals(th):
-        A, B = unpack(th)
-        z = z0.copy()
-        r = np.empty_like(Y)
-        with np.errstate(all="ignore"):
-            for k in range(horizon):
-                z = z @ A.T + U[k] @ B.T
-                r[k] = z[:, 0] - Y[k]
-        return np.nan_to_num(r.reshape(-1), nan=1e6, posinf=1e6, neginf=-1e6)
-
-    def jacobian(th):
-        return _sensitivities(*unpack(th), z0, U)[1].reshape(-1, theta.size)
-
-    if not np.all(np.abs(residuals(theta)) < 1e6):
+    theta = np.hstack([model.A, model.B])
+    with np.errstate(all="ignore"):
+        r0 = _trajectory(theta, z0, U)[1] - Y
+    if not np.all(np.abs(r0) < 1e6):
         raise ValueError("the least-squares start diverges over the horizon")
-    theta = least_squares(residuals, theta, jac=jacobian, method="lm", x_scale="jac", max_nfev=max_nfev).x
-    A, B = unpack(theta)
-    return SdmdModel(A.copy(), B.copy(), model.observables, model.alpha, model.dt_s, model.residual_rms,
-                     model.n_samples, model.condition, method="multistep")
+    theta, _ = levenberg_marquardt(theta, z0, U, Y, iterations)
+    n = model.A.shape[0]
+    return SdmdModel(theta[:, :n].copy(), theta[:, n:].copy(), model.observables, model.alpha, model.dt_s,
+                     model.residual_rms, model.n_samples, model.condition, method="multistep")
 
 
 def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,

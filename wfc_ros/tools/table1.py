@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
@@ -371,8 +372,21 @@ def _evaluate_scenario(args) -> dict:
     return r
 
 
+def _one_blas_thread():
+    threadpool_limits(1)
+
+
 def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1,
                turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0) -> dict:
+    # BLAS on one thread, here and in every worker: the multi-step fit's Levenberg-Marquardt
+    # path follows the last bits of its products, which a threaded BLAS splits by core count.
+    # So the table is the same whatever --jobs and the machine (and the workers do not
+    # oversubscribe the cores).
+    with threadpool_limits(1):
+        return _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu)
+
+
+def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence, dither_pu=dither_pu)
     params = DfigParams.for_make(turbine_model)
@@ -386,9 +400,7 @@ def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progres
     tasks = ((w[:, j], p[:, j], sc.v_mps[:, j], plant_dw[:, j], float(dp[j]), float(sc.wind_mean_mps[j]),
               float(sc.turbulence_ref[j])) for j in range(n))
     rows = []
-    # always in worker processes, one or more: BLAS threads differently in the launching
-    # process, and the multi-step fit's path follows its last bits
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread) as pool:
         for r in pool.map(_evaluate_scenario, tasks, chunksize=4):
             rows.append(r)  # in scenario order, whatever the number of processes
             if progress:
