@@ -97,6 +97,29 @@ def test_bad_specs_and_arguments(tmp_path):
     bad.write_text("scenarios: {a: {file: config/paper_case.yaml}}\ncompare: [[a, b]]\n")
     r = wfc("campaign", bad, "--out", tmp_path)
     assert r.returncode == 2 and "compare: each entry is a pair of scenario names" in r.stderr
+    bad.write_text("scenarios: {a: {file: config/paper_case.yaml, fit_method: newton}}\n")
+    r = wfc("campaign", bad, "--out", tmp_path)
+    assert r.returncode == 2 and "fit_method 'newton'; known: ['paper', 'multistep']" in r.stderr
+
+
+@pytest.mark.slow
+def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
+    """fit_method: multistep refines the MPC's pre-run models by the multi-step fit; the models
+    are fitted once per plant and method, and the MPC runs on them."""
+    import wfc_ros.tools.history as history
+    from wfc_ros.tools.campaign import load_spec, run_seed
+    spec = tmp_path / "spec.yaml"
+    body = ("file: config/damped_grid.yaml, reserve_pu: 0.1, mpc: {rho_dev: 30.0}, "
+            "set: {load_step_pu: 0.05, duration_s: 15.0}")
+    spec.write_text(f"history_s: 120\npolicies: [mpc]\nscenarios:\n  ls: {{{body}}}\n"
+                    f"  ms: {{{body}, fit_method: multistep}}\n  ls_again: {{{body}}}\n")
+    calls, fit = [], history.history_models
+    monkeypatch.setattr(history, "history_models", lambda *a, **k: calls.append(k["method"]) or fit(*a, **k))
+    rows = {r["scenario"]: r for r in run_seed(load_spec(spec), 1)}
+    assert calls == ["paper", "multistep"]                   # ls_again reuses ls's models
+    assert rows["ls"]["rotor_speed_distortion_pu_per_s"] == rows["ls_again"]["rotor_speed_distortion_pu_per_s"]
+    assert rows["ms"]["rotor_speed_distortion_pu_per_s"] != rows["ls"]["rotor_speed_distortion_pu_per_s"]
+    assert rows["ms"]["fallbacks"] == 0
 
 
 def test_two_scenarios_compared_paired_by_seed():

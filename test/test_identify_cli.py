@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from wfc_ros.core.sdmd import SdmdModel
+from wfc_ros.core.sdmd import SdmdModel, unfit_for_control
 from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 
@@ -67,5 +67,9 @@ def test_identify_method_by_validation(tmp_path):
     assert SdmdModel.load(out).method == rep["method"]
     r = run(f, "--method", "multistep", "--out", out)
     assert r.returncode == 0 and json.loads(r.stdout)["method"] == "multistep" and "method_scores" not in r.stdout
+    # whether the MPC may optimise through it is said, on stdout and, if not, on stderr
+    unfit = json.loads(r.stdout)["unfit_for_control"]
+    assert unfit == unfit_for_control(SdmdModel.load(out))
+    assert (f"is unfit for the MPC: {unfit}" in r.stderr) == bool(unfit)
     r = run(f, "--method", "newton")
     assert r.returncode == 2 and "invalid choice: 'newton'" in r.stderr

@@ -140,6 +140,22 @@ def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
         assert m.B[0, 0] < 0  # more electrical power slows the rotor
 
 
+def test_a_model_unfit_for_control_says_why():
+    from wfc_ros.core.sdmd import unfit_for_control
+    A, B = 0.9 * np.eye(5), np.zeros((5, 2))
+    B[0, 0] = -0.01
+    assert unfit_for_control(SdmdModel(A, B)) == ""
+    B2 = B.copy()
+    B2[0, 0] = 0.01
+    assert unfit_for_control(SdmdModel(A, B2)) == "B[0, 0] = 0.01: more P_ref does not slow the rotor"
+    A2 = A.copy()
+    A2[1, 1] = 1.05
+    assert unfit_for_control(SdmdModel(A2, B)) == f"spectral radius 1.05 > {RHO_MAX}"
+    assert unfit_for_control(SdmdModel(A2, B2)).count(";") == 1
+    A2[1, 1] = np.nan
+    assert unfit_for_control(SdmdModel(A2, B)) == "non-finite A or B"
+
+
 def test_multistep_sensitivities_are_the_derivatives_of_the_prediction():
     from wfc_ros.core.sdmd import _jacobian, _normal_equations, _trajectory
     rng = np.random.default_rng(3)

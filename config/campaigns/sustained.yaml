@@ -6,7 +6,8 @@
 # mpc: MPC parameters for the scenario. With a reserve, rho_dev 30 was chosen on development
 # seeds 2-6 (python bench/select_rho_dev.py --scenario config/damped_grid.yaml --set
 # reserve_pu=0.1 load_step_pu=0.05 --rho 1 3 10 30 100: lowest mean gamma; the paper case's 3
-# gives 25 % more).
+# gives 25 % more). fit_method: the MPC's pre-run models, paper (fit_for_control, the default)
+# or multistep (refined by the multi-step fit; config/campaigns/fit_method.yaml compares them).
 kdf_pu_per_hz: 0.2
 policies: [mppt, droop, mpc]
 scenarios:

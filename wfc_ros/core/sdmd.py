@@ -273,6 +273,20 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
 RCOND_CONTROL = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
+def unfit_for_control(model: SdmdModel) -> str:
+    """Why the MPC should not optimise through model, '' if nothing: an A that is not strictly
+    stable (spectral radius > RHO_MAX), or the wrong input sign (more electrical power slows
+    the rotor: B[0, 0] < 0)."""
+    if not (np.all(np.isfinite(model.A)) and np.all(np.isfinite(model.B))):
+        return "non-finite A or B"
+    why = []
+    if not model.spectral_radius <= RHO_MAX:
+        why.append(f"spectral radius {model.spectral_radius:.4g} > {RHO_MAX}")
+    if not model.B[0, 0] < 0:
+        why.append(f"B[0, 0] = {model.B[0, 0]:.3g}: more P_ref does not slow the rotor")
+    return "; ".join(why)
+
+
 def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0.1) -> SdmdModel:
     """A model for the MPC: fit() at the weakest truncation giving a stable A and B[0, 0] < 0.
 
@@ -284,7 +298,7 @@ def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0
         except ValueError:
             continue
         m = fit(omega, p_ref, v, observables, alpha, dt_s, rcond=rc)
-        if m.B[0, 0] < 0 and m.spectral_radius <= RHO_MAX:
+        if not unfit_for_control(m):
             return m
     return fit(omega, p_ref, v, observables, None, dt_s)
 

@@ -1,7 +1,8 @@
 """`wfc campaign`: scenarios x policies x seeds, with 95 % intervals and paired differences.
 
-A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, and
-MPC parameters for that scenario), the policies and the droop gain. Policies:
+A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, MPC
+parameters and the fit method of the MPC's pre-run models, ``fit_method``: paper, the default,
+or multistep), the policies and the droop gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
 - mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve;
@@ -25,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 POLICIES = ("mppt", "droop", "mpc", "reserve")
+METHODS = ("paper", "multistep")   # the MPC's pre-run models: fit_for_control, or refined by the multi-step fit
 
 # the metrics every run reports (campaign.json contract), then the extra ones kept beside them
 METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
@@ -67,8 +69,12 @@ def load_spec(path) -> dict:
                 break
         else:
             raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
+        fit_method = s.get("fit_method", "paper")
+        if fit_method not in METHODS:
+            raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(METHODS)}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
-                      "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {})}
+                      "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {}),
+                      "fit_method": fit_method}
     compare = []
     for pair in spec.get("compare") or []:
         if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and all(x in scen for x in pair)):
@@ -118,10 +124,10 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
             fit_s = 0.0
             if policy == "mpc":
                 sc = mpc_scenario(sc, kdf)
-                key = json.dumps(sc.groups, sort_keys=True, default=str)
+                key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
                 if key not in models:
                     tf = time.perf_counter()
-                    models[key] = history_models(sc, spec["history_s"])
+                    models[key] = history_models(sc, spec["history_s"], method=scen["fit_method"])
                     fit_s = time.perf_counter() - tf
                 sim = FarmSim(sc)
                 ctrl = InProcessMpc(sim, models[key], kdf, scen["mpc"])
@@ -150,7 +156,8 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":
-                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"])
+                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"],
+                                    fit_method=scen["fit_method"])
                 status = log.mpc_status
             else:
                 log, status = collect_run(sc, sub), None

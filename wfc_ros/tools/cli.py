@@ -210,7 +210,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
 
 def cmd_identify(args) -> int:
     """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
-    from wfc_ros.core.sdmd import clean_samples, fit, select_method
+    from wfc_ros.core.sdmd import clean_samples, fit, select_method, unfit_for_control
 
     src = Path(args.source)
     if src.is_dir() or src.suffix == ".mcap":
@@ -238,7 +238,11 @@ def cmd_identify(args) -> int:
         raise ParamError(f"{args.source}: cannot fit: {exc}") from None
     out = Path(args.out)
     m.save(out)
+    unfit = unfit_for_control(m)
+    if unfit:
+        print(f"wfc identify: warning: {out} is unfit for the MPC: {unfit}", file=sys.stderr)
     print(json.dumps({"model": str(out), "observables": m.observables, "alpha": m.alpha,
+                      "unfit_for_control": unfit,
                       "method": m.method, **({"method_scores": scores} if scores else {}),
                       "n_samples": m.n_samples, "residual_rms": m.residual_rms,
                       "condition": m.condition, "spectral_radius": m.spectral_radius,

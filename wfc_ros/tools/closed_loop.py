@@ -19,12 +19,13 @@ from wfc_ros.tools.scenarios import mpc_scenario
 
 
 def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,
-                  bag_dir: Path | None = None, history_s: float = 600.0) -> RunLog:
+                  bag_dir: Path | None = None, history_s: float = 600.0, fit_method: str = "paper") -> RunLog:
     from wfc_ros.tools.graph import NODE_MODULES, collect_run, node_command
 
     sc = mpc_scenario(sc, kdf_pu_per_hz)
     out.mkdir(parents=True, exist_ok=True)
-    models = history_models(sc, history_s, per_unit=False)  # the identification node models each group
+    # the identification node models each group
+    models = history_models(sc, history_s, per_unit=False, method=fit_method)
     paths = save_models(models, out / "models")
     gids = [g["group_id"] for g in sc.groups]
     shared = {"dt_s": sc.dt_s, "group_ids": gids}

@@ -8,12 +8,13 @@ response to grid frequency noise). One model per unit is fitted with alpha chose
 """
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.core.sdmd import fit_for_control, refine_multistep
+from wfc_ros.core.sdmd import fit_for_control, refine_multistep, unfit_for_control
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
@@ -59,6 +60,10 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
             m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
             if method == "multistep":
                 m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
+                why = unfit_for_control(m)
+                if why:   # used as asked: what the multi-step fit gives the MPC is the question
+                    warnings.warn(f"group {gid} unit {j}: the multi-step model is unfit for control: {why}",
+                                  stacklevel=2)
             elif method != "paper":
                 raise ValueError(f"unknown fit method {method!r}")
             out[gid].append(m)
