@@ -205,7 +205,8 @@ def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case
 
 def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     """config/mixed_farm.yaml: group 3 is the NREL 5 MW make. Identification (pre-run models)
-    and the MPC run on it unchanged; the graph equals the in-process run."""
+    and the MPC run on it unchanged; the graph equals the in-process run (a generous time
+    budget: the paths are compared, not the latency)."""
     from pathlib import Path
     scen = Path(__file__).resolve().parent.parent / "config" / "mixed_farm.yaml"
     assert load_scenario(scen).groups[2]["turbine_model"] == "nrel_5mw"
@@ -213,7 +214,8 @@ def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     for path in ("graph", "in-process"):
         d = tmp_path / path
         r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "mpc", "--kdf", "0.2",
-                            "--scenario", str(scen), "--out", str(d)] + (["--in-process"] if path != "graph" else []),
+                            "--scenario", str(scen), "--out", str(d), "--mpc-set", "time_budget_s=1.0"]
+                           + (["--in-process"] if path != "graph" else []),
                            capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
         out[path] = json.loads((d / "metrics.json").read_text())

@@ -103,15 +103,18 @@ def test_the_frequency_must_be_the_cases():
 @pytest.mark.parametrize("case, duration, nadir_range", [("ieee14_andes", [], (59.5, 60.0)),
                                                         ("kundur_andes", ["--duration", "6"], (58.9, 59.4))])
 def test_each_andes_case_through_the_graph_equals_in_process(tmp_path, case, duration, nadir_range):
+    """The two paths, not the latency (bench/ measures it): with the default 50 ms budget a
+    solve slowed by a loaded machine falls back in one path only (seen: 58 ms in-process)."""
     out = {}
     for path, extra in (("in-process", ["--in-process"]), ("ros-graph", [])):
         r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--scenario",
                             str(ROOT / "config" / f"{case}.yaml"), "--policy", "mpc", *duration, "--out",
-                            str(tmp_path / path), *extra], capture_output=True, text=True, timeout=600)
+                            str(tmp_path / path), "--mpc-set", "time_budget_s=1.0", *extra],
+                           capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         out[path] = json.loads((tmp_path / path / "metrics.json").read_text())
     a, b = out["in-process"], out["ros-graph"]
-    assert a["grid_model"] == b["grid_model"] == "andes"
+    assert a["grid_model"] == b["grid_model"] == "andes" and a["mpc"]["settings"] == {"time_budget_s": 1.0}
     assert a["nadir_hz"] == pytest.approx(b["nadir_hz"], abs=1e-9)
     assert nadir_range[0] < a["nadir_hz"] < nadir_range[1] and a["mpc"]["fallbacks"] == 0
 

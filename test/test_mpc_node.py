@@ -135,8 +135,9 @@ def test_mpc_closed_loop_through_the_graph(tmp_path, kdf):
     s = m["mpc"]
     assert s["steps"] >= 100 and s["fallbacks"] == 0  # every step (the grid's last tick may be served too)
     assert s["max_droop_tracking_error_pu"] < 1e-6
-    inproc = tmp_path / "ip"
-    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--in-process", "--out", str(inproc))
+    inproc = tmp_path / "ip"   # a generous budget: a loaded machine's slow solve would fall back here only
+    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--in-process", "--out", str(inproc),
+                "--mpc-set", "time_budget_s=1.0")
     assert r.returncode == 0, r.stderr[-3000:]
     mi = json.loads((inproc / "metrics.json").read_text())
     assert abs(mi["nadir_hz"] - m["nadir_hz"]) < 1e-6  # the node is the same core as in-process

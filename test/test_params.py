@@ -83,3 +83,16 @@ def test_wfc_run_bad_scenario_exit_code(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert str(p) in r.stderr and "duration_s" in r.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--policy", "mpc", "--mpc-set", "time_budget=0.1"], "--mpc-set: unknown parameter 'time_budget'"),
+    (["--policy", "mpc", "--mpc-set", "time_budget_s=5"], "--mpc-set: parameter 'time_budget_s'"),
+    (["--policy", "mpc", "--mpc-set", "rho_dev"], "--mpc-set: 'rho_dev' is not NAME=VALUE"),
+    (["--policy", "droop", "--mpc-set", "rho_dev=3"], "--mpc-set: the MPC's parameters need --policy mpc"),
+])
+def test_wfc_run_refuses_bad_mpc_settings_before_it_starts(tmp_path, args, message):
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", *args, "--in-process",
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and message in r.stderr, r.stderr[-500:]
+    assert not (tmp_path / "o").exists()          # refused before anything ran or was written

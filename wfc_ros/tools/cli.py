@@ -34,10 +34,30 @@ def write_timeseries_csv(path: Path, log) -> None:
             w.writerow([f"{x:.9g}" for x in row])
 
 
+def mpc_settings(items, policy: str) -> dict:
+    """--mpc-set NAME=VALUE ...: the MPC's parameters (the mpc node's), checked here."""
+    if not items:
+        return {}
+    if policy != "mpc":
+        raise ParamError("--mpc-set: the MPC's parameters need --policy mpc")
+    import yaml
+    from wfc_ros.core.controller import CONTROLLER_PARAMS
+    from wfc_ros.core.params import validate
+    values = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or not name:
+            raise ParamError(f"--mpc-set: {item!r} is not NAME=VALUE")
+        values[name] = yaml.safe_load(text)
+    validate(values, CONTROLLER_PARAMS, "--mpc-set")
+    return values
+
+
 def cmd_run(args) -> int:
     from wfc_ros.tools.scenarios import load_scenario
     from wfc_ros.core.metrics import run_metrics
 
+    mpc_values = mpc_settings(args.mpc_set, args.policy)
     overrides = {"control_mode": "droop" if args.policy == "mpc" else args.policy}
     for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
         if val is not None:
@@ -62,10 +82,10 @@ def cmd_run(args) -> int:
         from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
         print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
         if args.in_process:
-            log, mpc_status = run_mpc_in_process(sc, kdf)
+            log, mpc_status = run_mpc_in_process(sc, kdf, mpc_values)
             path = "in-process"
         else:
-            log = run_mpc_graph(sc, out, kdf, progress, bag_dir=bag_dir)
+            log = run_mpc_graph(sc, out, kdf, progress, mpc_overrides=mpc_values, bag_dir=bag_dir)
             mpc_status = log.mpc_status
             path = "ros-graph"
     elif args.in_process:
@@ -81,6 +101,7 @@ def cmd_run(args) -> int:
     if mpc_status is not None:
         from wfc_ros.core.metrics import mpc_summary
         m["mpc"] = mpc_summary(mpc_status)
+        m["mpc"]["settings"] = mpc_values      # what --mpc-set changed from the defaults
     m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
               "grid_model": sc.grid.get("grid_model", "sfr"),
@@ -375,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--per-turbine", action="store_true", help="model each of the 150 DFIGs")
     r.add_argument("--in-process", action="store_true", help="simulate in this process, without DDS")
     r.add_argument("--no-bag", action="store_true", help="do not record the run into DIR/bag")
+    r.add_argument("--mpc-set", nargs="+", metavar="NAME=VALUE",
+                   help="MPC parameters (the mpc node's; `wfc params` lists them), e.g. time_budget_s=0.08")
     r.add_argument("--out", required=True, help="output directory")
     r.set_defaults(func=cmd_run)
     pp = sub.add_parser("paper", help="the paper's case study: every policy at K_df 0.2 and 0.3")
