@@ -85,8 +85,8 @@ def compare_solvers(n, seeds):
             c_peer = objective(sdmd.SdmdModel(peer[:, :5], peer[:, 5:], ls.observables, ls.alpha), w, p, v)
             ratios.append(objective(ms, w, p, v) / c_peer)
             times.append((t_peer, t_ms))
-            print(f"| {seed} | {j} | {objective(ls, w, p, v) / c_peer:.3g} | {ratios[-1]:.3f} | {t_peer:.2f} | {t_ms:.2f} |",
-                  flush=True)
+            start = objective(ls, w, p, v) / c_peer
+            print(f"| {seed} | {j} | {start:.3g} | {ratios[-1]:.3f} | {t_peer:.2f} | {t_ms:.2f} |", flush=True)
     t = np.array(times)
     print(f"\nthis solver / MINPACK: objective median {np.median(ratios):.3f}, lower on {sum(r < 1 for r in ratios)} "
           f"of {len(ratios)}, worst {max(ratios):.3f}; time median {np.median(t[:, 1]):.2f} s against "

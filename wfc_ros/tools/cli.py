@@ -136,7 +136,7 @@ def cmd_paper(args) -> int:
             print(f"[paper] {policy} at K_df {kdf} ...", file=sys.stderr, flush=True)
             run_args = argparse.Namespace(policy=policy, kdf=kdf, seed=args.seed, duration=None,
                                           scenario=args.scenario, per_turbine=False,
-                                          in_process=args.in_process, no_bag=False, out=str(sub))
+                                          in_process=args.in_process, no_bag=False, mpc_set=None, out=str(sub))
             cmd_run(run_args)
             m = json.loads((sub / "metrics.json").read_text())
             rows.append({"policy": policy, "kdf_pu_per_hz": kdf,
