@@ -33,16 +33,13 @@ from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
 from wfc_ros.tools.table1 import draw_scenarios, simulate  # noqa: E402
 
 
-def minpack_multistep(model, omega, p_ref, v, horizon=sdmd.MULTISTEP_HORIZON, stride=sdmd.MULTISTEP_STRIDE,
-                      max_nfev=30):
+def minpack_multistep(model, omega, p_ref, v, max_nfev=30):
     """The peer: the same objective and Jacobian as sdmd.refine_multistep, solved by scipy's
     least_squares(method="lm") (MINPACK), scaled by the Jacobian (x_scale="jac")."""
     from scipy.optimize import least_squares
-    st = sdmd._starts(len(omega), horizon, stride)
-    z0 = sdmd.lift(omega[st], v[st], model.observables, model.alpha)
-    idx = st[None, :] + np.arange(horizon)[:, None]
-    U, Y = np.stack([p_ref[idx], v[idx]], axis=-1), omega[idx + 1]
-    shape = (model.A.shape[0], model.A.shape[1] + model.B.shape[1])
+    z0, U, Y = sdmd.multistep_problem(model, omega, p_ref, v)
+    n = model.A.shape[0]
+    shape = (n, n + model.B.shape[1])
 
     def residuals(th):
         with np.errstate(all="ignore"):
@@ -54,16 +51,14 @@ def minpack_multistep(model, omega, p_ref, v, horizon=sdmd.MULTISTEP_HORIZON, st
         return J.transpose(1, 2, 0, 3).reshape(-1, th.size)
 
     th0 = np.hstack([model.A, model.B]).ravel()
-    return least_squares(residuals, th0, jac=jacobian, method="lm", x_scale="jac", max_nfev=max_nfev).x
+    th = least_squares(residuals, th0, jac=jacobian, method="lm", x_scale="jac", max_nfev=max_nfev).x.reshape(shape)
+    return sdmd.SdmdModel(th[:, :n], th[:, n:], model.observables, model.alpha)
 
 
 def objective(model, omega, p_ref, v):
     """What the multi-step fit minimises: the squared 100-step omega errors from its starts."""
-    st = sdmd._starts(len(omega), sdmd.MULTISTEP_HORIZON, sdmd.MULTISTEP_STRIDE)
-    z0 = sdmd.lift(omega[st], v[st], model.observables, model.alpha)
-    idx = st[None, :] + np.arange(sdmd.MULTISTEP_HORIZON)[:, None]
-    y = sdmd._trajectory(np.hstack([model.A, model.B]), z0, np.stack([p_ref[idx], v[idx]], axis=-1))[1]
-    return float(((y - omega[idx + 1]) ** 2).sum())
+    z0, U, Y = sdmd.multistep_problem(model, omega, p_ref, v)
+    return float(((sdmd._trajectory(np.hstack([model.A, model.B]), z0, U)[1] - Y) ** 2).sum())
 
 
 def compare_solvers(n, seeds):
@@ -77,12 +72,12 @@ def compare_solvers(n, seeds):
             w, p, v = W[:6000, j], P[:6000, j], sc.v_mps[:6000, j]
             ls = fit(w, p, v, "paper", sdmd.select_alpha(w, p, v, "paper")[0])
             t = time.perf_counter()
-            peer = minpack_multistep(ls, w, p, v).reshape(ls.A.shape[0], -1)
+            peer = minpack_multistep(ls, w, p, v)
             t_peer = time.perf_counter() - t
             t = time.perf_counter()
             ms = sdmd.refine_multistep(ls, w, p, v)
             t_ms = time.perf_counter() - t
-            c_peer = objective(sdmd.SdmdModel(peer[:, :5], peer[:, 5:], ls.observables, ls.alpha), w, p, v)
+            c_peer = objective(peer, w, p, v)
             ratios.append(objective(ms, w, p, v) / c_peer)
             times.append((t_peer, t_ms))
             start = objective(ls, w, p, v) / c_peer
@@ -160,8 +155,7 @@ def main():
           f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms); "
           f"BLAS threads {a.blas_threads}")
     score = lambda m: objective(m, w[:H], p[:H], v[:H])  # noqa: E731
-    peer = minpack_multistep(sd, w[:H], p[:H], v[:H]).reshape(sd.A.shape[0], -1)
-    peer = sdmd.SdmdModel(peer[:, :5], peer[:, 5:], sd.observables, sd.alpha)
+    peer = minpack_multistep(sd, w[:H], p[:H], v[:H])
     ms = sdmd.refine_multistep(sd, w[:H], p[:H], v[:H])
     print(f"multistep objective on the window, least-squares start / this solver / MINPACK's: "
           f"{score(sd):.4g} / {score(ms):.4g} / {score(peer):.4g}")

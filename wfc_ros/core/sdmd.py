@@ -404,19 +404,26 @@ def levenberg_marquardt(theta, z0, U, Y, iterations: int = MULTISTEP_ITERATIONS)
     return theta, costs
 
 
-def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP_HORIZON,
-                     stride: int = MULTISTEP_STRIDE, iterations: int = MULTISTEP_ITERATIONS,
-                     segments=None) -> SdmdModel:
-    """model's A and B refitted to minimise the omega error of horizon-step lift-once
-    predictions (prediction-error method), started from model; same lift and alpha."""
+def multistep_problem(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP_HORIZON,
+                      stride: int = MULTISTEP_STRIDE, segments=None):
+    """What the multi-step fit minimises, for model's lift and alpha: the lifted starts z0
+    (S, n), the inputs U (T, S, 2) and the omega to predict Y (T, S); the objective of [A | B]
+    is sum((_trajectory(theta, z0, U)[1] - Y) ** 2)."""
     omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
     st = _starts(len(omega), horizon, stride, segments)
     if st.size < 2:
         raise ValueError(f"the multi-step fit needs windows longer than {horizon} samples")
     z0 = lift(omega[st], v[st], model.observables, model.alpha)
     idx = st[None, :] + np.arange(horizon)[:, None]                     # (T, S)
-    U = np.stack([p_ref[idx], v[idx]], axis=-1)                          # (T, S, 2)
-    Y = omega[idx + 1]
+    return z0, np.stack([p_ref[idx], v[idx]], axis=-1), omega[idx + 1]
+
+
+def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP_HORIZON,
+                     stride: int = MULTISTEP_STRIDE, iterations: int = MULTISTEP_ITERATIONS,
+                     segments=None) -> SdmdModel:
+    """model's A and B refitted to minimise the omega error of horizon-step lift-once
+    predictions (prediction-error method), started from model; same lift and alpha."""
+    z0, U, Y = multistep_problem(model, omega, p_ref, v, horizon, stride, segments)
     theta = np.hstack([model.A, model.B])
     with np.errstate(all="ignore"):
         r0 = _trajectory(theta, z0, U)[1] - Y

@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from wfc_ros.core.sdmd import METHODS   # fit_method: fit_for_control's models, or refined by the multi-step fit
+
 POLICIES = ("mppt", "droop", "mpc", "reserve")
-METHODS = ("paper", "multistep")   # the MPC's pre-run models: fit_for_control, or refined by the multi-step fit
 
 # the metrics every run reports (campaign.json contract), then the extra ones kept beside them
 METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
