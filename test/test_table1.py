@@ -37,6 +37,11 @@ def test_outputs_and_keys(table1):
         for k in ("low_to_high", "high_to_low"):
             e = s[name]["extrapolation"][k]
             assert e["train_scenarios"] > 0 and e["test_scenarios"] > 0 and "median" in e["skill_vs_persistence"]
+    # the window peer (what one fixed response curve fitted on the window can know)
+    for m in ("10min", "2min"):
+        assert res["gain_window_peer"][m]["tests"] == (19 if m == "10min" else 4)
+        assert all(res["gain_window_peer"][m][t]["n"] > 50 for t in ("1s", "5s", "10s"))
+        assert all(set(r["gain_window_peer"][m]) >= {"1s", "5s", "10s", "spread"} for r in res["per_scenario"])
     # the 10 min history is the table's own window: the same models, the same median skill
     assert s["sdmd"]["data_efficiency"]["10min"]["skill_vs_persistence"]["median"] == \
         pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
@@ -132,6 +137,29 @@ def test_gain_error_against_a_plant_whose_gain_is_known():
     # a plant that does not move (pitch holding the speed) is not scored
     assert gain_errors(model_step_response(_LinearModel(0.99, -0.01), 1.0, 9.0, u, 0.05),
                        np.zeros(100))["1s"] is None
+
+
+def test_the_window_peer_scores_the_windows_mean_plant_response():
+    """The window peer's answer is the mean of the window's responses per pu of step: responses
+    of r and 3 r (one test a step down) average to 2 r, which scores 0 against an end response of
+    2 r and 50 % against 4 r; their spread is std / |mean| = 0.5. Only the tests within the last
+    2 min count for the 2 min window."""
+    from wfc_ros.tools.table1 import HISTORY_STEPS, HORIZON_STEPS, gain_window_points, window_gain_errors
+    pts = gain_window_points()
+    assert pts[0] == HISTORY_STEPS - 1 - 300 and len(pts) == 19
+    assert all(k >= 0 and k + HORIZON_STEPS <= HISTORY_STEPS for k in pts)
+    k0 = HISTORY_STEPS - 1
+    r = -(1 - 0.99 ** np.arange(1, 101))[:, None]          # per pu of step, one unit
+    dw = {k0 - 300: 0.05 * r, k0 - 600: -0.05 * 3 * r, k0 - 3000: 0.05 * 100 * r}
+    dp = {k0 - 300: np.array([0.05]), k0 - 600: np.array([-0.05]), k0 - 3000: np.array([0.05])}
+    (row,) = window_gain_errors(dw, dp, 0.05 * 2 * r, np.array([0.05]), k0)
+    assert row["2min"]["tests"] == 2 and row["10min"]["tests"] == 3
+    for t in ("1s", "5s", "10s"):
+        assert row["2min"][t] == pytest.approx(0.0, abs=1e-12)
+        assert row["2min"]["spread"][t] == pytest.approx(0.5)
+        assert row["10min"][t] == pytest.approx((104 / 3 - 2) / 2)
+    (row,) = window_gain_errors(dw, dp, -0.05 * 4 * r, np.array([-0.05]), k0)
+    assert row["2min"]["1s"] == pytest.approx(0.5)
 
 
 def test_the_plants_step_response_starts_as_its_inertia():

@@ -124,12 +124,13 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
     return simulate_dispatch(params or DfigParams(), sc.v_mps, sc.dp_pu, sc.cap_pu)
 
 
-def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at: int | None = None):
+def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at=None):
     """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
     unit's own speed controller (its deloaded order when it holds a reserve), from the steady
     state of the first wind sample; returns (omega_r, P_ref), each (steps, units). The P_ref is
     a dispatcher's set-point, held over each step (central_order hold), so the recorded input
-    is the applied order."""
+    is the applied order. With state_at a step, also the simulator's state before that step;
+    with a list of steps, a dict of them."""
     steps, n = v_mps.shape
     arr = TurbineArray(replace(p, central_order="hold"), n)
     arr.set_step(dt_s)
@@ -138,17 +139,20 @@ def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, st
     p_ref = np.empty((steps, n))
     mode = np.full(n, MODE_CENTRAL)
     zero = np.zeros(n)
-    state = None
+    wanted = {state_at} if isinstance(state_at, (int, np.integer)) else set(state_at or ())
+    states = {}
     for k in range(steps):
-        if k == state_at:
-            state = copy.deepcopy(arr)
+        if k in wanted:
+            states[k] = copy.deepcopy(arr)
         base = arr.p_deload if p.reserve_pu > 0.0 else arr.p_mppt()
         pr = np.clip(np.minimum(base, cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
         omega[k] = arr.omega_r
         p_ref[k] = pr
         arr.integrate(v_mps[k], mode, pr, zero)
-    return (omega, p_ref) if state_at is None else (omega, p_ref, state)
+    if state_at is None:
+        return omega, p_ref
+    return omega, p_ref, (states[state_at] if isinstance(state_at, (int, np.integer)) else states)
 
 
 GAIN_STEP_PU = 0.05                  # the P_ref step of the gain test
@@ -169,6 +173,66 @@ def plant_step_response(state, v_mps, p_ref_pu, dp_pu) -> np.ndarray:
             w[k] = arr.omega_r
         out.append(w)
     return out[1] - out[0]
+
+
+def gain_step_pu(p_ref_pu, p_max_pu: float) -> np.ndarray:
+    """The gain test's P_ref step per unit over a horizon of recorded P_ref (horizon, units): up,
+    unless that would pass p_max."""
+    return np.where(np.max(p_ref_pu, axis=0) + GAIN_STEP_PU <= p_max_pu, GAIN_STEP_PU, -GAIN_STEP_PU)
+
+
+# The window peer: the plant's own step response, measured every 30 s of the fitting window.
+# A lift-once linear model answers a P_ref step with one curve, C sum A^k B dp, whatever the
+# state, so the best such a model can know from its window is the window's mean response.
+GAIN_WINDOW_SPACING_STEPS = 300
+GAIN_WINDOW_MINUTES = (10, 2)
+
+
+def gain_window_points(history: int = HISTORY_STEPS, horizon: int = HORIZON_STEPS,
+                       spacing: int = GAIN_WINDOW_SPACING_STEPS) -> list:
+    """Steps of the history at which the window peer tests the plant, latest first: every
+    spacing before the gain test's own step, each test's horizon inside the history."""
+    k0 = history - 1
+    return [k for k in range(k0 - spacing, -1, -spacing) if k + horizon <= history]
+
+
+def window_gain_errors(point_dw: dict, point_dp: dict, plant_dw, dp_pu, k0: int,
+                       minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1) -> list:
+    """Per unit and window length, the gain error of the window's mean plant response per pu
+    of step (the tests within the last `minutes` before k0), scaled to the gain test's step,
+    against the plant's response at k0. point_dw: step -> (horizon, units); point_dp: step ->
+    (units,). Also the spread of the plant's own responses over the window (std / |mean|)."""
+    plant_dw = np.asarray(plant_dw, float)
+    out = []
+    for j in range(plant_dw.shape[1]):
+        row = {}
+        for m in minutes:
+            ks = [k for k in point_dw if k0 - k <= m * 60.0 / dt_s]
+            per_pu = np.array([point_dw[k][:, j] / point_dp[k][j] for k in ks])
+            mean = per_pu.mean(axis=0)
+            row[f"{m}min"] = gain_errors(mean * dp_pu[j], plant_dw[:, j], dt_s)
+            row[f"{m}min"]["spread"] = {f"{t:g}s": float(np.std(per_pu[:, int(round(t / dt_s)) - 1])
+                                                          / max(abs(mean[int(round(t / dt_s)) - 1]), 1e-12))
+                                        for t in GAIN_CHECK_S}
+            row[f"{m}min"]["tests"] = len(ks)
+        out.append(row)
+    return out
+
+
+def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES) -> dict:
+    """Mean and median over scenarios of window_gain_errors' rows."""
+    out = {"spacing_s": GAIN_WINDOW_SPACING_STEPS * 0.1}
+    for m in minutes:
+        key = f"{m}min"
+        s = {"tests": rows[0][key]["tests"], "spread_median": {}}
+        for t in GAIN_CHECK_S:
+            tk = f"{t:g}s"
+            g = np.array([r[key][tk] for r in rows if r[key][tk] is not None], float)
+            s[tk] = {"mean": float(np.mean(g)) if g.size else None,
+                     "median": float(np.median(g)) if g.size else None, "n": int(g.size)}
+            s["spread_median"][tk] = float(np.median([r[key]["spread"][tk] for r in rows]))
+        out[key] = s
+    return out
 
 
 def model_step_response(model, omega0, v0, u, dp) -> np.ndarray:
@@ -391,17 +455,26 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
     sc = draw_scenarios(n, seed, turbulence=turbulence, dither_pu=dither_pu)
     params = DfigParams.for_make(turbine_model)
     k0 = HISTORY_STEPS - 1
-    w, p, state = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=k0)
-    # the P_ref step of the gain test: up, unless that would pass p_max within the horizon
+    points = gain_window_points()
+    w, p, states = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=[k0, *points])
     fut = slice(k0, k0 + HORIZON_STEPS)
-    dp = np.where(p[fut].max(axis=0) + GAIN_STEP_PU <= params.p_max_pu, GAIN_STEP_PU, -GAIN_STEP_PU)
-    plant_dw = plant_step_response(state, sc.v_mps[fut], p[fut], dp)
+    dp = gain_step_pu(p[fut], params.p_max_pu)
+    plant_dw = plant_step_response(states[k0], sc.v_mps[fut], p[fut], dp)
+    # the window peer: the same test every 30 s of the history
+    point_dp, point_dw = {}, {}
+    for k in points:
+        win = slice(k, k + HORIZON_STEPS)
+        point_dp[k] = gain_step_pu(p[win], params.p_max_pu)
+        point_dw[k] = plant_step_response(states[k], sc.v_mps[win], p[win], point_dp[k])
+    window = window_gain_errors(point_dw, point_dp, plant_dw, dp, k0)
+    del states
     t_sim = time.perf_counter() - t0
     tasks = ((w[:, j], p[:, j], sc.v_mps[:, j], plant_dw[:, j], float(dp[j]), float(sc.wind_mean_mps[j]),
               float(sc.turbulence_ref[j])) for j in range(n))
     rows = []
     with ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread) as pool:
         for r in pool.map(_evaluate_scenario, tasks, chunksize=4):
+            r["gain_window_peer"] = window[len(rows)]
             rows.append(r)  # in scenario order, whatever the number of processes
             if progress:
                 progress(len(rows), n, r)
@@ -415,6 +488,7 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
             "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
+            "gain_window_peer": summarise_window_gain(window),
             "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0, "jobs": jobs}
 
 
@@ -451,6 +525,19 @@ def markdown(res: dict) -> str:
         lines.append(f"| {NAMES[name]} | {m['dim']} | {lo['mean_rmse_pu']:.4f} "
                      f"({lo['mean_step_rms_pu']:.5f}){div} | {lo['median_rmse_pu']:.4f} | {rl_s} | "
                      f"{paper.get(name, '-')} | {sk_s} | {ge_s} |")
+    peer = res.get("gain_window_peer")
+    if peer:
+        lines += ["", f"The window peer: the plant's own response to the same step, tested every "
+                  f"{peer['spacing_s']:g} s of the history and averaged over the window (the best one fixed "
+                  "curve, which is all a lift-once linear model can answer), against its response at the "
+                  "end of the history; and the spread of the window's responses (std / |mean|), medians:", "",
+                  "| window | tests | gain error at 1 / 5 / 10 s | spread at 1 / 5 / 10 s |", "|---|---|---|---|"]
+        for m in GAIN_WINDOW_MINUTES:
+            p = peer[f"{m}min"]
+            ge = " / ".join("-" if p[f"{t:g}s"]["median"] is None else f"{100 * p[f'{t:g}s']['median']:.0f} %"
+                            for t in GAIN_CHECK_S)
+            sp = " / ".join(f"{100 * p['spread_median'][f'{t:g}s']:.0f} %" for t in GAIN_CHECK_S)
+            lines.append(f"| last {m} min | {p['tests']} | {ge} | {sp} |")
     lines += ["", "Median skill vs holding omega with less history (data_efficiency) and across mean-wind "
               "bands (extrapolation: fitted on 6-10 m/s, tested on 10-14 m/s, and the reverse):", "",
               "| method | 1 min | 2 min | 10 min | low to high | high to low |", "|---|---|---|---|---|---|"]
@@ -499,10 +586,18 @@ def plot_control_questions(res: dict, path: Path) -> None:
     a1.axhline(0.0, color="k", lw=0.8)
     a1.set_xticks(x, [m.replace("_", "\n") for m in methods], fontsize=8)
     a1.set_title("skill vs holding omega (median)", fontsize=9)
+    # the window peer beside the methods: what one fixed response curve right for the window scores
+    peer = res.get("gain_window_peer", {}).get("10min")
+    rows = [[s[m]["gain_error"][f"{t:g}s"]["median"] for t in GAIN_CHECK_S] for m in methods]
+    labels = [m.replace("_", "\n") for m in methods]
+    if peer:
+        rows.append([peer[f"{t:g}s"]["median"] for t in GAIN_CHECK_S])
+        labels.append("window\npeer")
+    x2 = np.arange(len(rows))
     for i, t in enumerate(GAIN_CHECK_S):
-        a2.bar(x + (i - 1) * 0.25, [100 * (s[m]["gain_error"][f"{t:g}s"]["median"] or np.nan) for m in methods],
-               0.25, label=f"{t:g} s")
-    a2.set_xticks(x, [m.replace("_", "\n") for m in methods], fontsize=8)
+        a2.bar(x2 + (i - 1) * 0.25, [100 * (r[i] if r[i] is not None else np.nan) for r in rows], 0.25, label=f"{t:g} s")
+    a2.axhline(10.0, color="k", lw=0.8, ls="--")
+    a2.set_xticks(x2, labels, fontsize=8)
     a2.set_ylabel("gain error [%]")
     a2.set_title("response to a 0.05 pu P_ref step: |model - plant| / |plant| (median)", fontsize=8)
     a2.legend(fontsize=8)
