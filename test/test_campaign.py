@@ -184,3 +184,12 @@ def test_the_same_spec_through_the_graph(tmp_path):
     assert gd["nadir_hz"] == pytest.approx(id_["nadir_hz"], abs=1e-9)
     gm = next(x for x in g["runs"] if x["policy"] == "mpc")
     assert gm["fallbacks"] == 0 and gm["max_droop_tracking_error_pu"] < 1e-9
+
+
+@pytest.mark.parametrize("spec", sorted((ROOT / "config" / "campaigns").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_spec_loads(spec):
+    """The specs docs/ runs are valid: their scenario files exist, their policies and MPC
+    parameters are known."""
+    from wfc_ros.tools.campaign import load_spec
+    s = load_spec(spec)
+    assert s["scenarios"] and s["policies"]
