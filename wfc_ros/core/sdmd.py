@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg.blas import dger
 
 from wfc_ros.core.observables import N_LIFT, OBSERVABLE_SETS, observable_set
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
@@ -482,10 +483,12 @@ class RecursiveSdmd:
         self._set = observable_set(observables)
         self.forgetting, self.dt_s = float(forgetting), dt_s
         d = N_LIFT + N_INPUT
-        self.G = np.zeros((d, d))
-        self.C = np.zeros((N_LIFT, d))
-        self._pairs: list[tuple[np.ndarray, np.ndarray]] = []
-        self._last = None  # [z, u] of the previous sample
+        # One Gram of the stacked pair w = [x, y] (12 x 12), updated in place by BLAS's rank-one
+        # dger: G = sum x x^T and C = sum y x^T are its blocks. One call per sample (and one
+        # for the sample that leaves the window), where numpy's outer products cost several.
+        self._F = np.zeros((d + N_LIFT, d + N_LIFT), order="F")
+        self._pairs: list = []
+        self._last = None  # [z, u] of the previous sample, as floats
         self._head = 0
 
     def reset_segment(self):
@@ -493,28 +496,35 @@ class RecursiveSdmd:
         self._last = None
 
     def add(self, omega: float, p_ref: float, v: float) -> None:
-        zu = np.array(self._set.lift_one(omega, v, self.alpha) + [p_ref, v])  # z, then u
-        z = zu[:N_LIFT]
+        v = float(v)    # plain floats: numpy scalars make the per-sample arithmetic slower
+        zu = self._set.lift_one(omega, v, self.alpha) + [float(p_ref), v]  # z, then u
         if self._last is not None:
-            x = self._last
+            w = np.array(self._last + zu[:N_LIFT])     # x = [z, u] before, y = z now
             lam = self.forgetting
             if lam < 1.0:
-                self.G *= lam
-                self.C *= lam
-            self.G += np.outer(x, x)
-            self.C += np.outer(z, x)
+                self._F *= lam
+            self._F = dger(1.0, w, w, a=self._F, overwrite_a=1)
             if lam == 1.0:
-                self._pairs.append((x, z))
+                self._pairs.append(w)
                 if len(self._pairs) - self._head > self.window:
-                    xo, zo = self._pairs[self._head]
+                    wo = self._pairs[self._head]
                     self._pairs[self._head] = None
                     self._head += 1
-                    self.G -= np.outer(xo, xo)
-                    self.C -= np.outer(zo, xo)
+                    self._F = dger(-1.0, wo, wo, a=self._F, overwrite_a=1)
                     if self._head > 4 * self.window:  # compact the list occasionally
                         self._pairs = self._pairs[self._head:]
                         self._head = 0
         self._last = zu
+
+    @property
+    def G(self) -> np.ndarray:
+        """sum of x x^T over the window, x = [z_k, u_k] (7 x 7)."""
+        return self._F[:N_LIFT + N_INPUT, :N_LIFT + N_INPUT]
+
+    @property
+    def C(self) -> np.ndarray:
+        """sum of z_k+1 x^T over the window (5 x 7)."""
+        return self._F[N_LIFT + N_INPUT:, :N_LIFT + N_INPUT]
 
     @property
     def n_pairs(self) -> int:
