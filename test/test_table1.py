@@ -174,3 +174,18 @@ def test_the_plants_step_response_starts_as_its_inertia():
     dw = plant_step_response(_copy.deepcopy(arr), v, np.full((10, 1), float(arr.p_e[0])), np.array([0.05]))
     expected = -0.05 * 1.0 / (2 * (p.h_turbine_s + p.h_generator_s) * arr.omega_r[0])
     assert dw[-1, 0] == pytest.approx(expected, rel=0.15)
+
+
+def test_simulate_dispatch_records_the_units_own_values_without_changing_them():
+    """record fills the named TurbineArray attributes before each step; the run is the same."""
+    from sim_nodes.dfig import DfigParams
+    from wfc_ros.tools.table1 import simulate_dispatch
+    v = np.column_stack([np.full(200, 8.0), np.full(200, 16.0)])
+    zero, one = np.zeros_like(v), np.ones_like(v)
+    rec = {"theta": None, "omega_r": None}
+    w, p = simulate_dispatch(DfigParams(), v, zero, one, record=rec)
+    w0, p0 = simulate_dispatch(DfigParams(), v, zero, one)
+    assert np.array_equal(w, w0) and np.array_equal(p, p0)
+    assert np.array_equal(rec["omega_r"], w)              # omega is recorded before each step too
+    assert rec["theta"].shape == (200, 2)
+    assert np.all(rec["theta"][:, 0] == 0.0) and np.all(rec["theta"][:, 1] > 1.0)  # pitch above rated only

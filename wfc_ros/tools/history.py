@@ -18,9 +18,10 @@ from wfc_ros.core.sdmd import fit_for_control, refine_multistep, unfit_for_contr
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
-def simulate_history(scenario: Scenario, history_s: float = 600.0):
+def simulate_history(scenario: Scenario, history_s: float = 600.0, record=()):
     """{group_id: (omega (steps, units), p_ref, v)} over [-history_s, 0). Groups of one DFIG
-    make are integrated together, as in the in-process farm (one array, the same steps)."""
+    make are integrated together, as in the in-process farm (one array, the same steps). With
+    record (TurbineArray attributes, e.g. theta), each tuple ends with {name: (steps, units)}."""
     dt = scenario.dt_s
     steps = int(round(history_s / dt))
     makes: dict = {}
@@ -36,11 +37,14 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0):
         makes.setdefault(plant.dfig, []).append((plant.group_id, v, dp, cap))
     out = {}
     for dfig, groups in makes.items():
-        w, p = simulate_dispatch(dfig, *(np.hstack([g[i] for g in groups]) for i in (1, 2, 3)), dt)
+        rec = dict.fromkeys(record) if record else None
+        w, p = simulate_dispatch(dfig, *(np.hstack([g[i] for g in groups]) for i in (1, 2, 3)), dt, record=rec)
         i = 0
         for gid, v, _, _ in groups:
             n = v.shape[1]
             out[gid] = (w[:, i:i + n], p[:, i:i + n], v)
+            if rec:
+                out[gid] += ({name: a[:, i:i + n] for name, a in rec.items()},)
             i += n
     return {g["group_id"]: out[g["group_id"]] for g in scenario.groups}
 

@@ -124,13 +124,14 @@ def simulate(sc: Scenarios, params: DfigParams | None = None):
     return simulate_dispatch(params or DfigParams(), sc.v_mps, sc.dp_pu, sc.cap_pu)
 
 
-def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at=None):
+def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, state_at=None, record=None):
     """Units under central control with P_ref = min(P_MPPT, cap) + dp, P_MPPT the order of the
     unit's own speed controller (its deloaded order when it holds a reserve), from the steady
     state of the first wind sample; returns (omega_r, P_ref), each (steps, units). The P_ref is
     a dispatcher's set-point, held over each step (central_order hold), so the recorded input
     is the applied order. With state_at a step, also the simulator's state before that step;
-    with a list of steps, a dict of them."""
+    with a list of steps, a dict of them. record: a dict whose keys name TurbineArray
+    attributes (theta, p_deload, ...), filled with their value before each step (steps, units)."""
     steps, n = v_mps.shape
     arr = TurbineArray(replace(p, central_order="hold"), n)
     arr.set_step(dt_s)
@@ -141,9 +142,14 @@ def simulate_dispatch(p: DfigParams, v_mps, dp_pu, cap_pu, dt_s: float = 0.1, st
     zero = np.zeros(n)
     wanted = {state_at} if isinstance(state_at, (int, np.integer)) else set(state_at or ())
     states = {}
+    if record is not None:
+        for name in record:
+            record[name] = np.empty((steps, n))
     for k in range(steps):
         if k in wanted:
             states[k] = copy.deepcopy(arr)
+        for name in record or ():
+            record[name][k] = getattr(arr, name)
         base = arr.p_deload if p.reserve_pu > 0.0 else arr.p_mppt()
         pr = np.clip(np.minimum(base, cap_pu[k]) + dp_pu[k],
                      p.p_min_pu, p.p_max_pu)
