@@ -134,9 +134,12 @@ def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
 
 def test_a_node_that_fails_to_start_is_reported_with_its_reason(tmp_path):
     out = tmp_path / "run"
+    # a grid longer than the node's restarts (about 12 s to fail four times here, more on a
+    # loaded machine), so that the run ends at the node's last failure, not at the grid's end
     sc = scenario(tmp_path, identification={"initial_model_files": ["/nonexistent/g1.json", "/x/g2.json",
-                                                                    "/x/g3.json"]})
+                                                                    "/x/g3.json"]}, grid={"duration_s": 60.0})
     r = wfc("up", str(sc), "--out", str(out), timeout=120)
+    assert "no restarts left" in r.stderr
     assert r.returncode == 1
     assert "node 'identification' exited with code 2" in r.stderr
     assert "/nonexistent/g1.json" in r.stderr  # the node's own message, from its log

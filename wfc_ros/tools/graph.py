@@ -589,7 +589,10 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
                 log(f"node '{n}' delivered and counted its work, but its DDS teardown hung: "
                     "ended by its own bound (SIGALRM)")
                 continue
-            log(f"node '{n}' exited with code {rc} while stopping; see {plan.out / 'logs' / (n + '.log')}")
+            # a node whose restart was still due when the run ended failed during the run: its
+            # reason is in its log, as for a node that ran out of restarts
+            when = " and its restart was still due when the graph stopped" if n in sup.due else " while stopping"
+            log(f"node '{n}' exited with code {rc}{when}; end of its log ({node_log}):\n" + tail(node_log))
             code = 1
     if unclean:
         log(f"node(s) {unclean} did not stop on SIGINT and were terminated")
