@@ -3,11 +3,12 @@ IPOPT) on a physical model with an ideal pitch speed limiter, from the same 10 %
 underfrequency_120s (config/damped_grid.yaml, 5 % step), per seed. Its gamma is the reference
 for what an allocation could reach there.
 
-    python bench/nmpc_deloaded.py [--seeds 7 8 9]     (needs requirements-bench.txt)
+    python bench/nmpc_deloaded.py [--seeds 7 8 9] [--jobs 2]     (needs requirements-bench.txt)
 """
 import argparse
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -36,24 +37,32 @@ def nmpc_run(sc):
     return m, np.array(st["latency_s"]), st["failed"]
 
 
+def one_seed(seed: int):
+    sc = load_scenario(ROOT / "config" / "damped_grid.yaml", {**OVER, "seed": seed, "control_mode": "droop"})
+    droop = run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))
+    msc = mpc_scenario(sc, KDF)
+    sim = FarmSim(msc)
+    ctrl = InProcessMpc(sim, history_models(msc), KDF, {"rho_dev": 30.0})
+    mpc = run_metrics(sim.run(msc.grid["duration_s"], ctrl))
+    nm, lat, fails = nmpc_run(msc)
+    return seed, droop, mpc, nm, lat, fails
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[7, 8, 9])
+    ap.add_argument("--jobs", type=int, default=1, help="seeds in parallel processes (the peer's latency is then shared)")
     a = ap.parse_args()
     rows = []
-    for seed in a.seeds:
-        sc = load_scenario(ROOT / "config" / "damped_grid.yaml", {**OVER, "seed": seed, "control_mode": "droop"})
-        droop = run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))
-        msc = mpc_scenario(sc, KDF)
-        sim = FarmSim(msc)
-        ctrl = InProcessMpc(sim, history_models(msc), KDF, {"rho_dev": 30.0})
-        mpc = run_metrics(sim.run(msc.grid["duration_s"], ctrl))
-        t0 = time.perf_counter()
-        nm, lat, fails = nmpc_run(msc)
-        rows.append((seed, droop, mpc, nm, lat, fails))
-        print(f"seed {seed}: gamma droop {droop['rotor_speed_distortion_pu_per_s']:.4e}, MPC "
-              f"{mpc['rotor_speed_distortion_pu_per_s']:.4e}, NMPC {nm['rotor_speed_distortion_pu_per_s']:.4e} "
-              f"({time.perf_counter() - t0:.0f} s, {fails} failed solves)", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=a.jobs) as pool:
+        for row in pool.map(one_seed, a.seeds):
+            seed, droop, mpc, nm, lat, fails = row
+            rows.append(row)
+            print(f"seed {seed}: gamma droop {droop['rotor_speed_distortion_pu_per_s']:.4e}, MPC "
+                  f"{mpc['rotor_speed_distortion_pu_per_s']:.4e}, NMPC {nm['rotor_speed_distortion_pu_per_s']:.4e} "
+                  f"({len(rows)}/{len(a.seeds)}, {time.perf_counter() - t0:.0f} s, {fails} failed solves)",
+                  file=sys.stderr, flush=True)
     print(f"\nunderfrequency_120s, 10 % reserve, K_df {KDF}, in-process\n")
     print("| seed | gamma droop | gamma SDMD MPC | gamma NMPC peer | MPC / peer | nadir droop / MPC / peer (Hz) | "
           "peer step median / p99 (ms) | peer failed solves |")
@@ -63,6 +72,14 @@ def main():
         print(f"| {seed} | {g(d):.4e} | {g(m):.4e} | {g(n):.4e} | {g(m) / g(n):.2f} | {d['nadir_hz']:.3f} / "
               f"{m['nadir_hz']:.3f} / {n['nadir_hz']:.3f} | {1e3 * np.median(lat):.1f} / "
               f"{1e3 * np.percentile(lat, 99):.1f} | {fails} |")
+    if len(rows) > 1:
+        from wfc_ros.tools.campaign import ci95
+        g = {k: np.array([r[i]["rotor_speed_distortion_pu_per_s"] for r in rows]) for i, k in ((1, "droop"), (2, "mpc"), (3, "nmpc"))}
+        ratio, (lo, hi) = ci95(g["mpc"] / g["nmpc"])
+        print(f"\nmean gamma: droop {g['droop'].mean():.4e}, SDMD MPC {g['mpc'].mean():.4e}, NMPC peer "
+              f"{g['nmpc'].mean():.4e}; MPC / peer {ratio:.3f} [{lo:.3f}, {hi:.3f}] (paired); MPC within 10 % of "
+              f"the peer (MPC <= 1.1 peer) on {int(np.sum(g['mpc'] <= 1.1 * g['nmpc']))} of {len(rows)} seeds; "
+              f"peer failed solves {sum(r[5] for r in rows)} of {sum(len(r[4]) for r in rows)}; {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":
