@@ -22,17 +22,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+from nmpc_deloaded import KDF, reference_runs  # noqa: E402
 from sim_nodes.farm import FarmSim  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
 from wfc_ros.tools.campaign import ci95  # noqa: E402
-from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
-from wfc_ros.tools.history import history_models  # noqa: E402
-from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
 
-OVER = {"reserve_pu": 0.1, "load_step_pu": 0.05, "control_mode": "droop"}
-KDF = 0.2
-RHO_DEV = 30.0     # the sustained campaign's MPC setting (config/campaigns/sustained.yaml)
 GAMMA = "rotor_speed_distortion_pu_per_s"
 
 
@@ -55,12 +51,8 @@ def share_controller(shares: dict, kdf: float):
 
 
 def one_seed(seed: int) -> dict:
-    sc = load_scenario(ROOT / "config" / "damped_grid.yaml", {**OVER, "seed": seed})
-    droop = run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))
-    msc = mpc_scenario(sc, KDF)
+    msc, droop, mpc = reference_runs(seed)
     gids = [g["group_id"] for g in msc.groups]
-    sim = FarmSim(msc)
-    mpc = run_metrics(sim.run(msc.grid["duration_s"], InProcessMpc(sim, history_models(msc), KDF, {"rho_dev": RHO_DEV})))
     runs = []
     for s in splits(len(gids)):
         m = run_metrics(FarmSim(msc).run(msc.grid["duration_s"], share_controller(dict(zip(gids, s)), KDF)))

@@ -21,11 +21,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from wfc_ros.core.sdmd import RCOND, lift, select_alpha  # noqa: E402
+from wfc_ros.core.sdmd import lift, select_alpha, truncated_least_squares  # noqa: E402
+from wfc_ros.tools.campaign import load_spec, policy_scenario  # noqa: E402
 from wfc_ros.tools.history import simulate_history  # noqa: E402
-from wfc_ros.tools.scenarios import load_scenario  # noqa: E402
 
-OVER = {"reserve_pu": 0.1, "load_step_pu": 0.05, "control_mode": "droop"}
+SPEC = ROOT / "config" / "campaigns" / "sustained.yaml"
+SCENARIO = "underfrequency_120s"
 VARIANTS = {"P_ref, v (the MPC's)": (), "P_ref, v, pitch": ("theta",), "P_ref, v, deloaded order": ("p_deload",)}
 HORIZON, STRIDE = 100, 25
 
@@ -33,9 +34,7 @@ HORIZON, STRIDE = 100, 25
 def fit_inputs(omega, U, alpha):
     """Truncated least squares of eq. (20) with inputs U (N, m), columns [P_ref, v, ...]."""
     z = lift(omega, U[:, 1], "paper", alpha)
-    X, Y = np.hstack([z[:-1], U[:-1]]), z[1:]
-    scale = np.sqrt(np.maximum((X * X).sum(axis=0), 1e-300))
-    theta = (np.linalg.lstsq(X / scale, Y, rcond=RCOND)[0] / scale[:, None]).T
+    theta, _ = truncated_least_squares(np.hstack([z[:-1], U[:-1]]), z[1:])
     return theta[:, :z.shape[1]], theta[:, z.shape[1]:], alpha
 
 
@@ -63,8 +62,9 @@ def main():
     a = ap.parse_args()
     res = {name: {"known": [], "held": []} for name in VARIANTS}
     pitching = []
+    spec = load_spec(SPEC)
     for seed in a.seeds:
-        sc = load_scenario(ROOT / "config" / "damped_grid.yaml", {**OVER, "seed": seed})
+        sc = policy_scenario(spec["scenarios"][SCENARIO], "droop", seed, spec["kdf_pu_per_hz"])
         for gid, (w, p, v, rec) in simulate_history(sc, record=("theta", "p_deload")).items():
             for j in range(w.shape[1]):
                 n = int(0.8 * len(w))

@@ -19,12 +19,24 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
-from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
-from wfc_ros.tools.history import history_models  # noqa: E402
-from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
+from wfc_ros.tools.campaign import load_spec, policy_scenario, run_seed  # noqa: E402
+from wfc_ros.tools.scenarios import mpc_scenario  # noqa: E402
 
-OVER = {"reserve_pu": 0.1, "load_step_pu": 0.05}
-KDF = 0.2
+SPEC = ROOT / "config" / "campaigns" / "sustained.yaml"
+SCENARIO = "underfrequency_120s"   # 5 % step, 10 % reserve, rho_dev 30: the campaign's own runs
+
+
+def reference_runs(seed: int):
+    """The campaign's droop and MPC runs of SCENARIO for one seed (campaign rows), and the
+    scenario a central allocation runs on (the MPC's: local droop as fallback, lock-step)."""
+    spec = load_spec(SPEC)
+    spec = {**spec, "scenarios": {SCENARIO: spec["scenarios"][SCENARIO]}, "policies": ["droop", "mpc"]}
+    rows = {r["policy"]: r for r in run_seed(spec, seed)}
+    kdf = spec["kdf_pu_per_hz"]
+    return mpc_scenario(policy_scenario(spec["scenarios"][SCENARIO], "mpc", seed, kdf), kdf), rows["droop"], rows["mpc"]
+
+
+KDF = load_spec(SPEC)["kdf_pu_per_hz"]
 
 
 def nmpc_run(sc):
@@ -38,12 +50,7 @@ def nmpc_run(sc):
 
 
 def one_seed(seed: int):
-    sc = load_scenario(ROOT / "config" / "damped_grid.yaml", {**OVER, "seed": seed, "control_mode": "droop"})
-    droop = run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))
-    msc = mpc_scenario(sc, KDF)
-    sim = FarmSim(msc)
-    ctrl = InProcessMpc(sim, history_models(msc), KDF, {"rho_dev": 30.0})
-    mpc = run_metrics(sim.run(msc.grid["duration_s"], ctrl))
+    msc, droop, mpc = reference_runs(seed)
     nm, lat, fails = nmpc_run(msc)
     return seed, droop, mpc, nm, lat, fails
 

@@ -127,6 +127,14 @@ class SdmdModel:
 RCOND = 1e-3
 
 
+def truncated_least_squares(X, Y, rcond: float = RCOND):
+    """theta (Y columns x X columns) minimising |Y - X theta^T| on unit-norm columns of X, with
+    directions below rcond of the largest singular value dropped; and those singular values."""
+    scale = np.sqrt(np.maximum((X * X).sum(axis=0), 1e-300))
+    sol, _, _, sv = np.linalg.lstsq(X / scale, Y, rcond=rcond)
+    return (sol / scale[:, None]).T, sv
+
+
 def _solve(gram: np.ndarray, cross: np.ndarray, rcond: float = RCOND):
     """Theta = cross gram^+ (normal equations of eq. 20), truncated like fit(); also returns
     the condition number of the column-scaled Gram matrix."""
@@ -249,9 +257,7 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
     if not xs:
         raise ValueError("need at least two consecutive samples to fit")
     X, Y = np.vstack(xs), np.vstack(ys)
-    scale = np.sqrt(np.maximum((X * X).sum(axis=0), 1e-300))  # unit-norm columns, then SVD
-    sol, _, _, sv = np.linalg.lstsq(X / scale, Y, rcond=rcond)
-    theta = (sol / scale[:, None]).T
+    theta, sv = truncated_least_squares(X, Y, rcond)
     cond = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else float("inf")  # of the Gram matrix
     res = Y - X @ theta.T
     model = SdmdModel(theta[:, :N_LIFT].copy(), theta[:, N_LIFT:].copy(), observables, alpha, dt_s,

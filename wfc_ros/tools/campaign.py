@@ -99,6 +99,14 @@ def _policy_overrides(policy: str, scenario: dict, seed: int, kdf: float) -> dic
             "control_mode": "mppt" if policy in ("mppt", "reserve") else "droop"}
 
 
+def policy_scenario(scenario: dict, policy: str, seed: int, kdf: float):
+    """The Scenario a policy runs on for one seed: the spec scenario's file with its values,
+    the seed, K_df, the reserve (none for MPPT) and the local mode (for the MPC, the fallback
+    mode: wrap it in scenarios.mpc_scenario)."""
+    from wfc_ros.tools.scenarios import load_scenario
+    return load_scenario(scenario["file"], _policy_overrides(policy, scenario, seed, kdf))
+
+
 def _row(name: str, policy: str, seed: int, log, mpc_status=None, **times) -> dict:
     """One run's campaign row: its metrics (METRICS), with the MPC's tracking, fallbacks and
     saturation when it ran."""
@@ -121,7 +129,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
     for name, scen in spec["scenarios"].items():
         for policy in spec["policies"]:
             t0 = time.perf_counter()
-            sc = load_scenario(scen["file"], _policy_overrides(policy, scen, seed, kdf))
+            sc = policy_scenario(scen, policy, seed, kdf)
             fit_s = 0.0
             if policy == "mpc":
                 sc = mpc_scenario(sc, kdf)
@@ -153,7 +161,7 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
     for name, scen in spec["scenarios"].items():
         for policy in spec["policies"]:
             t0 = time.perf_counter()
-            sc = load_scenario(scen["file"], _policy_overrides(policy, scen, seed, kdf))
+            sc = policy_scenario(scen, policy, seed, kdf)
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":

@@ -225,17 +225,22 @@ def window_gain_errors(point_dw: dict, point_dp: dict, plant_dw, dp_pu, k0: int,
     return out
 
 
-def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES) -> dict:
+def gain_error_stats(errors) -> dict:
+    """{mean, median, n} of the scored gain errors of one horizon (None: not scored)."""
+    g = np.array([e for e in errors if e is not None], float)
+    return {"mean": float(np.mean(g)) if g.size else None,
+            "median": float(np.median(g)) if g.size else None, "n": int(g.size)}
+
+
+def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1) -> dict:
     """Mean and median over scenarios of window_gain_errors' rows."""
-    out = {"spacing_s": GAIN_WINDOW_SPACING_STEPS * 0.1}
+    out = {"spacing_s": GAIN_WINDOW_SPACING_STEPS * dt_s}
     for m in minutes:
         key = f"{m}min"
         s = {"tests": rows[0][key]["tests"], "spread_median": {}}
         for t in GAIN_CHECK_S:
             tk = f"{t:g}s"
-            g = np.array([r[key][tk] for r in rows if r[key][tk] is not None], float)
-            s[tk] = {"mean": float(np.mean(g)) if g.size else None,
-                     "median": float(np.median(g)) if g.size else None, "n": int(g.size)}
+            s[tk] = gain_error_stats(r[key][tk] for r in rows)
             s["spread_median"][tk] = float(np.median([r[key]["spread"][tk] for r in rows]))
         out[key] = s
     return out
@@ -426,11 +431,8 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
             if "gain_error" in per_scenario[0][name]:
                 s["gain_error"] = {}
                 for t in GAIN_CHECK_S:
-                    g = np.array([r[name]["gain_error"][f"{t:g}s"] for r in per_scenario
-                                  if r[name]["gain_error"][f"{t:g}s"] is not None], float)
-                    s["gain_error"][f"{t:g}s"] = {"mean": float(np.mean(g)) if g.size else None,
-                                                  "median": float(np.median(g)) if g.size else None,
-                                                  "n": int(g.size)}
+                    s["gain_error"][f"{t:g}s"] = gain_error_stats(r[name]["gain_error"][f"{t:g}s"]
+                                                                  for r in per_scenario)
         summary[name] = s
     return summary
 
