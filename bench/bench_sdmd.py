@@ -27,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from wfc_ros.core.arx import fit_arx, select_arx  # noqa: E402
 from wfc_ros.core.edmd import fit_edmd  # noqa: E402
 from wfc_ros.core import sdmd  # noqa: E402
 from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
@@ -134,6 +135,12 @@ def main():
         ("multistep refit, 6000 samples (peer: scipy least_squares, MINPACK)",
          timed(lambda: sdmd.refine_multistep(sd, w[:H], p[:H], v[:H]), 5),
          timed(lambda: minpack_multistep(sd, w[:H], p[:H], v[:H]), 5)),
+        ("ARX refit, 6000 samples, 20 delays (peer: eq. 20 least squares)",
+         timed(lambda: fit_arx(w[:H], p[:H], v[:H], 20), n_fit),
+         timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
+        ("ARX window and delays by holdout, 12 candidates (peer: eq. 20 least squares)",
+         timed(lambda: select_arx(w[:H], p[:H], v[:H]), max(5, n_fit // 4)),
+         timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
         ("recursive update, 1 sample", timed(update, a.repeats * 10), None),
         ("model from recursive sums", timed(rec.model, a.repeats), None),
         ("100-step prediction", timed(lambda: sd.predict(w[H - 1], v[H - 1], u), a.repeats),
@@ -146,13 +153,15 @@ def main():
         es = (fmt(np.median(e)), fmt(np.percentile(e, 99)), f"{np.median(e) / np.median(s):.3g}x") if e is not None \
             else ("-", "-", "-")
         print(f"| {name} | {fmt(np.median(s))} | {fmt(np.percentile(s, 99))} | {es[0]} | {es[1]} | {es[2]} |")
-    upd = rows[3][1]
+    upd = rows[5][1]
     ok_m = np.median(rows[1][1]) < 5e-3
     ok_u = np.median(upd) < 20e-6
     ok_f = np.median(rows[0][1]) < 2e-3
+    ok_a = np.median(rows[3][1]) < 5e-3
     print(f"\ngoal: update < 20 us/sample: {'met' if ok_u else 'NOT met'} (median {np.median(upd) * 1e6:.1f} us); "
           f"full refit < 2 ms: {'met' if ok_f else 'NOT met'} (median {np.median(rows[0][1]) * 1e3:.2f} ms); "
           f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms); "
+          f"ARX refit < 5 ms: {'met' if ok_a else 'NOT met'} (median {np.median(rows[3][1]) * 1e3:.2f} ms); "
           f"BLAS threads {a.blas_threads}")
     score = lambda m: objective(m, w[:H], p[:H], v[:H])  # noqa: E731
     peer = minpack_multistep(sd, w[:H], p[:H], v[:H])

@@ -24,7 +24,7 @@ def test_outputs_and_keys(table1):
     s = res["summary"]
     assert s["sdmd"]["dim"] == 5 and s["edmd"]["dim"] == 101
     assert len(res["per_scenario"]) == 100
-    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep"):
+    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx"):
         lo = s[name]["lift_once"]
         assert lo["mean_step_rms_pu"] == pytest.approx(lo["mean_rmse_pu"] / 10.0)
         # the control questions (issue 15): skill against holding omega, and the input gain
@@ -45,6 +45,18 @@ def test_outputs_and_keys(table1):
     # the 10 min history is the table's own window: the same models, the same median skill
     assert s["sdmd"]["data_efficiency"]["10min"]["skill_vs_persistence"]["median"] == \
         pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
+
+
+def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1):
+    """Issue 15's targets on Table I's scenarios (GE 1.5 MW, seed 1, the evaluation seed): mean
+    skill against holding omega at least 0.5, and a median gain error below 10 % at 1, 5 and
+    10 s. Its window and delays are chosen per history, among the candidates of arx.py."""
+    _, res = table1
+    s = res["summary"]["arx"]
+    assert s["skill_vs_persistence"]["mean"] >= 0.5
+    assert all(s["gain_error"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
+    assert sum(s["lags"].values()) == 100 and sum(s["window_steps"].values()) == 100
+    assert set(s["lags"]) <= {"5", "10", "20"}
 
 
 def test_sdmd_meets_the_paper_rmse(table1):
@@ -114,7 +126,7 @@ class _LinearModel:
     def __init__(self, a, b):
         self.a, self.b = a, b
 
-    def predict(self, omega0, v0, u):
+    def predict(self, omega0, v0, u, relift=False):
         out, x = [], omega0
         for p, _ in u:
             x = self.a * x + self.b * p
@@ -124,18 +136,23 @@ class _LinearModel:
 
 def test_gain_error_against_a_plant_whose_gain_is_known():
     """The plant x+ = 0.99 x - 0.01 P: its response to a P step dp is -dp (1 - 0.99^k). The
-    exact model scores 0 at 1, 5 and 10 s; one with twice the input gain scores 100 %."""
+    exact model scores 0 at 1, 5 and 10 s; one with twice the input gain scores 100 %. The same
+    plant as an ARX model on its delays (one delay, no wind term) scores 0 by the same path."""
+    from wfc_ros.core.arx import ArxModel
     from wfc_ros.tools.table1 import gain_errors, model_step_response
     u = np.column_stack([np.full(100, 0.6), np.full(100, 9.0)])
     k = np.arange(1, 101)
     plant_dw = -0.05 * (1 - 0.99 ** k)
-    exact = gain_errors(model_step_response(_LinearModel(0.99, -0.01), 1.0, 9.0, u, 0.05), plant_dw)
-    double = gain_errors(model_step_response(_LinearModel(0.99, -0.02), 1.0, 9.0, u, 0.05), plant_dw)
+    w, p, v = np.array([1.0]), np.array([0.6]), np.array([9.0])
+    step = lambda m: gain_errors(model_step_response(m, w, p, v, 0, u, 0.05), plant_dw)  # noqa: E731
+    exact, double = step(_LinearModel(0.99, -0.01)), step(_LinearModel(0.99, -0.02))
+    arx = step(ArxModel(1, np.array([0.99]), np.zeros(1), np.array([-0.01]), 0.0))
     assert set(exact) == {"1s", "5s", "10s"}
     for t in exact:
         assert exact[t] == pytest.approx(0.0, abs=1e-12) and double[t] == pytest.approx(1.0, rel=1e-9)
+        assert arx[t] == pytest.approx(0.0, abs=1e-12)
     # a plant that does not move (pitch holding the speed) is not scored
-    assert gain_errors(model_step_response(_LinearModel(0.99, -0.01), 1.0, 9.0, u, 0.05),
+    assert gain_errors(model_step_response(_LinearModel(0.99, -0.01), w, p, v, 0, u, 0.05),
                        np.zeros(100))["1s"] is None
 
 

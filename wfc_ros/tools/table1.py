@@ -25,6 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
+from wfc_ros.core.arx import ArxModel, fit_arx, select_arx
 from wfc_ros.core.edmd import N_CENTERS, fit_edmd
 from wfc_ros.core.sdmd import MULTISTEP_STRIDE, N_LIFT, eq30_rmse, fit, refine_multistep, select_alpha
 
@@ -246,13 +247,22 @@ def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float =
     return out
 
 
-def model_step_response(model, omega0, v0, u, dp) -> np.ndarray:
-    """The model's delta omega over the horizon for the same P_ref step (its prediction with the
-    moved P_ref less its prediction with the recorded one)."""
+def predict_from(model, w, p, v, k0, u, relift: bool = False) -> np.ndarray:
+    """model's omega_k0+1.. for inputs u (T, 2) from step k0 of the recorded (w, p, v): an SDMD or
+    EDMD model lifts omega_k0 and v_k0; an ARX model also takes its delays before k0."""
+    if isinstance(model, ArxModel):
+        a = k0 - model.lags + 1
+        return model.predict(w[a:k0 + 1], np.column_stack([p[a:k0], v[a:k0]]), u)
+    return model.predict(w[k0], v[k0], u, relift=relift)
+
+
+def model_step_response(model, w, p, v, k0, u, dp) -> np.ndarray:
+    """The model's delta omega over the horizon for the same P_ref step from step k0 (its
+    prediction with the moved P_ref less its prediction with the recorded one)."""
     moved = np.array(u, float)
     moved[:, 0] += dp
     with np.errstate(all="ignore"):
-        return model.predict(omega0, v0, moved) - model.predict(omega0, v0, u)
+        return predict_from(model, w, p, v, k0, moved) - predict_from(model, w, p, v, k0, u)
 
 
 def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
@@ -267,7 +277,7 @@ def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
     return out
 
 
-METHODS = ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep")
+METHODS = ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx")
 
 
 def _fit_methods(w, p, v) -> dict:
@@ -287,6 +297,7 @@ def _fit_methods(w, p, v) -> dict:
         models["sdmd_multistep"] = refine_multistep(models["sdmd"], w, p, v)
     except ValueError:  # too short, or eq. (20) diverges: the least-squares model stands
         models["sdmd_multistep"] = models["sdmd"]
+    models["arx"] = select_arx(w, p, v)[0]   # its window and delays by holdout on the latest 30 s
     return models
 
 
@@ -303,13 +314,16 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
         res = {}
         for mode, relift in (("lift_once", False), ("relift", True)):
             with np.errstate(all="ignore"):
-                pred = m.predict(w[k0], v[k0], u, relift=relift)
+                pred = predict_from(m, w, p, v, k0, u, relift)
             e = eq30_rmse(pred, true)
             res[mode] = e if np.isfinite(e) else float("inf")
         if plant_dw is not None:
-            res["gain_error"] = gain_errors(model_step_response(m, w[k0], v[k0], u, dp_pu), plant_dw)
+            res["gain_error"] = gain_errors(model_step_response(m, w, p, v, k0, u, dp_pu), plant_dw)
         res["alpha"] = getattr(m, "alpha", None)
-        res["spectral_radius"] = float(np.max(np.abs(np.linalg.eigvals(m.A))))
+        res["spectral_radius"] = (m.spectral_radius if isinstance(m, ArxModel)
+                                  else float(np.max(np.abs(np.linalg.eigvals(m.A)))))
+        if isinstance(m, ArxModel):
+            res["lags"], res["window_steps"] = m.lags, m.window
         if hasattr(m, "stable_by_holdout"):
             res["stable_candidate"] = m.stable_by_holdout
         out[name] = res
@@ -333,7 +347,7 @@ def _skill_and_rmse(errors, holds) -> dict:
 def _predict_rmse(m, w, p, v, k0, horizon=HORIZON_STEPS) -> float:
     u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
     with np.errstate(all="ignore"):
-        e = eq30_rmse(m.predict(w[k0], v[k0], u), w[k0 + 1:k0 + 1 + horizon])
+        e = eq30_rmse(predict_from(m, w, p, v, k0, u), w[k0 + 1:k0 + 1 + horizon])
     return e if np.isfinite(e) else float("inf")
 
 
@@ -400,6 +414,8 @@ def extrapolation(w, p, v, rows, means, horizon=HORIZON_STEPS) -> dict:
         except ValueError:
             models["sdmd_multistep"] = models["sdmd"]
         models["edmd"] = fit_edmd(wj, pj, vj, breaks=[e - 1 for _, e in segs[:-1]])
+        models["arx"] = fit_arx(wj, pj, vj, int(np.median([rows[j]["arx"]["lags"] for j in train])),
+                                segments=segs)
         holds = [rows[j]["persistence"]["lift_once"] for j in test]
         for name, m in models.items():
             out[name][key] = _skill_and_rmse([_predict_rmse(m, w[:, j], p[:, j], v[:, j], k0, horizon)
@@ -412,7 +428,14 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
     dims = {"sdmd": N_LIFT, "sdmd_inverse": N_LIFT, "sdmd_multistep": N_LIFT, "edmd": N_CENTERS + 1, "persistence": 1}
     summary = {}
     for name in (*METHODS, "persistence"):
-        s = {"dim": dims[name]}
+        if name == "arx":   # its state: L omegas and L - 1 delays of each input, chosen per window
+            lags = np.array([r[name]["lags"] for r in per_scenario])
+            wins = np.array([r[name]["window_steps"] for r in per_scenario])
+            s = {"dim": int(3 * np.median(lags) - 2),
+                 "lags": {str(L): int(np.sum(lags == L)) for L in sorted(set(lags.tolist()))},
+                 "window_steps": {str(x): int(np.sum(wins == x)) for x in sorted(set(wins.tolist()))}}
+        else:
+            s = {"dim": dims[name]}
         for mode in ("lift_once", "relift"):
             if mode not in per_scenario[0][name]:
                 continue
@@ -502,7 +525,8 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
 
 NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, exp(-a v/w)",
          "sdmd_multistep": "SDMD eq. 16, A and B by the multi-step (prediction-error) fit",
-         "edmd": "EDMD, 100 Gaussian RBF + w", "persistence": "hold last omega (reference)"}
+         "edmd": "EDMD, 100 Gaussian RBF + w", "arx": "ARX on delays of omega, v, P_ref (window and delays by holdout)",
+         "persistence": "hold last omega (reference)"}
 
 
 def markdown(res: dict) -> str:

@@ -1,0 +1,123 @@
+"""The ARX predictor on delay coordinates (wfc_ros.core.arx): exact on data it can represent,
+consistent under feedback where a one-delay fit is not, and its delays chosen by validation."""
+import numpy as np
+import pytest
+
+from wfc_ros.core.arx import ArxModel, fit_arx, holdout_score, select_arx
+
+
+def _arx_data(a, b, c, d, n, rng, noise=0.0):
+    """omega from a known ARX driven by random P_ref and wind (oldest-first delays)."""
+    L = len(a)
+    p = 0.6 + 0.1 * rng.standard_normal(n)
+    v = 9.0 + rng.standard_normal(n)
+    w = np.ones(n)
+    for k in range(L - 1, n - 1):
+        i = k - np.arange(L)
+        w[k + 1] = a @ w[i] + b @ p[i] + c @ v[i] + d + noise * rng.standard_normal()
+    return w, p, v
+
+
+def test_fit_recovers_a_known_arx_and_its_step_response():
+    rng = np.random.default_rng(0)
+    a, b, c = np.array([1.2, -0.25, 0.03]), np.array([-0.004, -0.006, 0.001]), np.array([0.001, 0.0, -0.0005])
+    w, p, v = _arx_data(a, b, c, 0.015, 3000, rng)
+    m = fit_arx(w, p, v, 3)
+    for got, want in ((m.a, a), (m.b, b), (m.c, c)):
+        np.testing.assert_allclose(got, want, atol=1e-8)
+    assert m.d == pytest.approx(0.015, abs=1e-7) and m.residual_rms < 1e-10 and m.spectral_radius < 1.0
+    # the step response is the predictions' difference with P_ref moved, from any state
+    u = np.column_stack([p[2000:2100], v[2000:2100]])
+    past = np.column_stack([p[1998:2000], v[1998:2000]])
+    moved = u.copy()
+    moved[:, 0] += 0.05
+    dw = m.predict(w[1998:2001], past, moved) - m.predict(w[1998:2001], past, u)
+    np.testing.assert_allclose(dw, 0.05 * m.step_response(100), atol=1e-12)
+    # and it predicts the recorded omega exactly
+    np.testing.assert_allclose(m.predict(w[1998:2001], past, u), w[2001:2101], atol=1e-8)
+
+
+def test_one_delay_step_response_is_analytic():
+    m = ArxModel(1, np.array([0.98]), np.zeros(1), np.array([-0.01]), 0.3)
+    k = np.arange(1, 51)
+    np.testing.assert_allclose(m.step_response(50), -0.01 * (1 - 0.98 ** k) / 0.02, rtol=1e-12)
+
+
+def test_delays_carry_the_converters_lag_under_feedback():
+    """A rotor-like integrator x+ = x - 0.01 (p_e - 0.6) whose electrical power lags its order
+    (p_e+ = 0.7 p_e + 0.3 P), under a feedback P = 0.6 + 5 (x - 1) + r with a small exogenous r:
+    the kind of history the identification sees. It is an exact ARX with two delays, and the fit
+    finds its 10-step response, -0.01 (10 - (1 - 0.7^10) / 0.3) per pu. One delay cannot carry
+    the lag, and its response is off by more than 5 %."""
+    rng = np.random.default_rng(3)
+    n = 3000
+    x, pe, p = np.ones(n), np.full(n, 0.6), np.full(n, 0.6)
+    for k in range(n - 1):
+        p[k] = 0.6 + 5.0 * (x[k] - 1.0) + 0.02 * rng.standard_normal()
+        x[k + 1] = x[k] - 0.01 * (pe[k] - 0.6)
+        pe[k + 1] = 0.7 * pe[k] + 0.3 * p[k]
+    v = 9.0 + rng.standard_normal(n)
+    want = -0.01 * (10 - (1 - 0.7 ** 10) / 0.3)
+    two, one = fit_arx(x, p, v, 2), fit_arx(x, p, v, 1)
+    assert two.step_response(10)[-1] == pytest.approx(want, rel=1e-6)
+    np.testing.assert_allclose(two.a, [1.7, -0.7], atol=1e-8)
+    assert abs(one.step_response(10)[-1] / want - 1.0) > 0.05
+
+
+def test_window_and_delays_are_chosen_by_holdout_on_the_latest_samples():
+    """Data from an ARX with five delays: among 1, 2 and 5 delays the holdout picks 5. When the
+    gain halves 700 samples before the end, the window that starts after the change wins
+    and the model is refitted on the latest samples, holdout included."""
+    rng = np.random.default_rng(1)
+    a = np.array([0.9, 0.05, 0.02, 0.01, 0.005])
+    b = np.array([0.0, -0.002, -0.004, -0.003, -0.001])
+    w, p, v = _arx_data(a, b, np.zeros(5), 0.015, 3000, rng, noise=1e-5)
+    m, scores = select_arx(w, p, v, windows=(600,), lags=(1, 2, 5))
+    assert m.lags == 5 and set(scores) == {(600, 1), (600, 2), (600, 5), (2700, 1), (2700, 2), (2700, 5)}
+    assert scores[(2700, 5)] < min(scores[(2700, 1)], scores[(2700, 2)])
+    assert m.window == 3000 and m.n_samples == 3000 - 5     # the whole history won: refitted on all of it
+    assert holdout_score(fit_arx(w[:2700], p[:2700], v[:2700], 5), w[2696:], p[2696:], v[2696:]) \
+        == pytest.approx(scores[(2700, 5)], rel=1e-12)
+    # the gain halves 700 samples before the end: a 300-sample window, wholly after it, wins
+    w2, p2, v2 = _arx_data(a, 0.5 * b, np.zeros(5), 0.015, 700, rng, noise=1e-5)
+    w2 += w[-1] - w2[5]
+    W, P, V = (np.concatenate([x[:-1], y[5:]]) for x, y in ((w, w2), (p, p2), (v, v2)))
+    m, scores = select_arx(W, P, V, windows=(300,), lags=(5,))
+    assert m.window == 300 and scores[(300, 5)] < scores[(len(W) - 300, 5)]
+    np.testing.assert_allclose(m.b, 0.5 * b, atol=1e-4)   # the old gain is 5e-4 to 2e-3 away
+
+
+def test_bad_windows_are_refused_with_a_reason():
+    rng = np.random.default_rng(2)
+    w, p, v = _arx_data(np.array([0.9]), np.array([-0.01]), np.zeros(1), 0.1, 200, rng)
+    with pytest.raises(ValueError, match="too short to choose the ARX window and delays"):
+        select_arx(w[:150], p[:150], v[:150])
+    with pytest.raises(ValueError, match="too short to choose the ARX window and delays"):
+        select_arx(w, p, v, holdout_steps=100)       # no 10 s prediction fits in it
+    with pytest.raises(ValueError, match="window too short"):
+        fit_arx(w[:20], p[:20], v[:20], 10)
+    with pytest.raises(ValueError, match="lags must be >= 1"):
+        fit_arx(w, p, v, 0)
+    with pytest.raises(ValueError, match="segments longer than"):
+        fit_arx(w, p, v, 5, segments=[(0, 3), (10, 13)])
+
+
+def test_the_state_space_form_predicts_what_the_arx_predicts():
+    """What the MPC condenses (A, B on the delay state) gives the ARX's own predictions."""
+    rng = np.random.default_rng(4)
+    a, b, c = np.array([1.2, -0.25, 0.03]), np.array([-0.004, -0.006, 0.001]), np.array([0.001, 0.0, -0.0005])
+    w, p, v = _arx_data(a, b, c, 0.015, 500, rng)
+    for L in (1, 3, 6):
+        m = fit_arx(w, p, v, L)
+        ss = m.state_space()
+        assert ss.A.shape == (3 * L - 1, 3 * L - 1) and ss.B.shape == (3 * L - 1, 2)
+        k0 = 300
+        z = ss.state(w[k0::-1], v[k0::-1], p[k0 - 1::-1])
+        u = np.column_stack([p[k0:k0 + 50], v[k0:k0 + 50]])
+        out = []
+        for k in range(50):
+            z = ss.A @ z + ss.B @ u[k]
+            out.append(z[0])
+        want = m.predict(w[k0 - L + 1:k0 + 1], np.column_stack([p[k0 - L + 1:k0], v[k0 - L + 1:k0]]), u)
+        np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
+        assert ss.step_response_10s == pytest.approx(m.step_response(100)[-1], rel=1e-12)

@@ -1,0 +1,232 @@
+"""A linear rotor-speed predictor on delay coordinates (ARX), fitted by least squares.
+
+    omega_k+1 = sum_{i<L} (a_i omega_k-i + c_i v_k-i + b_i P_ref,k-i) + d
+
+Eq. (20) regresses z_k+1 on z_k and u_k alone. Its residual is not white (the converter's
+lag, the pitch loop and the rotor-effective wind act over seconds), and in the histories
+P_ref mostly follows the unit's own MPPT order, a function of omega, so the one-step fit
+trades the P_ref direction against the omega terms (docs/results.md). With L delays the
+residual whitens and one-step least squares stays consistent under that feedback (the
+direct method of closed-loop identification). The model is linear in its delays, so the
+lift-once and the re-lifted predictions are the same, and its response to a P_ref step does
+not depend on the state. L, and how much of the latest history to fit, are chosen by
+validation on the window's own latest samples (select_arx). numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import warnings
+
+import numpy as np
+from scipy.linalg import LinAlgWarning, cho_factor, cho_solve
+
+from wfc_ros.core.sdmd import eq30_rmse
+
+LAG_CANDIDATES = (5, 10, 20)   # 0.5-2 s of delays at 0.1 s: the converter's and the pitch loop's time scales
+# Fitting windows (samples at 0.1 s: 1, 2 and 5 min, and the whole history). The rotor is
+# nonlinear, so a linear model of the latest minutes can beat one of the whole history.
+WINDOW_CANDIDATES = (600, 1200, 3000)
+HOLDOUT_STEPS = 300            # the latest 30 s score the candidates: 8 starts of a 10 s horizon
+
+
+@dataclass
+class ArxModel:
+    lags: int
+    a: np.ndarray        # (L,) on omega_k .. omega_k-L+1
+    c: np.ndarray        # (L,) on v_k .. v_k-L+1 [m/s]
+    b: np.ndarray        # (L,) on P_ref,k .. P_ref,k-L+1 [pu]
+    d: float             # constant
+    dt_s: float = 0.1
+    residual_rms: float = float("nan")   # one-step rms of the omega residuals on the fitting data
+    n_samples: int = 0
+    method: str = "arx"
+    window: int = 0      # samples of the latest history it was fitted on (select_arx), 0 if not chosen
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |root| of the omega recursion's characteristic polynomial; > 1 diverges."""
+        return float(np.max(np.abs(np.roots(np.concatenate([[1.0], -self.a]))))) if self.lags > 1 \
+            else float(abs(self.a[0]))
+
+    def predict(self, omega_past, u_past, u) -> np.ndarray:
+        """omega_1..omega_T for inputs u (T, 2) = [P_ref, v] from step 0 on, given omega_-L+1..omega_0
+        (omega_past, (L,) oldest first) and the inputs [P_ref, v] of steps -L+1..-1 (u_past,
+        (L-1, 2) oldest first)."""
+        return self.predict_many(np.asarray(omega_past, float)[None],
+                                 np.asarray(u_past, float).reshape(1, self.lags - 1, 2),
+                                 np.asarray(u, float)[:, None, :])[:, 0]
+
+    def predict_many(self, omega_past, u_past, u) -> np.ndarray:
+        """predict() for S starts at once: omega_past (S, L), u_past (S, L-1, 2), u (T, S, 2);
+        returns (T, S)."""
+        L = self.lags
+        T, S, _ = u.shape
+        w = np.empty((S, L + T))
+        p = np.empty((S, L - 1 + T))
+        v = np.empty((S, L - 1 + T))
+        w[:, :L] = omega_past
+        p[:, :L - 1], v[:, :L - 1] = u_past[:, :, 0], u_past[:, :, 1]
+        p[:, L - 1:], v[:, L - 1:] = u[:, :, 0].T, u[:, :, 1].T
+        a, b, c = self.a[::-1], self.b[::-1], self.c[::-1]     # oldest first, as the windows below
+        for k in range(T):
+            w[:, L + k] = w[:, k:L + k] @ a + p[:, k:L + k] @ b + v[:, k:L + k] @ c + self.d
+        return w[:, L:].T
+
+    def step_response(self, steps: int) -> np.ndarray:
+        """delta omega over `steps` for a unit P_ref step from step 0 on (per pu): the same from
+        any state, since the model is linear."""
+        L = self.lags
+        dw = np.zeros(L + steps)
+        for k in range(steps):
+            dw[L + k] = dw[k:L + k] @ self.a[::-1] + self.b[:min(k + 1, L)].sum()
+        return dw[L:]
+
+    def state_space(self) -> "ArxStateSpace":
+        """The same predictor as z_k+1 = A z_k + B [P_ref,k, v_k] (what the MPC condenses), with
+        z_k = [omega_k..omega_k-L+1, v_k-1..v_k-L+1, P_ref,k-1..P_ref,k-L+1, 1]."""
+        L = self.lags
+        n = 3 * L - 1
+        A, B = np.zeros((n, n)), np.zeros((n, 2))
+        iv, ip = L, 2 * L - 1                       # first v delay, first P_ref delay
+        A[0, :L] = self.a
+        A[0, iv:iv + L - 1] = self.c[1:]
+        A[0, ip:ip + L - 1] = self.b[1:]
+        A[0, -1] = self.d
+        B[0] = self.b[0], self.c[0]
+        for first, size in ((0, L), (iv, L - 1), (ip, L - 1)):
+            if size > 1:   # delay lines
+                A[first + 1:first + size, first:first + size - 1] += np.eye(size - 1)
+        if L > 1:
+            B[iv, 1] = B[ip, 0] = 1.0               # the newest delay of each input
+        A[-1, -1] = 1.0                             # the constant
+        return ArxStateSpace(A, B, L, self.dt_s, n_samples=self.n_samples, window=self.window,
+                             step_response_10s=float(self.step_response(int(round(10.0 / self.dt_s)))[-1]))
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "lags": self.lags, "a": self.a.tolist(), "c": self.c.tolist(),
+                "b": self.b.tolist(), "d": self.d, "dt_s": self.dt_s, "residual_rms": self.residual_rms,
+                "n_samples": self.n_samples, "window": self.window}
+
+
+@dataclass
+class ArxStateSpace:
+    """An ArxModel in the MPC's form (ArxModel.state_space). Its state comes from the unit's
+    own delays (state()), not from a lift of the latest sample."""
+    A: np.ndarray
+    B: np.ndarray
+    lags: int
+    dt_s: float = 0.1
+    method: str = "arx"
+    alpha: float = float("nan")     # no lift: reported as such where an SDMD model has its alpha
+    n_samples: int = 0
+    window: int = 0
+    step_response_10s: float = float("nan")   # delta omega per pu of P_ref after 10 s
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def state(self, omega, v, p_ref_before) -> np.ndarray:
+        """z_k from the unit's delays, newest first: omega_k.. and v_k.. (at least L each) and
+        P_ref,k-1.. (at least L - 1)."""
+        L = self.lags
+        return np.concatenate([np.asarray(omega, float)[:L], np.asarray(v, float)[1:L],
+                               np.asarray(p_ref_before, float)[:L - 1], [1.0]])
+
+
+def design(omega, p_ref, v, lags: int, segments=None):
+    """(X, y): rows [omega_k..omega_k-L+1, v_k.., P_ref,k.., 1] and y = omega_k+1 for every k with
+    its L delays and its successor inside one segment ((start, stop) ranges; default all)."""
+    omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
+    xs, ys = [], []
+    for a, b in segments or [(0, len(omega))]:
+        rows = b - a - lags
+        if rows > 0:
+            X = np.empty((rows, 3 * lags + 1), order="F")   # written and read by column
+            for j, x in enumerate((omega, v, p_ref)):
+                for i in range(lags):      # column j L + i: x_k-i for k = a + L - 1 .. b - 2
+                    X[:, j * lags + i] = x[a + lags - 1 - i:b - 1 - i]
+            X[:, -1] = 1.0
+            xs.append(X)
+            ys.append(omega[a + lags:b])
+    if not xs:
+        raise ValueError(f"an ARX fit with {lags} delays needs segments longer than {lags} samples")
+    return (xs[0], ys[0]) if len(xs) == 1 else (np.vstack(xs), np.concatenate(ys))
+
+
+def fit_arx(omega, p_ref, v, lags: int, dt_s: float = 0.1, segments=None) -> ArxModel:
+    """Least squares of the ARX on the window (columns scaled to unit norm)."""
+    if lags < 1:
+        raise ValueError(f"lags must be >= 1, got {lags}")
+    X, y = design(omega, p_ref, v, lags, segments)
+    if len(y) < X.shape[1]:
+        raise ValueError(f"{len(y)} samples for {X.shape[1]} ARX coefficients: window too short")
+    scale = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, X), 1e-300))
+    Xs = X / scale
+    try:   # normal equations on unit-norm columns, one step of iterative refinement: a (3L+1)-square
+        # Cholesky instead of an SVD of the window; the SVD where they are too ill-conditioned
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LinAlgWarning)
+            c = cho_factor(Xs.T @ Xs)
+            sol = cho_solve(c, Xs.T @ y)
+            sol += cho_solve(c, Xs.T @ (y - Xs @ sol))
+    except (np.linalg.LinAlgError, ValueError, LinAlgWarning):
+        sol = np.linalg.lstsq(Xs, y, rcond=None)[0]
+    res = y - Xs @ sol
+    sol = sol / scale
+    L = lags
+    return ArxModel(L, sol[:L], sol[L:2 * L], sol[2 * L:3 * L], float(sol[-1]), dt_s,
+                    float(np.sqrt(np.mean(res ** 2))), len(y))
+
+
+def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
+    """Mean eq.-(30) RMSE of horizon-step predictions started every `stride` samples of the
+    data (after the model's L - 1 delays), as sdmd.holdout_score scores an SDMD model."""
+    omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
+    L = model.lags
+    starts = np.arange(L - 1, len(omega) - horizon, stride)
+    if not starts.size:
+        raise ValueError(f"holdout needs more than {horizon + L - 1} samples, got {len(omega)}")
+    past = starts[:, None] + np.arange(-L + 1, 0)[None, :]                    # (S, L-1)
+    u_past = np.stack([p_ref[past], v[past]], axis=-1)
+    fut = starts[None, :] + np.arange(horizon)[:, None]                       # (T, S)
+    with np.errstate(all="ignore"):
+        pred = model.predict_many(omega[starts[:, None] + np.arange(-L + 1, 1)], u_past,
+                                  np.stack([p_ref[fut], v[fut]], axis=-1))
+    errs = np.array([eq30_rmse(pred[:, s], omega[fut[:, s] + 1]) for s in range(starts.size)])
+    return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
+
+
+def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
+               holdout_steps: int = HOLDOUT_STEPS, horizon: int = 100, dt_s: float = 0.1
+               ) -> tuple[ArxModel, dict]:
+    """The fitting window and the number of delays by validation on the window's own data: each
+    (window, delays) fitted on the `window` samples before the last `holdout_steps` (all of
+    them if fewer, so the full history is always a candidate) and scored on those last samples
+    (holdout_score). The best is refitted on the latest `window` samples, holdout included.
+    Returns it and {(window, delays): score}."""
+    omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
+    n_fit = len(omega) - holdout_steps
+    usable = [L for L in lags if holdout_steps > horizon + L - 1]
+    if n_fit < 2 * max(lags, default=1) or not usable:
+        raise ValueError(f"window of {len(omega)} samples too short to choose the ARX window and delays "
+                         f"over a {horizon}-step horizon with a {holdout_steps}-sample holdout")
+    sizes = sorted({min(int(wn), n_fit) for wn in windows} | {n_fit})
+    scores = {}
+    for wn in sizes:
+        for L in usable:
+            try:
+                m = fit_arx(omega[n_fit - wn:n_fit], p_ref[n_fit - wn:n_fit], v[n_fit - wn:n_fit], L, dt_s)
+                scores[(wn, L)] = holdout_score(m, omega[n_fit - L + 1:], p_ref[n_fit - L + 1:],
+                                                v[n_fit - L + 1:], horizon)
+            except (np.linalg.LinAlgError, ValueError):
+                scores[(wn, L)] = np.inf
+    best = min(scores, key=scores.get)
+    if not np.isfinite(scores[best]):
+        raise ValueError("no ARX window and delay count predicts the holdout")
+    wn, L = best
+    wn = len(omega) if wn == n_fit else wn
+    model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s)
+    model.window = wn
+    return model, scores
