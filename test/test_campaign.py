@@ -99,7 +99,10 @@ def test_bad_specs_and_arguments(tmp_path):
     assert r.returncode == 2 and "compare: each entry is a pair of scenario names" in r.stderr
     bad.write_text("scenarios: {a: {file: config/paper_case.yaml, fit_method: newton}}\n")
     r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "fit_method 'newton'; known: ['paper', 'multistep']" in r.stderr
+    assert r.returncode == 2 and "fit_method 'newton'; known: ['paper', 'multistep', 'arx']" in r.stderr
+    bad.write_text("policies: [mpc]\nscenarios: {a: {file: config/paper_case.yaml, fit_method: arx}}\n")
+    r = wfc("campaign", bad, "--graph", "--out", tmp_path)
+    assert r.returncode == 2 and "fit_method arx, which runs in-process only" in r.stderr
 
 
 @pytest.mark.slow
@@ -120,6 +123,33 @@ def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
     assert rows["ls"]["rotor_speed_distortion_pu_per_s"] == rows["ls_again"]["rotor_speed_distortion_pu_per_s"]
     assert rows["ms"]["rotor_speed_distortion_pu_per_s"] != rows["ls"]["rotor_speed_distortion_pu_per_s"]
     assert rows["ms"]["fallbacks"] == 0
+
+
+def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
+    """fit_method arx gives each group its ARX in state-space form; an ARX whose 10 s response to
+    more P_ref does not slow the rotor is replaced by fit_for_control's SDMD model, with a
+    warning (the MPC takes mixed models: test_mpc.py)."""
+    import wfc_ros.tools.history as history
+    from wfc_ros.core.arx import ArxStateSpace
+    from wfc_ros.core.sdmd import SdmdModel
+    real = history.select_arx
+    calls = []
+
+    def flip_group_1(w, p, v, dt_s):
+        m, scores = real(w, p, v, dt_s=dt_s)
+        calls.append(1)
+        if len(calls) == 1:     # the first group's model: its input gain turned around
+            m.b = -m.b
+        return m, scores
+    monkeypatch.setattr(history, "select_arx", flip_group_1)
+    from wfc_ros.tools.scenarios import load_scenario
+    sc = load_scenario("config/damped_grid.yaml", {"seed": 3, "reserve_pu": 0.1})
+    with pytest.warns(UserWarning, match="group 1 unit 0: the ARX model's 10 s response .* SDMD model instead"):
+        models = history.history_models(sc, 120.0, method="arx")
+    assert isinstance(models[1][0], SdmdModel)
+    assert all(isinstance(models[g][0], ArxStateSpace) and models[g][0].step_response_10s < 0 for g in (2, 3))
+    with pytest.raises(ValueError, match="unknown fit method 'newton'"):
+        history.history_models(sc, 120.0, method="newton")
 
 
 def test_two_scenarios_compared_paired_by_seed():

@@ -273,3 +273,36 @@ def test_beyond_the_reserve_p_ref_draws_kinetic_energy_and_is_flagged(models):
     w[1] = np.nan
     r = mpc.step(w, v, p_del, p_del, -0.5, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
     assert r.fallback and np.allclose(r.p_ref_pu, p_del + 0.1)
+
+
+def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
+    """A unit whose model is an ARX on delays (its state-space form) sits beside SDMD units: the
+    stacked maps are padded to its larger state, and its state comes from the delay line of
+    the measurements and applied P_ref the MPC was given. The MPC's predicted omega for it is
+    the ARX's own prediction from those delays under the planned P_ref (wind held)."""
+    from wfc_ros.core.arx import fit_arx
+    ms, meas = models
+    sc = draw_scenarios(1, seed=6, steps=3000)
+    w, p = simulate(sc)
+    v = sc.v_mps[:, 0]
+    arx = fit_arx(w[:, 0], p[:, 0], v, 5)
+    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, SCHEMA, "test"))
+    mpc.set_model(0, arx.state_space())
+    for i in (1, 2):
+        mpc.set_model(i, ms[i])
+    w3, v3, pm3, _ = measurement(meas)
+    ks = range(2990, 3000)
+    for k in ks:   # unit 0 runs through its recorded samples; P_ref applied before step k is p[k - 1]
+        om, vv = w3.copy(), v3.copy()
+        om[0], vv[0] = w[k, 0], v[k]
+        pp = np.resize(meas[2], 3).copy()
+        pp[0] = p[k - 1, 0]
+        res = mpc.step(om, vv, pm3, pp, -0.05, 0.2)
+        assert res.fallback == ""
+    P = res._prediction[5][0] @ mpc.M.T                      # the planned P_ref of unit 0 over the horizon
+    u = np.column_stack([P, np.full(mpc.T, v[2999])])
+    want = arx.predict(w[2995:3000, 0], np.column_stack([p[2995:2999, 0], v[2995:2999]]), u)
+    np.testing.assert_allclose(res.predicted_omega_pu[0], want, rtol=0, atol=1e-9)
+    # the SDMD units are still predicted from their lift
+    z = ms[1].predict(w3[1], v3[1], np.column_stack([res._prediction[5][1] @ mpc.M.T, np.full(mpc.T, v3[1])]))
+    np.testing.assert_allclose(res.predicted_omega_pu[1], z, rtol=0, atol=1e-9)

@@ -63,7 +63,7 @@ import osqp
 import scipy.sparse as sp
 
 from wfc_ros.core.params import Param
-from wfc_ros.core.observables import lift_grouped, unit_groups
+from wfc_ros.core.observables import N_LIFT, lift_grouped, unit_groups
 from wfc_ros.core.sdmd import SdmdModel
 
 MPC_PARAMS = (
@@ -193,6 +193,7 @@ class FarmMpc:
         self._prob = None
         self._dirty = True
         self._stacks = None
+        self._delays = None      # (omega, v, P_ref before) per unit, newest first: ARX units' state
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
@@ -366,8 +367,8 @@ class FarmMpc:
         pp = np.clip(pp, self.p_min, self.p_max)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
-        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, groups = self._stacked()
-        z0 = lift_grouped(omega, vv, alpha, groups)
+        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, groups, lifted, nz = self._stacked()
+        z0 = self._initial_state(omega, vv, pp, alpha, groups, lifted, nz)
         Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
         qP = 2.0 * v["weight_omega"] * Etd
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
@@ -461,13 +462,41 @@ class FarmMpc:
         return np.isfinite(np.asarray(p_hi_pu, float))
 
     def _stacked(self):
-        """Per-unit matrices stacked over units (rebuilt when a model changes)."""
+        """Per-unit matrices stacked over units (rebuilt when a model changes). Models of other
+        state sizes (an ARX's delay state) are padded with zero columns to the largest."""
         if self._stacks is None:
             um = self._unit_mats
-            self._stacks = (*(np.stack([getattr(u, f) for u in um]) for f in STEP_MAPS),
-                            np.array([m.alpha for m in self.models]),
-                            unit_groups([m.observables for m in self.models]))
+            nz = max(u.Fz.shape[1] for u in um)
+            pad = lambda x: np.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, nz - x.shape[-1])])  # noqa: E731
+            lifted = [i for i, m in enumerate(self.models) if not hasattr(m, "lags")]
+            self._stacks = (*(np.stack([pad(getattr(u, f)) if f in ("Fz", "Kz", "Fc") else getattr(u, f)
+                                        for u in um]) for f in STEP_MAPS),
+                            np.array([self.models[i].alpha for i in lifted]),
+                            unit_groups([self.models[i].observables for i in lifted]) if lifted else [],
+                            np.array(lifted, int), nz)
         return self._stacks
+
+    def _initial_state(self, omega, vv, pp, alpha, groups, lifted, nz) -> np.ndarray:
+        """z0 of every unit (N, nz): the lift of the latest sample (eq. 29) for SDMD units; for
+        units whose model works on delays (an ARX), its state from the delay line of the
+        omegas, winds and applied P_ref this FarmMpc was given, one sample per step (held at
+        the first sample until it has enough)."""
+        n = self.n
+        z0 = np.zeros((n, nz))
+        if lifted.size:
+            z0[lifted, :N_LIFT] = lift_grouped(omega[lifted], vv[lifted], alpha, groups)
+        depth = max((m.lags for m in self.models if hasattr(m, "lags")), default=0)
+        if depth:
+            if self._delays is None or self._delays[0].shape[1] != depth:
+                self._delays = tuple(np.repeat(x[:, None], depth, axis=1) for x in (omega, vv, pp))
+            for x, new in zip(self._delays, (omega, vv, pp)):
+                x[:, 1:] = x[:, :-1].copy()
+                x[:, 0] = new
+            W, V, Pp = self._delays
+            for i, m in enumerate(self.models):
+                if hasattr(m, "lags"):
+                    z0[i, :3 * m.lags - 1] = m.state(W[i], V[i], Pp[i])
+        return z0
 
     def _enforce_first_step(self, p0, target, pp, hi):
         """Clip to bounds and rate limits (hi: the first block's upper bound), then shift the

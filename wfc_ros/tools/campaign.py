@@ -2,7 +2,7 @@
 
 A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, MPC
 parameters and the fit method of the MPC's pre-run models, ``fit_method``: paper, the default,
-or multistep), the policies and the droop gain. Policies:
+multistep, or arx, in-process only), the policies and the droop gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
 - mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve;
@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-from wfc_ros.core.sdmd import METHODS   # fit_method: fit_for_control's models, or refined by the multi-step fit
 
 POLICIES = ("mppt", "droop", "mpc", "reserve")
 
@@ -48,6 +47,8 @@ def load_spec(path) -> dict:
     """Read and check a campaign spec; scenario files are resolved against the spec's folder
     first, then the working directory, then the source tree."""
     import yaml
+
+    from wfc_ros.tools.history import FIT_METHODS
     path = Path(path)
     try:
         spec = yaml.safe_load(path.read_text())
@@ -71,8 +72,8 @@ def load_spec(path) -> dict:
         else:
             raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
         fit_method = s.get("fit_method", "paper")
-        if fit_method not in METHODS:
-            raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(METHODS)}")
+        if fit_method not in FIT_METHODS:
+            raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(FIT_METHODS)}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
                       "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {}),
                       "fit_method": fit_method}
@@ -374,6 +375,11 @@ def main(args) -> int:
         return 2
     if args.jobs < 1:
         print("wfc campaign: --jobs must be at least 1", file=sys.stderr)
+        return 2
+    in_process_only = [n for n, s in spec["scenarios"].items() if s["fit_method"] == "arx" and "mpc" in spec["policies"]]
+    if args.graph and in_process_only:
+        print(f"wfc campaign: --graph: scenario(s) {in_process_only} use fit_method arx, which runs in-process "
+              "only (the identification node publishes SDMD models)", file=sys.stderr)
         return 2
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     res = run_campaign(spec, seeds, Path(args.out), args.jobs, args.graph,

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
+from wfc_ros.core.arx import select_arx
 from wfc_ros.core.sdmd import fit_for_control, refine_multistep, unfit_for_control
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
@@ -49,11 +50,19 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0, record=()):
     return {g["group_id"]: out[g["group_id"]] for g in scenario.groups}
 
 
+# Fit methods of the MPC's pre-run models: fit_for_control's least squares of eq. (20), refined
+# by the multi-step fit, or the ARX on delays (in-process only: KoopmanModel carries an SDMD model).
+FIT_METHODS = ("paper", "multistep", "arx")
+
+
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
                    per_unit: bool = True, method: str = "paper"):
-    """{group_id: [SdmdModel per unit]} fitted on simulate_history (fit_for_control; with
-    method "multistep", refined by the multi-step fit); per_unit=False fits one model per
-    group on the unit means (what the identification node does)."""
+    """{group_id: [model per unit]} fitted on simulate_history (fit_for_control; with
+    method "multistep", refined by the multi-step fit; with "arx", the ARX on delays in its
+    state-space form); per_unit=False fits one model per group on the unit means (what the
+    identification node does)."""
+    if method not in FIT_METHODS:
+        raise ValueError(f"unknown fit method {method!r}; known: {list(FIT_METHODS)}")
     hist = simulate_history(scenario, history_s)
     out = {}
     for gid, (w, p, v) in hist.items():
@@ -61,6 +70,16 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
             w, p, v = (a.mean(axis=1, keepdims=True) for a in (w, p, v))
         out[gid] = []
         for j in range(w.shape[1]):
+            if method == "arx":   # on delays, window and delays by holdout (wfc_ros.core.arx)
+                m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s)[0].state_space()
+                if m.step_response_10s < 0.0:
+                    out[gid].append(m)
+                    continue
+                # more P_ref must slow the rotor (as unfit_for_control asks of B[0, 0]): otherwise
+                # the MPC would optimise through the wrong sign; the least-squares SDMD model instead
+                warnings.warn(f"group {gid} unit {j}: the ARX model's 10 s response to more P_ref is "
+                              f"{m.step_response_10s:+.3g} pu/pu (it does not slow the rotor): "
+                              "fit_for_control's SDMD model instead", stacklevel=2)
             m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
             if method == "multistep":
                 m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
@@ -68,8 +87,6 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
                 if why:   # used as asked: what the multi-step fit gives the MPC is the question
                     warnings.warn(f"group {gid} unit {j}: the multi-step model is unfit for control: {why}",
                                   stacklevel=2)
-            elif method != "paper":
-                raise ValueError(f"unknown fit method {method!r}")
             out[gid].append(m)
     return out
 
