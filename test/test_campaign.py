@@ -100,9 +100,6 @@ def test_bad_specs_and_arguments(tmp_path):
     bad.write_text("scenarios: {a: {file: config/paper_case.yaml, fit_method: newton}}\n")
     r = wfc("campaign", bad, "--out", tmp_path)
     assert r.returncode == 2 and "fit_method 'newton'; known: ['paper', 'multistep', 'arx']" in r.stderr
-    bad.write_text("policies: [mpc]\nscenarios: {a: {file: config/paper_case.yaml, fit_method: arx}}\n")
-    r = wfc("campaign", bad, "--graph", "--out", tmp_path)
-    assert r.returncode == 2 and "fit_method arx, which runs in-process only" in r.stderr
 
 
 @pytest.mark.slow
@@ -201,19 +198,24 @@ def test_the_reserve_policy_holds_the_reserve_without_support_and_is_paired():
 @pytest.mark.graph
 def test_the_same_spec_through_the_graph(tmp_path):
     """--graph runs every run as ROS nodes; the plant is the in-process one, so local droop
-    gives the same numbers both ways."""
+    gives the same numbers both ways. The MPC also runs on ARX models through the graph: the
+    identification node loads and publishes them (KoopmanModel, method arx)."""
     spec = ROOT / "test" / "data" / "campaign_graph.yaml"
     r = wfc("campaign", spec, "--seeds", 1, "--graph", "--out", tmp_path / "g")
     assert r.returncode == 0, r.stderr[-3000:]
     g = json.loads((tmp_path / "g" / "campaign.json").read_text())
-    assert g["meta"]["path"] == "ros-graph" and len(g["runs"]) == 2
+    assert g["meta"]["path"] == "ros-graph" and len(g["runs"]) == 4
     r = wfc("campaign", spec, "--seeds", 1, "--jobs", 1, "--out", tmp_path / "i")
     assert r.returncode == 0, r.stderr[-3000:]
     i = json.loads((tmp_path / "i" / "campaign.json").read_text())
     gd, id_ = (next(x for x in res["runs"] if x["policy"] == "droop") for res in (g, i))
     assert gd["nadir_hz"] == pytest.approx(id_["nadir_hz"], abs=1e-9)
-    gm = next(x for x in g["runs"] if x["policy"] == "mpc")
-    assert gm["fallbacks"] == 0 and gm["max_droop_tracking_error_pu"] < 1e-9
+    for name in ("under_3s", "under_3s_arx"):
+        gm = next(x for x in g["runs"] if x["policy"] == "mpc" and x["scenario"] == name)
+        assert gm["fallbacks"] == 0 and gm["max_droop_tracking_error_pu"] < 1e-9
+    run = tmp_path / "g" / "graph_runs" / "under_3s_arx_mpc_seed1"
+    assert json.loads((run / "models" / "group_1.json").read_text())["format"] == "wfc_ros.arx/1"
+    assert "initial arx model" in (run / "logs" / "identification.log").read_text()
 
 
 @pytest.mark.parametrize("spec", sorted((ROOT / "config" / "campaigns").glob("*.yaml")), ids=lambda p: p.name)

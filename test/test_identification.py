@@ -192,6 +192,58 @@ def test_model_message_carries_the_fit_method():
     assert model_from_msg(msg).method == "paper"
 
 
+def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant):
+    """method arx: the candidate is the ARX on delays refitted on the window (state-space form),
+    scored like an SDMD candidate on the recent samples; it predicts the plant's next 10 s. A
+    gap in the stream restarts its contiguous window."""
+    from wfc_ros.core.arx import ArxStateSpace, holdout_score
+    from wfc_ros.core.sdmd import persistence_score
+    w, p, v = plant
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0, method="arx"))
+    first = None
+    for k in range(2500):
+        ident.add(k * 0.1, w[k], p[k], v[k])
+        m, _ = ident.update(k * 0.1)
+        if m is not None and first is None:   # at publication: its recent score and holding omega's
+            first = m
+            n = ident.values["test_samples"]
+            rw, rp, rv = (np.array([s[i] for s in list(ident.buf)[-n:]]) for i in (1, 2, 3))
+            assert ident.model_score == pytest.approx(holdout_score(m.arx, rw, rp, rv))
+            assert ident.model_skill == pytest.approx(1 - ident.model_score / persistence_score(rw))
+    m = ident.model
+    assert isinstance(first, ArxStateSpace) and isinstance(m, ArxStateSpace) and ident.model_skill > 0
+    assert m.lags in (5, 10, 20) and m.step_response_10s < 0
+    k0 = 2800
+    pred = m.arx.predict(w[k0 - m.lags + 1:k0 + 1], np.column_stack([p[k0 - m.lags + 1:k0], v[k0 - m.lags + 1:k0]]),
+                         np.column_stack([p[k0:k0 + 100], v[k0:k0 + 100]]))
+    assert np.sqrt(np.sum((pred - w[k0 + 1:k0 + 101]) ** 2)) < 0.5
+    # a gap: the window since it is too short, the model is kept and says why
+    ident.add(260.0, w[2500], p[2500], v[2500])
+    ident.next_update_t = -math.inf
+    assert ident.update(260.0)[0] is None and "since the last gap" in ident.last_reason
+
+
+def test_an_arx_model_message_round_trips_and_a_malformed_one_is_refused(plant):
+    from wfc_ros.core.arx import ArxStateSpace, fit_arx, load_model
+    from wfc_ros.ros.convert import model_from_msg, model_msg
+    w, p, v = plant
+    ss = fit_arx(w, p, v, 5).state_space()
+    msg = model_msg(3, ss, GroupIdentifier(values()), 0)
+    assert (msg.method, msg.delays, msg.n_lift, msg.observables) == ("arx", 5, 14, "arx")
+    assert msg.observable_exprs[0] == "w[k-1]" and msg.observable_exprs[-1] == "1"
+    back = model_from_msg(msg)
+    assert isinstance(back, ArxStateSpace) and np.array_equal(back.A, ss.A) and np.array_equal(back.B, ss.B)
+    msg.delays = 4
+    with pytest.raises(ValueError, match="an ARX with 4 delays has A 11x11"):
+        model_from_msg(msg)
+    msg.delays = 5
+    a = np.array(msg.a_matrix)
+    a[20] = 0.5                     # a delay line that does not shift
+    msg.a_matrix = a.tolist()
+    with pytest.raises(ValueError, match="not the delay-state form"):
+        model_from_msg(msg)
+
+
 def test_a_candidate_within_tolerance_is_kept_quietly_and_a_clearly_worse_one_is_not(plant, monkeypatch):
     """Diagnostics that mean something: a candidate that loses the residual test by less than
     candidate_tolerance is no news (counted, quiet); one clearly worse is reported."""

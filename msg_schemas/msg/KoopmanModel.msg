@@ -20,4 +20,6 @@ float64 condition                # condition number of the column-scaled regress
 float64 spectral_radius          # max |eig(A)|
 uint32 samples_rejected          # measurements rejected so far (non-finite, range, wind <= 0, stamps)
 uint32 gaps                      # stream gaps that split the window
-string method                    # how A and B were fitted: "paper" (eq. 20 least squares) or "multistep" (prediction-error fit)
+string method                    # how A and B were fitted: "paper" (eq. 20 least squares), "multistep" (prediction-error fit) or "arx" (below)
+uint16 delays                    # method "arx" (an ARX on delays): L, with z = [omega_k..omega_k-L+1, v_k-1..v_k-L+1,
+                                 #   P_ref,k-1..P_ref,k-L+1, 1] (observable_exprs name z[1:]), n_lift = 3 L - 1; 0 otherwise

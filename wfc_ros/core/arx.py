@@ -14,14 +14,17 @@ validation on the window's own latest samples (select_arx). numpy only; no rclpy
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+import json
 import warnings
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import LinAlgWarning, cho_factor, cho_solve
 
-from wfc_ros.core.sdmd import eq30_rmse
+from wfc_ros.core.sdmd import SdmdModel, eq30_rmse
+
+ARX_FORMAT = "wfc_ros.arx/1"
 
 LAG_CANDIDATES = (5, 10, 20)   # 0.5-2 s of delays at 0.1 s: the converter's and the pitch loop's time scales
 # Fitting windows (samples at 0.1 s: 1, 2 and 5 min, and the whole history). The rotor is
@@ -101,12 +104,48 @@ class ArxModel:
             B[iv, 1] = B[ip, 0] = 1.0               # the newest delay of each input
         A[-1, -1] = 1.0                             # the constant
         return ArxStateSpace(A, B, L, self.dt_s, n_samples=self.n_samples, window=self.window,
-                             step_response_10s=float(self.step_response(int(round(10.0 / self.dt_s)))[-1]))
+                             step_response_10s=float(self.step_response(int(round(10.0 / self.dt_s)))[-1]),
+                             residual_rms=self.residual_rms, arx=self)
+
+    @classmethod
+    def from_state_space(cls, A, B, lags: int, dt_s: float = 0.1, where: str = "<model>") -> "ArxModel":
+        """The ArxModel whose state_space() is (A, B); ValueError if (A, B) is not that form."""
+        A, B = np.asarray(A, float), np.asarray(B, float)
+        L = int(lags)
+        n = 3 * L - 1
+        if L < 1 or A.shape != (n, n) or B.shape != (n, 2):
+            raise ValueError(f"{where}: an ARX with {L} delays has A {n}x{n} and B {n}x2, got {A.shape} and {B.shape}")
+        if not (np.isfinite(A).all() and np.isfinite(B).all()):
+            raise ValueError(f"{where}: A and B must be finite")
+        iv, ip = L, 2 * L - 1
+        m = cls(L, A[0, :L].copy(), np.concatenate([[B[0, 1]], A[0, iv:iv + L - 1]]),
+                np.concatenate([[B[0, 0]], A[0, ip:ip + L - 1]]), float(A[0, -1]), dt_s)
+        ss = m.state_space()
+        if not (np.array_equal(ss.A[1:], A[1:]) and np.array_equal(ss.B[1:], B[1:])):
+            raise ValueError(f"{where}: A and B are not the delay-state form of an ARX with {L} delays")
+        return m
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "lags": self.lags, "a": self.a.tolist(), "c": self.c.tolist(),
-                "b": self.b.tolist(), "d": self.d, "dt_s": self.dt_s, "residual_rms": self.residual_rms,
-                "n_samples": self.n_samples, "window": self.window}
+        return {"format": ARX_FORMAT, "method": self.method, "lags": self.lags, "a": self.a.tolist(),
+                "c": self.c.tolist(), "b": self.b.tolist(), "d": self.d, "dt_s": self.dt_s,
+                "residual_rms": self.residual_rms, "n_samples": self.n_samples, "window": self.window}
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "<model>") -> "ArxModel":
+        if not isinstance(d, dict) or d.get("format") != ARX_FORMAT:
+            raise ValueError(f"{where}: not a wfc_ros ARX model (format {ARX_FORMAT!r} expected)")
+        try:
+            L = int(d["lags"])
+            a, b, c = (np.asarray(d[k], float) for k in ("a", "b", "c"))
+            m = cls(L, a, c, b, float(d["d"]), float(d.get("dt_s", 0.1)), float(d.get("residual_rms", np.nan)),
+                    int(d.get("n_samples", 0)), window=int(d.get("window", 0)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: malformed ARX model: {exc}") from None
+        if L < 1 or any(x.shape != (L,) for x in (a, b, c)):
+            raise ValueError(f"{where}: a, b and c must each hold lags = {L} values")
+        if not all(np.isfinite(x).all() for x in (a, b, c)) or not np.isfinite(m.d):
+            raise ValueError(f"{where}: the ARX coefficients must be finite")
+        return m
 
 
 @dataclass
@@ -122,10 +161,26 @@ class ArxStateSpace:
     n_samples: int = 0
     window: int = 0
     step_response_10s: float = float("nan")   # delta omega per pu of P_ref after 10 s
+    residual_rms: float = float("nan")
+    arx: "ArxModel | None" = None   # the predictor itself (holdout scores, files)
+    observables: str = "arx"        # the state's name in KoopmanModel (no lift of eq. 16)
+    condition: float = float("nan")
 
     @property
     def spectral_radius(self) -> float:
         return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def state_names(self) -> list:
+        """z[1:] as expressions of delayed samples (KoopmanModel's observable_exprs)."""
+        L = self.lags
+        return ([f"w[k-{i}]" for i in range(1, L)] + [f"v[k-{i}]" for i in range(1, L)]
+                + [f"P_ref[k-{i}]" for i in range(1, L)] + ["1"])
+
+    def to_dict(self) -> dict:
+        return self.arx.to_dict()
+
+    def save(self, path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
 
     def state(self, omega, v, p_ref_before) -> np.ndarray:
         """z_k from the unit's delays, newest first: omega_k.. and v_k.. (at least L each) and
@@ -230,3 +285,14 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
     model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s)
     model.window = wn
     return model, scores
+
+
+def load_model(path):
+    """A model file of either kind: an SDMD model (SdmdModel) or an ARX (its ArxStateSpace)."""
+    try:
+        d = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read model: {exc}") from None
+    if isinstance(d, dict) and d.get("format") == ARX_FORMAT:
+        return ArxModel.from_dict(d, str(path)).state_space()
+    return SdmdModel.from_dict(d, str(path))

@@ -14,7 +14,10 @@ A spectral radius of A above RHO_MAX does not block a model that passes the resi
 (low-excitation windows often give 1.005-1.02); it is published in the message and noted.
 
 Otherwise the current model is kept and the reason is returned. alpha is selected once, by
-holdout on the first full window (select_alpha), unless given. numpy only; no rclpy.
+holdout on the first full window (select_alpha), unless given. With ``method`` arx the
+candidate is instead the ARX on delays (wfc_ros.core.arx.select_arx) refitted on the window's
+latest contiguous samples, in its state-space form, under the same residual test. numpy only;
+no rclpy.
 """
 from __future__ import annotations
 
@@ -24,6 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wfc_ros.core.arx import ArxStateSpace, select_arx
+from wfc_ros.core.arx import holdout_score as arx_holdout_score
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
 from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, persistence_score, select_alpha
@@ -39,6 +44,7 @@ IDENT_PARAMS = (
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
     Param("candidate_tolerance", 0.05, "", "a candidate worse than the current model by at most this share of its recent score is kept quietly (counted, no WARN, no log line)", "issue 16 (a candidate lost by 1e-4 p.u. gave WARN every period)", lo=0.0, hi=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
+    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout, refitted every update on the window's latest contiguous samples)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
 )
 
 
@@ -128,6 +134,8 @@ class GroupIdentifier:
         if len(self.buf) < v["min_samples"]:
             self.last_reason = f"waiting for data ({len(self.buf)}/{v['min_samples']} good samples)"
             return None, self.last_reason
+        if v["method"] == "arx":
+            return self._update_arx()
         if self.rec is None:
             if self.alpha is None:
                 w, p, vv = self._recent(len(self.buf))
@@ -144,15 +152,38 @@ class GroupIdentifier:
         if not (cand.condition <= v["max_condition"]) or not np.isfinite(cand.A).all():
             return self._keep(f"ill-conditioned window (condition {cand.condition:.2e} > {v['max_condition']:.0e}): "
                               "too little excitation, previous model kept")
+        return self._test(cand, one_step_rms)
+
+    def _update_arx(self):
+        """A candidate ARX fitted on the window's latest contiguous samples (a gap splits it)."""
+        a = np.array(self.buf)
+        gaps = np.flatnonzero(np.diff(a[:, 0]) > self.values["max_gap_s"])
+        a = a[gaps[-1] + 1:] if gaps.size else a
+        if len(a) < self.values["min_samples"]:
+            return self._keep(f"waiting for contiguous data ({len(a)}/{self.values['min_samples']} samples "
+                              "since the last gap), previous model kept")
+        try:
+            fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s)
+        except ValueError as exc:
+            return self._keep(f"no ARX candidate: {exc}; previous model kept")
+        cand = fitted.state_space()
+        if not cand.step_response_10s < 0.0:   # more P_ref must slow the rotor (unfit_for_control's rule)
+            return self._keep(f"ARX candidate's 10 s response to more P_ref is {cand.step_response_10s:+.3g} pu/pu "
+                              "(it does not slow the rotor), previous model kept")
+        return self._test(cand, lambda m, w, p, vv: m.residual_rms)
+
+    def _test(self, cand, residual):
+        """The residual test (3.) against the current model on the recent samples; publish or keep."""
+        v = self.values
         w, p, vv = self._recent(min(v["test_samples"], len(self.buf)))
-        score = holdout_score(cand, w, p, vv)
-        old = holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
+        score = model_holdout_score(cand, w, p, vv)
+        old = model_holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
         if not score <= old:
             close = score <= old * (1.0 + v["candidate_tolerance"])
             self.counts.models_kept_close += close
             return self._keep(f"candidate worse on the last {len(w)} samples ({score:.4f} > {old:.4f} p.u.), "
                               "previous model kept", quiet=close)
-        cand.residual_rms = one_step_rms(cand, w, p, vv)
+        cand.residual_rms = residual(cand, w, p, vv)
         self.model, self.model_score = cand, score
         hold = persistence_score(w)
         self.model_skill = 1.0 - score / hold if hold > 0 else -math.inf   # against holding omega
@@ -169,6 +200,13 @@ class GroupIdentifier:
         self.last_quiet = quiet
         self.last_reason = reason
         return None, reason
+
+
+def model_holdout_score(model, omega, p_ref, v) -> float:
+    """holdout_score of an SDMD model, or of an ARX (its ArxStateSpace) with arx.holdout_score."""
+    if isinstance(model, ArxStateSpace):
+        return arx_holdout_score(model.arx, omega, p_ref, v)
+    return holdout_score(model, omega, p_ref, v)
 
 
 def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
+from wfc_ros.core.arx import ArxModel, ArxStateSpace
 from wfc_ros.core.controller import GroupState, Step
 from wfc_ros.core.observables import OBSERVABLE_SETS
 from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
@@ -25,13 +26,16 @@ def step_of(stamp, dt_s: float) -> int:
 
 
 # -- models ------------------------------------------------------------------------------
-def model_msg(gid: int, m: SdmdModel, ident, stamp_ns: int) -> KoopmanModel:
-    """A KoopmanModel from a model and its identifier (wfc_ros.core.identification)."""
+def model_msg(gid: int, m, ident, stamp_ns: int) -> KoopmanModel:
+    """A KoopmanModel from a model (an SdmdModel, or an ARX's ArxStateSpace) and its
+    identifier (wfc_ros.core.identification)."""
     msg = KoopmanModel()
     msg.header.stamp = to_time_msg(stamp_ns)
     msg.group_id = gid
     msg.observables = m.observables
-    msg.observable_exprs = list(OBSERVABLE_SETS[m.observables].exprs)
+    arx = isinstance(m, ArxStateSpace)
+    msg.observable_exprs = m.state_names() if arx else list(OBSERVABLE_SETS[m.observables].exprs)
+    msg.delays = m.lags if arx else 0
     msg.alpha = float(m.alpha)
     msg.n_lift, msg.n_input = m.B.shape
     msg.a_matrix = m.A.ravel().tolist()
@@ -49,12 +53,19 @@ def model_msg(gid: int, m: SdmdModel, ident, stamp_ns: int) -> KoopmanModel:
     return msg
 
 
-def model_from_msg(msg: KoopmanModel) -> SdmdModel:
-    """The SdmdModel a KoopmanModel message carries (ValueError if inconsistent)."""
+def model_from_msg(msg: KoopmanModel):
+    """The model a KoopmanModel message carries: an SdmdModel, or an ArxStateSpace when its
+    method is "arx" (ValueError if inconsistent)."""
     n, m = msg.n_lift, msg.n_input
     if len(msg.a_matrix) != n * n or len(msg.b_matrix) != n * m:
         raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
                          f"do not match n_lift {n}, n_input {m}")
+    if msg.method == "arx":
+        where = f"group {msg.group_id} model"
+        arx = ArxModel.from_state_space(np.reshape(msg.a_matrix, (n, n)), np.reshape(msg.b_matrix, (n, m)),
+                                        msg.delays, msg.dt_s, where)
+        arx.residual_rms, arx.n_samples = msg.residual_rms_pu, msg.window_samples
+        return arx.state_space()
     return SdmdModel.from_dict({
         "format": "wfc_ros.sdmd/1", "observables": msg.observables,
         "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,

@@ -22,6 +22,7 @@ from wfc_ros.core.identification import IDENT_NODE_PARAMS, GroupIdentifier
 from wfc_ros.ros.convert import from_time_msg, model_msg
 from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, counted, declare_params, run_node
 from wfc_ros.core.params import ParamError
+from wfc_ros.core.arx import load_model
 from wfc_ros.core.sdmd import SdmdModel
 
 SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
@@ -51,13 +52,16 @@ class IdentificationNode(Node):
                              f"group_ids has {len(v['group_ids'])}")
         for g, f in zip(v["group_ids"], files):
             try:
-                m = SdmdModel.load(f)
+                m = load_model(f)
             except ValueError as exc:
                 raise ParamError(f"node '{self.get_name()}': initial_model_files: {exc}") from None
             ident = self.idents[g]
-            ident.model, ident.alpha = m, m.alpha
+            ident.model = m
+            if isinstance(m, SdmdModel):
+                ident.alpha = m.alpha
             self.publish(g, model_msg(g, m, ident, 0))
-            self.get_logger().info(f"group {g}: initial model from {f} (alpha {m.alpha:.4g})")
+            self.get_logger().info(f"group {g}: initial {m.method} model from {f}"
+                                   + (f" (alpha {m.alpha:.4g})" if isinstance(m, SdmdModel) else f" ({m.lags} delays)"))
 
     def publish(self, gid: int, msg: KoopmanModel):
         self.pubs[gid].publish(msg)

@@ -16,7 +16,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
 from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core.controller import MPC_NODE_PARAMS, MPC_NODE_RUNTIME_PARAMS, RUNTIME_SETTINGS, FarmController
-from wfc_ros.core.sdmd import SdmdModel
+from wfc_ros.core.arx import load_model
 from wfc_ros.ros.convert import (command_msg, command_source, from_time_msg, group_state, model_from_msg,
                                  status_msg, step_of)
 from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, offered, counted,
@@ -62,7 +62,7 @@ class MpcNode(LifecycleNode):
             files = []
         for g, f in zip(self.gids, files):
             try:
-                why = self.ctrl.add_model(g, SdmdModel.load(f), -1.0)  # older than any online model
+                why = self.ctrl.add_model(g, load_model(f), -1.0)  # older than any online model
             except ValueError as exc:
                 self.ctrl.reject_model(g, why := str(exc))
             if why:

@@ -2,7 +2,7 @@
 
 A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, MPC
 parameters and the fit method of the MPC's pre-run models, ``fit_method``: paper, the default,
-multistep, or arx, in-process only), the policies and the droop gain. Policies:
+multistep, or arx), the policies and the droop gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
 - mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve;
@@ -375,11 +375,6 @@ def main(args) -> int:
         return 2
     if args.jobs < 1:
         print("wfc campaign: --jobs must be at least 1", file=sys.stderr)
-        return 2
-    in_process_only = [n for n, s in spec["scenarios"].items() if s["fit_method"] == "arx" and "mpc" in spec["policies"]]
-    if args.graph and in_process_only:
-        print(f"wfc campaign: --graph: scenario(s) {in_process_only} use fit_method arx, which runs in-process "
-              "only (the identification node publishes SDMD models)", file=sys.stderr)
         return 2
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     res = run_campaign(spec, seeds, Path(args.out), args.jobs, args.graph,

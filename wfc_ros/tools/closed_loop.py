@@ -22,9 +22,6 @@ def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, 
                   bag_dir: Path | None = None, history_s: float = 600.0, fit_method: str = "paper") -> RunLog:
     from wfc_ros.tools.graph import NODE_MODULES, collect_run, node_command
 
-    if fit_method == "arx":
-        raise ValueError("fit_method arx runs in-process only: the identification node and KoopmanModel "
-                         "carry SDMD models (A, B on the lift of eq. 16)")
     sc = mpc_scenario(sc, kdf_pu_per_hz)
     out.mkdir(parents=True, exist_ok=True)
     # the identification node models each group
@@ -33,7 +30,8 @@ def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, 
     gids = [g["group_id"] for g in sc.groups]
     shared = {"dt_s": sc.dt_s, "group_ids": gids}
     sections = {
-        "identification": {**shared, "initial_model_files": [paths[g][0] for g in gids]},
+        "identification": {**shared, "initial_model_files": [paths[g][0] for g in gids],
+                           **({"method": "arx"} if fit_method == "arx" else {})},   # the node refits the ARX online
         "mpc": {**shared, "autostart": True, "policy": "mpc", "kdf_pu_per_hz": kdf_pu_per_hz,
                 **(mpc_overrides or {})},
     }

@@ -51,7 +51,7 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0, record=()):
 
 
 # Fit methods of the MPC's pre-run models: fit_for_control's least squares of eq. (20), refined
-# by the multi-step fit, or the ARX on delays (in-process only: KoopmanModel carries an SDMD model).
+# by the multi-step fit, or the ARX on delays (wfc_ros.core.arx, in its state-space form).
 FIT_METHODS = ("paper", "multistep", "arx")
 
 
