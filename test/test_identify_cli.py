@@ -73,3 +73,24 @@ def test_identify_method_by_validation(tmp_path):
     assert (f"is unfit for the MPC: {unfit}" in r.stderr) == bool(unfit)
     r = run(f, "--method", "newton")
     assert r.returncode == 2 and "invalid choice: 'newton'" in r.stderr
+
+
+def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path):
+    """--method arx writes the ARX on delays in its own format, which the identification node and
+    the MPC node load as initial_model_files (arx.load_model); a window too short says so."""
+    from wfc_ros.core.arx import ArxStateSpace, load_model
+    sc = draw_scenarios(1, seed=5, steps=3000)
+    w, p = simulate(sc)
+    f = tmp_path / "hist.csv"
+    write_csv(f, np.arange(3000) * 0.1, w[:, 0], p[:, 0], sc.v_mps[:, 0])
+    out = tmp_path / "arx.json"
+    r = run(f, "--method", "arx", "--out", out)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    m = load_model(out)
+    assert isinstance(m, ArxStateSpace) and rep["method"] == "arx" and rep["lags"] == m.lags in (5, 10, 20)
+    assert rep["step_response_10s_pu_per_pu"] == pytest.approx(m.step_response_10s)
+    assert (rep["unfit_for_control"] == "") == (m.step_response_10s < 0)
+    write_csv(f, np.arange(300) * 0.1, w[:300, 0], p[:300, 0], sc.v_mps[:300, 0])
+    r = run(f, "--method", "arx", "--out", out)
+    assert r.returncode == 2 and "cannot fit" in r.stderr and "too short" in r.stderr

@@ -230,7 +230,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
 
 
 def cmd_identify(args) -> int:
-    """Fit an SDMD model from recorded history (CSV) and save it as JSON."""
+    """Fit an SDMD model (or an ARX) from recorded history (CSV or bag) and save it as JSON."""
     from wfc_ros.core.sdmd import clean_samples, fit, select_method, unfit_for_control
 
     src = Path(args.source)
@@ -245,6 +245,8 @@ def cmd_identify(args) -> int:
         raise ParamError(f"{args.source}: no usable samples ({rejected})")
     a, b = max(rep.segments, key=lambda s: s[1] - s[0])
     w, p, v = (d[k][a:b] for k in ("omega_r_pu", "p_ref_pu", "wind_speed_mps"))
+    if args.method == "arx":
+        return _identify_arx(args, w, p, v, len(rep.segments), rejected)
     scores = None
     try:
         method = args.method
@@ -268,6 +270,28 @@ def cmd_identify(args) -> int:
                       "n_samples": m.n_samples, "residual_rms": m.residual_rms,
                       "condition": m.condition, "spectral_radius": m.spectral_radius,
                       "segments": len(rep.segments), **rejected}, indent=1))
+    return 0
+
+
+def _identify_arx(args, w, p, v, segments: int, rejected: dict) -> int:
+    """wfc identify --method arx: the ARX on delays of the longest segment (window and delays
+    by holdout on its latest 30 s), saved in its own format (wfc_ros.arx/1)."""
+    from wfc_ros.core.arx import select_arx
+    try:
+        m, _ = select_arx(w, p, v, dt_s=args.dt)
+    except ValueError as exc:
+        raise ParamError(f"{args.source}: cannot fit: {exc}") from None
+    out = Path(args.out)
+    ss = m.state_space()
+    ss.save(out)
+    unfit = "" if ss.step_response_10s < 0.0 else \
+        f"its 10 s response to more P_ref is {ss.step_response_10s:+.3g} pu/pu: it does not slow the rotor"
+    if unfit:
+        print(f"wfc identify: warning: {out} is unfit for the MPC: {unfit}", file=sys.stderr)
+    print(json.dumps({"model": str(out), "method": "arx", "lags": m.lags, "window_samples": m.window,
+                      "unfit_for_control": unfit, "step_response_10s_pu_per_pu": ss.step_response_10s,
+                      "n_samples": m.n_samples, "residual_rms": m.residual_rms,
+                      "spectral_radius": m.spectral_radius, "segments": segments, **rejected}, indent=1))
     return 0
 
 
@@ -436,10 +460,11 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--observables", choices=("paper", "inverse"), default="paper",
                      help="observable set (eq. 16 as printed, or exp(-alpha v/omega))")
     idf.add_argument("--alpha", type=float, help="exponent alpha (default: by holdout on the data)")
-    idf.add_argument("--method", choices=("paper", "multistep", "auto"), default="paper",
+    idf.add_argument("--method", choices=("paper", "multistep", "auto", "arx"), default="paper",
                      help="A and B by eq. (20)'s least squares (paper), refined by the multi-step "
                           "prediction-error fit (multistep), or whichever predicts the data's own "
-                          "held-back last 20 %% better (auto)")
+                          "held-back last 20 %% better (auto); or an ARX on delays of omega, v and "
+                          "P_ref (arx; its window and delays by holdout on the latest 30 s)")
     idf.add_argument("--dt", type=float, default=0.1, help="sample step [s] (0.1)")
     idf.add_argument("--out", default="sdmd_model.json", help="model file to write (JSON)")
     idf.set_defaults(func=cmd_identify)
