@@ -278,8 +278,9 @@ def test_beyond_the_reserve_p_ref_draws_kinetic_energy_and_is_flagged(models):
 def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
     """A unit whose model is an ARX on delays (its state-space form) sits beside SDMD units: the
     stacked maps are padded to its larger state, and its state comes from the delay line of
-    the measurements and applied P_ref the MPC was given. The MPC's predicted omega for it is
-    the ARX's own prediction from those delays under the planned P_ref (wind held)."""
+    the measurements and applied P_ref the MPC was given (by step, or by observe on a step
+    allocated without the QP). The MPC's predicted omega for it is the ARX's own prediction
+    from those delays under the planned P_ref (wind held)."""
     from wfc_ros.core.arx import fit_arx
     ms, meas = models
     sc = draw_scenarios(1, seed=6, steps=3000)
@@ -291,12 +292,14 @@ def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
     for i in (1, 2):
         mpc.set_model(i, ms[i])
     w3, v3, pm3, _ = measurement(meas)
-    ks = range(2990, 3000)
-    for k in ks:   # unit 0 runs through its recorded samples; P_ref applied before step k is p[k - 1]
+    for k in range(2990, 3000):   # unit 0 runs through its recorded samples; P_ref applied before step k is p[k - 1]
         om, vv = w3.copy(), v3.copy()
         om[0], vv[0] = w[k, 0], v[k]
         pp = np.resize(meas[2], 3).copy()
         pp[0] = p[k - 1, 0]
+        if k < 2997:   # steps allocated without the QP (policy droop) still feed the delay line
+            mpc.observe(om, vv, pp)
+            continue
         res = mpc.step(om, vv, pm3, pp, -0.05, 0.2)
         assert res.fallback == ""
     P = res._prediction[5][0] @ mpc.M.T                      # the planned P_ref of unit 0 over the horizon

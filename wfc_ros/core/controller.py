@@ -272,8 +272,10 @@ class FarmController:
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
         beyond = self._beyond_reserve
         if policy == "mppt":
+            mpc.observe(omega, wind, pref)     # an ARX unit's delays stay those of consecutive steps
             res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
         elif policy == "droop" or stale:   # local droop's rule: beyond the reserve, kinetic energy
+            mpc.observe(omega, wind, pref)
             res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_hi_pu=None if beyond else p_hi)
         else:
             res = mpc.step(omega, wind, pm, pref, df, kdf, p_hi_pu=p_hi, beyond_p_hi=beyond)

@@ -368,7 +368,8 @@ class FarmMpc:
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
         Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, groups, lifted, nz = self._stacked()
-        z0 = self._initial_state(omega, vv, pp, alpha, groups, lifted, nz)
+        self.observe(omega, vv, pp)
+        z0 = self._initial_state(omega, vv, alpha, groups, lifted, nz)
         Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
         qP = 2.0 * v["weight_omega"] * Etd
         qP[:, 0] -= 2.0 * v["rho_move"] * pp
@@ -476,22 +477,32 @@ class FarmMpc:
                             np.array(lifted, int), nz)
         return self._stacks
 
-    def _initial_state(self, omega, vv, pp, alpha, groups, lifted, nz) -> np.ndarray:
+    def observe(self, omega_pu, v_mps, p_prev_pu) -> None:
+        """One step's measurement into the delay line of the units whose model works on delays
+        (an ARX): omega, wind and the P_ref applied before this step, newest first. step() calls
+        it; a step that allocates without the QP (policy droop or mppt, a stale group) should
+        too, so that the delays stay those of consecutive steps. The line starts held at its
+        first sample."""
+        depth = max((m.lags for m in self.models if hasattr(m, "lags")), default=0)
+        if not depth:
+            return
+        new = [np.asarray(x, float) for x in (omega_pu, v_mps, p_prev_pu)]
+        if not all(np.isfinite(x).all() for x in new):
+            return
+        if self._delays is None or self._delays[0].shape[1] != depth:
+            self._delays = tuple(np.repeat(x[:, None], depth, axis=1) for x in new)
+            return
+        for x, n in zip(self._delays, new):
+            x[:, 1:] = x[:, :-1].copy()
+            x[:, 0] = n
+
+    def _initial_state(self, omega, vv, alpha, groups, lifted, nz) -> np.ndarray:
         """z0 of every unit (N, nz): the lift of the latest sample (eq. 29) for SDMD units; for
-        units whose model works on delays (an ARX), its state from the delay line of the
-        omegas, winds and applied P_ref this FarmMpc was given, one sample per step (held at
-        the first sample until it has enough)."""
-        n = self.n
-        z0 = np.zeros((n, nz))
+        units whose model works on delays (an ARX), its state from the delay line (observe)."""
+        z0 = np.zeros((self.n, nz))
         if lifted.size:
             z0[lifted, :N_LIFT] = lift_grouped(omega[lifted], vv[lifted], alpha, groups)
-        depth = max((m.lags for m in self.models if hasattr(m, "lags")), default=0)
-        if depth:
-            if self._delays is None or self._delays[0].shape[1] != depth:
-                self._delays = tuple(np.repeat(x[:, None], depth, axis=1) for x in (omega, vv, pp))
-            for x, new in zip(self._delays, (omega, vv, pp)):
-                x[:, 1:] = x[:, :-1].copy()
-                x[:, 0] = new
+        if self._delays is not None:
             W, V, Pp = self._delays
             for i, m in enumerate(self.models):
                 if hasattr(m, "lags"):
