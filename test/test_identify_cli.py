@@ -19,6 +19,16 @@ def write_csv(path, t, w, p, v):
             wr.writerow(row)
 
 
+@pytest.fixture
+def history_csv(tmp_path):
+    """A 5 min Table I history of one unit as CSV, and its arrays."""
+    sc = draw_scenarios(1, seed=5, steps=3000)
+    w, p = simulate(sc)
+    f = tmp_path / "hist.csv"
+    write_csv(f, np.arange(3000) * 0.1, w[:, 0], p[:, 0], sc.v_mps[:, 0])
+    return f, w[:, 0], p[:, 0], sc.v_mps[:, 0]
+
+
 def run(*args):
     return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "identify", *map(str, args)],
                           capture_output=True, text=True, timeout=120)
@@ -53,11 +63,8 @@ def test_identify_errors_are_clear(tmp_path):
 
 
 @pytest.mark.slow
-def test_identify_method_by_validation(tmp_path):
-    sc = draw_scenarios(1, seed=5, steps=3000)
-    w, p = simulate(sc)
-    f = tmp_path / "hist.csv"
-    write_csv(f, np.arange(3000) * 0.1, w[:, 0], p[:, 0], sc.v_mps[:, 0])
+def test_identify_method_by_validation(tmp_path, history_csv):
+    f = history_csv[0]
     out = tmp_path / "m.json"
     r = run(f, "--method", "auto", "--out", out)
     assert r.returncode == 0, r.stderr
@@ -75,14 +82,11 @@ def test_identify_method_by_validation(tmp_path):
     assert r.returncode == 2 and "invalid choice: 'newton'" in r.stderr
 
 
-def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path):
+def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path, history_csv):
     """--method arx writes the ARX on delays in its own format, which the identification node and
     the MPC node load as initial_model_files (arx.load_model); a window too short says so."""
     from wfc_ros.core.arx import ArxStateSpace, load_model
-    sc = draw_scenarios(1, seed=5, steps=3000)
-    w, p = simulate(sc)
-    f = tmp_path / "hist.csv"
-    write_csv(f, np.arange(3000) * 0.1, w[:, 0], p[:, 0], sc.v_mps[:, 0])
+    f, w, p, v = history_csv
     out = tmp_path / "arx.json"
     r = run(f, "--method", "arx", "--out", out)
     assert r.returncode == 0, r.stderr
@@ -91,6 +95,6 @@ def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path):
     assert isinstance(m, ArxStateSpace) and rep["method"] == "arx" and rep["lags"] == m.lags in (5, 10, 20)
     assert rep["step_response_10s_pu_per_pu"] == pytest.approx(m.step_response_10s)
     assert (rep["unfit_for_control"] == "") == (m.step_response_10s < 0)
-    write_csv(f, np.arange(300) * 0.1, w[:300, 0], p[:300, 0], sc.v_mps[:300, 0])
+    write_csv(f, np.arange(300) * 0.1, w[:300], p[:300], v[:300])
     r = run(f, "--method", "arx", "--out", out)
     assert r.returncode == 2 and "cannot fit" in r.stderr and "too short" in r.stderr
