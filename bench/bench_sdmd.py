@@ -8,7 +8,8 @@ Per call, median and p99 over repeats (the window comes from a Table I scenario)
                Levenberg-Marquardt on the 100-step error), against the least-squares refit,
                and against scipy's least_squares (MINPACK's Levenberg-Marquardt, the same
                Jacobian, 30 evaluations) from the same start: the solver a user would pick
-  update       one recursive sliding-window update (add one sample; SDMD only: the O(1) path)
+  update       one recursive sliding-window update (add one sample: the O(1) path; SDMD, and
+               the ARX at 20 delays, wfc_ros.core.arx.RecursiveArx)
   model        solve the recursive normal equations for a model (SDMD)
   predict      one 100-step prediction (eq. 21, lift once)
 With --solver-windows N, instead: this solver against MINPACK's on N windows of each
@@ -27,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from wfc_ros.core.arx import fit_arx, select_arx  # noqa: E402
+from wfc_ros.core.arx import RecursiveArx, fit_arx, select_arx  # noqa: E402
 from wfc_ros.core.edmd import fit_edmd  # noqa: E402
 from wfc_ros.core import sdmd  # noqa: E402
 from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
@@ -120,6 +121,14 @@ def main():
     for k in range(H):
         rec.add(w[k], p[k], v[k])
     it = iter(range(10 ** 9))
+    rarx = RecursiveArx(20, window=H)
+    for k in range(H):
+        rarx.add(w[k], p[k], v[k])
+    it_arx = iter(range(10 ** 9))
+
+    def update_arx():
+        k = next(it_arx) % 100
+        rarx.add(w[H + k], p[H + k], v[H + k])
 
     def update():
         k = next(it) % 100
@@ -145,6 +154,8 @@ def main():
         ("model from recursive sums", timed(rec.model, a.repeats), None),
         ("100-step prediction", timed(lambda: sd.predict(w[H - 1], v[H - 1], u), a.repeats),
          timed(lambda: ed.predict(w[H - 1], v[H - 1], u), a.repeats)),
+        ("ARX recursive update, 1 sample, 20 delays", timed(update_arx, a.repeats * 10), None),
+        ("ARX model from recursive sums, 20 delays", timed(rarx.model, a.repeats), None),
     ]
     print("| call | SDMD median | SDMD p99 | peer (EDMD-101) median | peer p99 | peer/SDMD (median) |")
     print("|---|---|---|---|---|---|")
@@ -158,10 +169,12 @@ def main():
     ok_u = np.median(upd) < 20e-6
     ok_f = np.median(rows[0][1]) < 2e-3
     ok_a = np.median(rows[3][1]) < 5e-3
+    ok_ua = np.median(rows[8][1]) < 20e-6
     print(f"\ngoal: update < 20 us/sample: {'met' if ok_u else 'NOT met'} (median {np.median(upd) * 1e6:.1f} us); "
           f"full refit < 2 ms: {'met' if ok_f else 'NOT met'} (median {np.median(rows[0][1]) * 1e3:.2f} ms); "
           f"multistep refit < 5 ms: {'met' if ok_m else 'NOT met'} (median {np.median(rows[1][1]) * 1e3:.0f} ms); "
           f"ARX refit < 5 ms: {'met' if ok_a else 'NOT met'} (median {np.median(rows[3][1]) * 1e3:.2f} ms); "
+          f"ARX update < 20 us: {'met' if ok_ua else 'NOT met'} (median {np.median(rows[8][1]) * 1e6:.1f} us); "
           f"BLAS threads {a.blas_threads}")
     score = lambda m: objective(m, w[:H], p[:H], v[:H])  # noqa: E731
     peer = minpack_multistep(sd, w[:H], p[:H], v[:H])

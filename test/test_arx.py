@@ -121,3 +121,38 @@ def test_the_state_space_form_predicts_what_the_arx_predicts():
         want = m.predict(w[k0 - L + 1:k0 + 1], np.column_stack([p[k0 - L + 1:k0], v[k0 - L + 1:k0]]), u)
         np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
         assert ss.step_response_10s == pytest.approx(m.step_response(100)[-1], rel=1e-12)
+
+
+def test_the_recursive_arx_equals_the_batch_fit_of_its_window():
+    """RecursiveArx over a sliding window of 1000 pairs gives the batch fit of the latest 1000 + L
+    samples; a gap restarts its delays, and pairs never straddle it."""
+    from wfc_ros.core.arx import RecursiveArx
+    from wfc_ros.tools.table1 import draw_scenarios, simulate
+    sc = draw_scenarios(1, seed=4, steps=3000)
+    w, p = simulate(sc)
+    w, p, v = w[:, 0], p[:, 0], sc.v_mps[:, 0]
+    L = 10
+    rec = RecursiveArx(L, window=1000)
+    for k in range(3000):
+        rec.add(w[k], p[k], v[k])
+    got, want = rec.model(), fit_arx(w[-1000 - L:], p[-1000 - L:], v[-1000 - L:], L)
+    assert rec.n_pairs == 1000 and got.n_samples == want.n_samples == 1000
+    np.testing.assert_allclose(got.step_response(100), want.step_response(100), rtol=1e-6, atol=1e-9)
+    u = np.column_stack([p[2000:2100], v[2000:2100]])
+    past = np.column_stack([p[2000 - L + 1:2000], v[2000 - L + 1:2000]])
+    np.testing.assert_allclose(got.predict(w[2000 - L + 1:2001], past, u),
+                               want.predict(w[2000 - L + 1:2001], past, u), rtol=0, atol=1e-7)
+    assert got.residual_rms == pytest.approx(want.residual_rms, rel=1e-3)
+    # a gap: the next L samples only refill the delays
+    rec = RecursiveArx(L, window=5000)
+    for k in range(1500):
+        rec.add(w[k], p[k], v[k])
+    rec.reset_segment()
+    for k in range(1600, 3000):
+        rec.add(w[k], p[k], v[k])
+    seg = fit_arx(np.r_[w[:1500], w[1600:]], np.r_[p[:1500], p[1600:]], np.r_[v[:1500], v[1600:]], L,
+                  segments=[(0, 1500), (1500, 2900)])
+    assert rec.n_pairs == seg.n_samples == (1500 - L) + (1400 - L)
+    np.testing.assert_allclose(rec.model().step_response(100), seg.step_response(100), rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match="window too short"):
+        RecursiveArx(L, window=100).model()

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import LinAlgWarning, cho_factor, cho_solve
 
-from wfc_ros.core.sdmd import SdmdModel, eq30_rmse
+from wfc_ros.core.sdmd import SdmdModel, SlidingGram, eq30_rmse
 
 ARX_FORMAT = "wfc_ros.arx/1"
 
@@ -233,6 +233,62 @@ def fit_arx(omega, p_ref, v, lags: int, dt_s: float = 0.1, segments=None) -> Arx
     L = lags
     return ArxModel(L, sol[:L], sol[L:2 * L], sol[2 * L:3 * L], float(sol[-1]), dt_s,
                     float(np.sqrt(np.mean(res ** 2))), len(y))
+
+
+class RecursiveArx:
+    """Sliding-window least squares of the ARX with L delays, O(1) per sample in the window
+    length, as RecursiveSdmd is for eq. (20): one Gram of the stacked pair [x_k, omega_k+1]
+    (x_k the design row: L omegas, L winds, L P_ref, 1; sdmd.SlidingGram). model()
+    solves the normal equations from it (fit_arx's, without the refinement step, which needs
+    the samples). The samples enter less the first sample's values, so that the constant
+    column is nearly orthogonal to the others and the Gram keeps its digits."""
+
+    def __init__(self, lags: int, window: int = 6000, dt_s: float = 0.1):
+        if lags < 1 or window < 3 * lags + 1:
+            raise ValueError(f"lags must be >= 1 and the window at least 3 lags + 1 pairs, got {lags}, {window}")
+        self.lags, self.window, self.dt_s = int(lags), int(window), dt_s
+        self._gram = SlidingGram(3 * self.lags + 2, self.window)
+        self._w: list = []          # the latest L samples less the reference, newest first
+        self._v: list = []
+        self._p: list = []
+        self._ref = None            # (omega, v, P_ref) of the first sample
+
+    def reset_segment(self) -> None:
+        """Break continuity (a gap): delays and pairs start again from the next sample."""
+        self._w, self._v, self._p = [], [], []
+
+    def add(self, omega: float, p_ref: float, v: float) -> None:
+        if self._ref is None:
+            self._ref = (float(omega), float(v), float(p_ref))
+        w0, v0, p0 = self._ref
+        omega, p_ref, v = float(omega) - w0, float(p_ref) - p0, float(v) - v0
+        L = self.lags
+        if len(self._w) == L:   # the previous L samples form x_k; this omega is its successor
+            self._gram.add(np.array(self._w + self._v + self._p + [1.0, omega]))
+        for ring, x in ((self._w, omega), (self._v, v), (self._p, p_ref)):
+            ring.insert(0, x)
+            del ring[L:]
+
+    @property
+    def n_pairs(self) -> int:
+        return self._gram.n_pairs
+
+    def model(self) -> ArxModel:
+        """The least-squares ARX of the window's pairs (ValueError if too few)."""
+        n = 3 * self.lags + 1
+        if self.n_pairs < n:
+            raise ValueError(f"{self.n_pairs} pairs for {n} ARX coefficients: window too short")
+        F = self._gram.F
+        G, c, yy = F[:n, :n], F[:n, n], F[n, n]
+        d = np.sqrt(np.maximum(np.diag(G), 1e-300))
+        sol = cho_solve(cho_factor(G / np.outer(d, d)), c / d) / d
+        L = self.lags
+        rss = max(yy - 2.0 * sol @ c + sol @ G @ sol, 0.0)
+        a, cv, b = sol[:L], sol[L:2 * L], sol[2 * L:3 * L]
+        w0, v0, p0 = self._ref
+        d0 = float(sol[-1]) + w0 * (1.0 - a.sum()) - v0 * cv.sum() - p0 * b.sum()   # back to the samples' origin
+        return ArxModel(L, a, cv, b, d0, self.dt_s, float(np.sqrt(rss / self.n_pairs)), self.n_pairs,
+                        window=self.n_pairs + L)
 
 
 def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:

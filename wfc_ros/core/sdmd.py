@@ -473,6 +473,39 @@ def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | No
     return best, scores
 
 
+class SlidingGram:
+    """sum r r^T over the last ``window`` rows r added (or, with forgetting < 1, every row, the
+    older ones faded by forgetting per row), updated in place by BLAS's rank-one dger: one call
+    for the newest row and one for the row that leaves the window."""
+
+    def __init__(self, n: int, window: int, forgetting: float = 1.0):
+        self.F = np.zeros((n, n), order="F")
+        self.window, self.forgetting = int(window), float(forgetting)
+        self._rows: list = []
+        self._head = 0
+
+    def add(self, row: np.ndarray) -> None:
+        if self.forgetting < 1.0:
+            self.F *= self.forgetting
+        self.F = dger(1.0, row, row, a=self.F, overwrite_a=1)
+        if self.forgetting < 1.0:
+            return
+        self._rows.append(row)
+        if len(self._rows) - self._head > self.window:
+            old = self._rows[self._head]
+            self._rows[self._head] = None
+            self._head += 1
+            self.F = dger(-1.0, old, old, a=self.F, overwrite_a=1)
+            if self._head > 4 * self.window:   # compact the list occasionally
+                self._rows = self._rows[self._head:]
+                self._head = 0
+
+    @property
+    def n_pairs(self) -> int:
+        """Rows in the window (-1 with forgetting, which keeps no window)."""
+        return len(self._rows) - self._head if self.forgetting == 1.0 else -1
+
+
 class RecursiveSdmd:
     """Sliding-window least squares of eq. (20) with O(1) cost per sample in the window length.
 
@@ -489,13 +522,10 @@ class RecursiveSdmd:
         self._set = observable_set(observables)
         self.forgetting, self.dt_s = float(forgetting), dt_s
         d = N_LIFT + N_INPUT
-        # One Gram of the stacked pair w = [x, y] (12 x 12), updated in place by BLAS's rank-one
-        # dger: G = sum x x^T and C = sum y x^T are its blocks. One call per sample (and one
-        # for the sample that leaves the window), where numpy's outer products cost several.
-        self._F = np.zeros((d + N_LIFT, d + N_LIFT), order="F")
-        self._pairs: list = []
+        # One Gram of the stacked pair w = [x, y] (12 x 12): G = sum x x^T and C = sum y x^T are
+        # its blocks (SlidingGram: one dger per sample, where numpy's outer products cost several).
+        self._gram = SlidingGram(d + N_LIFT, self.window, self.forgetting)
         self._last = None  # [z, u] of the previous sample, as floats
-        self._head = 0
 
     def reset_segment(self):
         """Break continuity (a gap or a rejected sample): the next sample starts a new pair."""
@@ -505,36 +535,22 @@ class RecursiveSdmd:
         v = float(v)    # plain floats: numpy scalars make the per-sample arithmetic slower
         zu = self._set.lift_one(omega, v, self.alpha) + [float(p_ref), v]  # z, then u
         if self._last is not None:
-            w = np.array(self._last + zu[:N_LIFT])     # x = [z, u] before, y = z now
-            lam = self.forgetting
-            if lam < 1.0:
-                self._F *= lam
-            self._F = dger(1.0, w, w, a=self._F, overwrite_a=1)
-            if lam == 1.0:
-                self._pairs.append(w)
-                if len(self._pairs) - self._head > self.window:
-                    wo = self._pairs[self._head]
-                    self._pairs[self._head] = None
-                    self._head += 1
-                    self._F = dger(-1.0, wo, wo, a=self._F, overwrite_a=1)
-                    if self._head > 4 * self.window:  # compact the list occasionally
-                        self._pairs = self._pairs[self._head:]
-                        self._head = 0
+            self._gram.add(np.array(self._last + zu[:N_LIFT]))     # x = [z, u] before, y = z now
         self._last = zu
 
     @property
     def G(self) -> np.ndarray:
         """sum of x x^T over the window, x = [z_k, u_k] (7 x 7)."""
-        return self._F[:N_LIFT + N_INPUT, :N_LIFT + N_INPUT]
+        return self._gram.F[:N_LIFT + N_INPUT, :N_LIFT + N_INPUT]
 
     @property
     def C(self) -> np.ndarray:
         """sum of z_k+1 x^T over the window (5 x 7)."""
-        return self._F[N_LIFT + N_INPUT:, :N_LIFT + N_INPUT]
+        return self._gram.F[N_LIFT + N_INPUT:, :N_LIFT + N_INPUT]
 
     @property
     def n_pairs(self) -> int:
-        return len(self._pairs) - self._head if self.forgetting == 1.0 else -1
+        return self._gram.n_pairs
 
     def model(self) -> SdmdModel:
         theta, cond = _solve(self.G, self.C)
