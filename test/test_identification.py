@@ -193,9 +193,10 @@ def test_model_message_carries_the_fit_method():
 
 
 def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant):
-    """method arx: the candidate is the ARX on delays refitted on the window (state-space form),
-    scored like an SDMD candidate on the recent samples; it predicts the plant's next 10 s. A
-    gap in the stream restarts its contiguous window."""
+    """method arx: the candidate is the ARX on delays (state-space form), its window and delays
+    chosen every arx_reselect_s and solved from its recursive sums between, scored like an SDMD
+    candidate on the recent samples; it predicts the plant's next 10 s. A gap in the stream
+    restarts its contiguous window."""
     from wfc_ros.core.arx import ArxStateSpace, holdout_score
     from wfc_ros.core.sdmd import persistence_score
     w, p, v = plant
@@ -205,7 +206,7 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
         ident.add(k * 0.1, w[k], p[k], v[k])
         m, _ = ident.update(k * 0.1)
         if m is not None and first is None:   # at publication: its recent score and holding omega's
-            first = m
+            first, first_select = m, k * 0.1
             n = ident.values["test_samples"]
             rw, rp, rv = (np.array([s[i] for s in list(ident.buf)[-n:]]) for i in (1, 2, 3))
             assert ident.model_score == pytest.approx(holdout_score(m.arx, rw, rp, rv))
@@ -217,9 +218,19 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
     pred = m.arx.predict(w[k0 - m.lags + 1:k0 + 1], np.column_stack([p[k0 - m.lags + 1:k0], v[k0 - m.lags + 1:k0]]),
                          np.column_stack([p[k0:k0 + 100], v[k0:k0 + 100]]))
     assert np.sqrt(np.sum((pred - w[k0 + 1:k0 + 101]) ** 2)) < 0.5
-    # a gap: the window since it is too short, the model is kept and says why
+    # between selections the candidate is solved from the recursive sums of the chosen window,
+    # which slide with the samples: the batch fit of the latest window
+    from wfc_ros.core.arx import fit_arx
+    rec = ident.arx_rec
+    L, W = rec.lags, rec.window + rec.lags
+    assert rec.n_pairs == rec.window                          # chosen again every 60 s since the first
+    assert first_select + 60.0 <= ident.next_select_t <= 249.9 + 60.0
+    np.testing.assert_allclose(rec.model().step_response(100),
+                               fit_arx(w[2500 - W:2500], p[2500 - W:2500], v[2500 - W:2500], L).step_response(100),
+                               rtol=1e-6, atol=1e-9)
+    # a gap: at the next selection the window since it is too short, the model is kept and says why
     ident.add(260.0, w[2500], p[2500], v[2500])
-    ident.next_update_t = -math.inf
+    ident.next_update_t = ident.next_select_t = -math.inf
     assert ident.update(260.0)[0] is None and "since the last gap" in ident.last_reason
 
 

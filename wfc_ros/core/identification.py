@@ -15,8 +15,10 @@ A spectral radius of A above RHO_MAX does not block a model that passes the resi
 
 Otherwise the current model is kept and the reason is returned. alpha is selected once, by
 holdout on the first full window (select_alpha), unless given. With ``method`` arx the
-candidate is instead the ARX on delays (wfc_ros.core.arx.select_arx) refitted on the window's
-latest contiguous samples, in its state-space form, under the same residual test. numpy only;
+candidate is instead the ARX on delays (wfc_ros.core.arx), in its state-space form, under the
+same residual test: every ``arx_reselect_s`` its window and delays are chosen again on the
+window's latest contiguous samples (select_arx), and between, it is solved from the recursive
+sums of that window (RecursiveArx). numpy only;
 no rclpy.
 """
 from __future__ import annotations
@@ -27,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfc_ros.core.arx import ArxStateSpace, select_arx
+from wfc_ros.core.arx import ArxStateSpace, RecursiveArx, select_arx
 from wfc_ros.core.arx import holdout_score as arx_holdout_score
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
@@ -44,7 +46,8 @@ IDENT_PARAMS = (
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
     Param("candidate_tolerance", 0.05, "", "a candidate worse than the current model by at most this share of its recent score is kept quietly (counted, no WARN, no log line)", "issue 16 (a candidate lost by 1e-4 p.u. gave WARN every period)", lo=0.0, hi=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
-    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout, refitted every update on the window's latest contiguous samples)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
+    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout on the window's latest contiguous samples every arx_reselect_s, and between, solved from its recursive sums each update)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
+    Param("arx_reselect_s", 60.0, "s", "method arx: how often the ARX's fitting window and delays are chosen again (select_arx, about 18 ms); between, each update solves the chosen ARX from its recursive sums (about 0.1 ms)", "our choice", lo=0.0),
 )
 
 
@@ -94,6 +97,8 @@ class GroupIdentifier:
         self.next_update_t = -math.inf
         self.last_reason = "waiting for data"
         self.last_quiet = False
+        self.arx_rec: RecursiveArx | None = None    # method arx: the chosen ARX's recursive sums
+        self.next_select_t = -math.inf
 
     def _new_recursive(self):
         v = self.values
@@ -112,12 +117,15 @@ class GroupIdentifier:
             return bad[1]
         if self.last_t is not None and t_s - self.last_t > self.values["max_gap_s"]:
             c.gaps += 1
-            if self.rec is not None:
-                self.rec.reset_segment()
+            for r in (self.rec, self.arx_rec):
+                if r is not None:
+                    r.reset_segment()
         self.last_t = t_s
         self.buf.append((t_s, omega, p_ref, v))
         if self.rec is not None:
             self.rec.add(omega, p_ref, v)
+        if self.arx_rec is not None:
+            self.arx_rec.add(omega, p_ref, v)
         c.accepted += 1
         return None
 
@@ -135,7 +143,7 @@ class GroupIdentifier:
             self.last_reason = f"waiting for data ({len(self.buf)}/{v['min_samples']} good samples)"
             return None, self.last_reason
         if v["method"] == "arx":
-            return self._update_arx()
+            return self._update_arx(t_s)
         if self.rec is None:
             if self.alpha is None:
                 w, p, vv = self._recent(len(self.buf))
@@ -154,18 +162,31 @@ class GroupIdentifier:
                               "too little excitation, previous model kept")
         return self._test(cand, one_step_rms)
 
-    def _update_arx(self):
-        """A candidate ARX fitted on the window's latest contiguous samples (a gap splits it)."""
-        a = np.array(self.buf)
-        gaps = np.flatnonzero(np.diff(a[:, 0]) > self.values["max_gap_s"])
-        a = a[gaps[-1] + 1:] if gaps.size else a
-        if len(a) < self.values["min_samples"]:
-            return self._keep(f"waiting for contiguous data ({len(a)}/{self.values['min_samples']} samples "
-                              "since the last gap), previous model kept")
-        try:
-            fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s)
-        except ValueError as exc:
-            return self._keep(f"no ARX candidate: {exc}; previous model kept")
+    def _update_arx(self, t_s: float):
+        """A candidate ARX: every arx_reselect_s its window and delays are chosen again on the
+        window's latest contiguous samples (a gap splits it) and it is fitted there; between,
+        it is solved from the recursive sums of that window, which slide with the samples."""
+        v = self.values
+        if self.arx_rec is None or t_s >= self.next_select_t:
+            a = np.array(self.buf)
+            gaps = np.flatnonzero(np.diff(a[:, 0]) > v["max_gap_s"])
+            a = a[gaps[-1] + 1:] if gaps.size else a
+            if len(a) < v["min_samples"]:
+                return self._keep(f"waiting for contiguous data ({len(a)}/{v['min_samples']} samples "
+                                  "since the last gap), previous model kept")
+            try:
+                fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s)
+            except ValueError as exc:
+                return self._keep(f"no ARX candidate: {exc}; previous model kept")
+            self.arx_rec = RecursiveArx(fitted.lags, fitted.window - fitted.lags, self.dt_s)
+            for _, w, p, vv in a[-fitted.window:]:
+                self.arx_rec.add(w, p, vv)
+            self.next_select_t = t_s + v["arx_reselect_s"]
+        else:
+            try:
+                fitted = self.arx_rec.model()
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                return self._keep(f"no ARX candidate from the recursive sums: {exc}; previous model kept")
         cand = fitted.state_space()
         if not cand.step_response_10s < 0.0:   # more P_ref must slow the rotor (unfit_for_control's rule)
             return self._keep(f"ARX candidate's 10 s response to more P_ref is {cand.step_response_10s:+.3g} pu/pu "
