@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import LinAlgWarning, cho_factor, cho_solve
 
-from wfc_ros.core.sdmd import SdmdModel, SlidingGram, eq30_rmse
+from wfc_ros.core.sdmd import SdmdModel, SlidingGram
 
 ARX_FORMAT = "wfc_ros.arx/1"
 
@@ -185,9 +185,23 @@ class ArxStateSpace:
     def state(self, omega, v, p_ref_before) -> np.ndarray:
         """z_k from the unit's delays, newest first: omega_k.. and v_k.. (at least L each) and
         P_ref,k-1.. (at least L - 1)."""
-        L = self.lags
-        return np.concatenate([np.asarray(omega, float)[:L], np.asarray(v, float)[1:L],
-                               np.asarray(p_ref_before, float)[:L - 1], [1.0]])
+        return delay_state(self.lags, omega, v, p_ref_before)
+
+
+def delay_state(lags: int, omega, v, p_ref_before) -> np.ndarray:
+    """ArxStateSpace's z_k from delays, newest first along the last axis (one unit, or units
+    stacked along the first): [omega_k..omega_k-L+1, v_k-1..v_k-L+1, P_ref,k-1..P_ref,k-L+1, 1]."""
+    L = lags
+    omega, v, p = (np.asarray(x, float) for x in (omega, v, p_ref_before))
+    one = np.ones(omega.shape[:-1] + (1,))
+    return np.concatenate([omega[..., :L], v[..., 1:L], p[..., :L - 1], one], axis=-1)
+
+
+def unfit_for_control(model: "ArxStateSpace") -> str:
+    """Why the MPC should not optimise through an ARX, '' if nothing: more P_ref must slow the
+    rotor (its 10 s step response below zero), the sign sdmd.unfit_for_control asks of B[0, 0]."""
+    r = model.step_response_10s
+    return "" if r < 0.0 else f"10 s response to more P_ref is {r:+.3g} pu/pu (it does not slow the rotor)"
 
 
 def design(omega, p_ref, v, lags: int, segments=None):
@@ -305,7 +319,7 @@ def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: 
     with np.errstate(all="ignore"):
         pred = model.predict_many(omega[starts[:, None] + np.arange(-L + 1, 1)], u_past,
                                   np.stack([p_ref[fut], v[fut]], axis=-1))
-    errs = np.array([eq30_rmse(pred[:, s], omega[fut[:, s] + 1]) for s in range(starts.size)])
+        errs = np.sqrt(np.sum((pred - omega[fut + 1]) ** 2, axis=0))   # eq. (30) per start
     return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
 
 

@@ -18,8 +18,7 @@ holdout on the first full window (select_alpha), unless given. With ``method`` a
 candidate is instead the ARX on delays (wfc_ros.core.arx), in its state-space form, under the
 same residual test: every ``arx_reselect_s`` its window and delays are chosen again on the
 window's latest contiguous samples (select_arx), and between, it is solved from the recursive
-sums of that window (RecursiveArx). numpy only;
-no rclpy.
+sums of that window (RecursiveArx). numpy only; no rclpy.
 """
 from __future__ import annotations
 
@@ -31,6 +30,7 @@ import numpy as np
 
 from wfc_ros.core.arx import ArxStateSpace, RecursiveArx, select_arx
 from wfc_ros.core.arx import holdout_score as arx_holdout_score
+from wfc_ros.core.arx import unfit_for_control as arx_unfit_for_control
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
 from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, persistence_score, select_alpha
@@ -188,9 +188,9 @@ class GroupIdentifier:
             except (ValueError, np.linalg.LinAlgError) as exc:
                 return self._keep(f"no ARX candidate from the recursive sums: {exc}; previous model kept")
         cand = fitted.state_space()
-        if not cand.step_response_10s < 0.0:   # more P_ref must slow the rotor (unfit_for_control's rule)
-            return self._keep(f"ARX candidate's 10 s response to more P_ref is {cand.step_response_10s:+.3g} pu/pu "
-                              "(it does not slow the rotor), previous model kept")
+        why = arx_unfit_for_control(cand)
+        if why:
+            return self._keep(f"ARX candidate's {why}, previous model kept")
         return self._test(cand, lambda m, w, p, vv: m.residual_rms)
 
     def _test(self, cand, residual):

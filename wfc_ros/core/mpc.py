@@ -62,6 +62,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from wfc_ros.core.arx import delay_state
 from wfc_ros.core.params import Param
 from wfc_ros.core.observables import N_LIFT, lift_grouped, unit_groups
 from wfc_ros.core.sdmd import SdmdModel
@@ -194,6 +195,7 @@ class FarmMpc:
         self._dirty = True
         self._stacks = None
         self._delays = None      # (omega, v, P_ref before) per unit, newest first: ARX units' state
+        self._delay_layout = None  # {L: units} of the ARX units (_delay_units)
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
@@ -226,6 +228,7 @@ class FarmMpc:
             self.models[int(i)] = model
         self._dirty = True
         self._stacks = None
+        self._delay_layout = None
 
     def set_time_budget(self, time_budget_s: float) -> None:
         """Solver time limit (and fallback threshold) from the next step."""
@@ -477,13 +480,24 @@ class FarmMpc:
                             np.array(lifted, int), nz)
         return self._stacks
 
+    def _delay_units(self) -> dict:
+        """{L: unit indices} of the units whose model works on L delays (an ARX), computed once
+        per model change."""
+        if self._delay_layout is None:
+            by_lags: dict = {}
+            for i, m in enumerate(self.models):
+                if m is not None and hasattr(m, "lags"):
+                    by_lags.setdefault(int(m.lags), []).append(i)
+            self._delay_layout = {L: np.array(ix, int) for L, ix in by_lags.items()}
+        return self._delay_layout
+
     def observe(self, omega_pu, v_mps, p_prev_pu) -> None:
         """One step's measurement into the delay line of the units whose model works on delays
         (an ARX): omega, wind and the P_ref applied before this step, newest first. step() calls
         it; a step that allocates without the QP (policy droop or mppt, a stale group) should
         too, so that the delays stay those of consecutive steps. The line starts held at its
         first sample."""
-        depth = max((m.lags for m in self.models if hasattr(m, "lags")), default=0)
+        depth = max(self._delay_units(), default=0)
         if not depth:
             return
         new = [np.asarray(x, float) for x in (omega_pu, v_mps, p_prev_pu)]
@@ -504,9 +518,8 @@ class FarmMpc:
             z0[lifted, :N_LIFT] = lift_grouped(omega[lifted], vv[lifted], alpha, groups)
         if self._delays is not None:
             W, V, Pp = self._delays
-            for i, m in enumerate(self.models):
-                if hasattr(m, "lags"):
-                    z0[i, :3 * m.lags - 1] = m.state(W[i], V[i], Pp[i])
+            for L, ix in self._delay_units().items():
+                z0[ix, :3 * L - 1] = delay_state(L, W[ix], V[ix], Pp[ix])
         return z0
 
     def _enforce_first_step(self, p0, target, pp, hi):

@@ -276,7 +276,7 @@ def cmd_identify(args) -> int:
 def _identify_arx(args, w, p, v, segments: int, rejected: dict) -> int:
     """wfc identify --method arx: the ARX on delays of the longest segment (window and delays
     by holdout on its latest 30 s), saved in its own format (wfc_ros.arx/1)."""
-    from wfc_ros.core.arx import select_arx
+    from wfc_ros.core.arx import select_arx, unfit_for_control
     try:
         m, _ = select_arx(w, p, v, dt_s=args.dt)
     except ValueError as exc:
@@ -284,8 +284,7 @@ def _identify_arx(args, w, p, v, segments: int, rejected: dict) -> int:
     out = Path(args.out)
     ss = m.state_space()
     ss.save(out)
-    unfit = "" if ss.step_response_10s < 0.0 else \
-        f"its 10 s response to more P_ref is {ss.step_response_10s:+.3g} pu/pu: it does not slow the rotor"
+    unfit = unfit_for_control(ss)
     if unfit:
         print(f"wfc identify: warning: {out} is unfit for the MPC: {unfit}", file=sys.stderr)
     print(json.dumps({"model": str(out), "method": "arx", "lags": m.lags, "window_samples": m.window,

@@ -15,6 +15,7 @@ import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
 from wfc_ros.core.arx import select_arx
+from wfc_ros.core.arx import unfit_for_control as arx_unfit_for_control
 from wfc_ros.core.sdmd import fit_for_control, refine_multistep, unfit_for_control
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
@@ -72,14 +73,13 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
         for j in range(w.shape[1]):
             if method == "arx":   # on delays, window and delays by holdout (wfc_ros.core.arx)
                 m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s)[0].state_space()
-                if m.step_response_10s < 0.0:
+                why = arx_unfit_for_control(m)
+                if not why:
                     out[gid].append(m)
                     continue
-                # more P_ref must slow the rotor (as unfit_for_control asks of B[0, 0]): otherwise
-                # the MPC would optimise through the wrong sign; the least-squares SDMD model instead
-                warnings.warn(f"group {gid} unit {j}: the ARX model's 10 s response to more P_ref is "
-                              f"{m.step_response_10s:+.3g} pu/pu (it does not slow the rotor): "
-                              "fit_for_control's SDMD model instead", stacklevel=2)
+                # the MPC would optimise through the wrong sign: the least-squares SDMD model instead
+                warnings.warn(f"group {gid} unit {j}: the ARX model's {why}: fit_for_control's SDMD model instead",
+                              stacklevel=2)
             m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
             if method == "multistep":
                 m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
