@@ -156,3 +156,67 @@ def test_the_recursive_arx_equals_the_batch_fit_of_its_window():
     np.testing.assert_allclose(rec.model().step_response(100), seg.step_response(100), rtol=1e-6, atol=1e-9)
     with pytest.raises(ValueError, match="window too short"):
         RecursiveArx(L, window=100).model()
+
+
+def _two_regime_data(n, rng, blocks):
+    """A rotor-like unit whose transition from k to k+1 depends on the pitch at k: with the pitch
+    at fine pitch (0 deg) it integrates the P_ref offset, x+ = x - 0.01 (P - 0.6); with the pitch
+    loop on (5 deg) that loop holds the speed near 1.2 pu, x+ = 0.9 x + 0.12 - 0.002 (P - 0.6).
+    blocks: the pitch per sample, in runs."""
+    pitch = np.concatenate([np.full(length, deg) for length, deg in blocks])[:n]
+    p = 0.6 + 0.05 * rng.standard_normal(n)
+    v = 9.0 + rng.standard_normal(n)
+    x = np.full(n, 1.1)
+    for k in range(n - 1):
+        x[k + 1] = (0.9 * x[k] + 0.12 - 0.002 * (p[k] - 0.6)) if pitch[k] > 0.1 else x[k] - 0.01 * (p[k] - 0.6)
+    return x, p, v, pitch
+
+
+def test_given_the_pitch_the_arx_is_fitted_on_the_current_regime_only():
+    """One fixed response curve cannot be right in both regimes: fitted on all rows, the 10 s
+    response lies between them. Given the pitch, select_arx fits the rows of the latest sample's
+    regime and gets that regime's exact response (-0.01 per step and pu with the pitch off, the
+    pitch loop's -0.002 (1 - 0.9^k) / 0.1 with it on); with too few rows of the regime it fits
+    all of them and says so (regime '')."""
+    rng = np.random.default_rng(5)
+    k = np.arange(1, 101)
+    on_curve, off_curve = -0.002 * (1 - 0.9 ** k) / 0.1, -0.01 * k
+    for last_deg, want, name in ((5.0, on_curve, "pitch_on"), (0.0, off_curve, "pitch_off")):
+        w, p, v, pitch = _two_regime_data(3000, rng, [(500, 0.0), (500, 5.0)] * 2 + [(500, 0.0), (500, last_deg)])
+        m, _ = select_arx(w, p, v, windows=(3000,), lags=(1, 2), pitch_deg=pitch)
+        assert m.regime == name
+        np.testing.assert_allclose(m.step_response(100), want, rtol=1e-6, atol=1e-9)
+        mixed, _ = select_arx(w, p, v, windows=(3000,), lags=(1, 2))
+        assert mixed.regime == "" and abs(mixed.step_response(100)[-1] / want[-1] - 1.0) > 0.2
+    # the latest regime began 200 samples ago: fewer than REGIME_MIN_ROWS rows of it
+    w, p, v, pitch = _two_regime_data(3000, rng, [(2800, 0.0), (200, 5.0)])
+    assert select_arx(w, p, v, windows=(3000,), lags=(1,), pitch_deg=pitch)[0].regime == ""
+    with pytest.raises(ValueError, match="pitch_deg has"):
+        select_arx(w, p, v, pitch_deg=pitch[:-1])
+
+
+def test_the_recursive_arx_of_one_regime_equals_the_batch_fit_of_its_rows():
+    """RecursiveArx with a regime keeps only the pairs whose row ends in a sample of that regime,
+    over the same sliding window of samples as fit_arx's keep; the model says its regime, and
+    a model file with an unknown regime is refused."""
+    from wfc_ros.core.arx import RecursiveArx, pitch_regime
+    rng = np.random.default_rng(6)
+    w, p, v, pitch = _two_regime_data(3000, rng, [(350, 0.0), (250, 5.0)] * 5)
+    w = w + 1e-4 * rng.standard_normal(3000)    # not exact: the two fits must agree on noise too
+    L, W = 5, 1200
+    rec = RecursiveArx(L, window=W - L, regime="pitch_on")
+    for i in range(3000):
+        rec.add(w[i], p[i], v[i], pitch[i])
+    keep = pitch_regime(pitch[-W:])
+    want = fit_arx(w[-W:], p[-W:], v[-W:], L, keep=keep)
+    got = rec.model()
+    assert got.regime == "pitch_on" and got.window == W
+    assert got.n_samples == want.n_samples == int(np.count_nonzero(keep[L - 1:-1]))
+    np.testing.assert_allclose(got.step_response(100), want.step_response(100), rtol=1e-6, atol=1e-9)
+    d = got.to_dict()
+    assert ArxModel.from_dict(d).regime == "pitch_on"
+    d["regime"] = "feathered"
+    with pytest.raises(ValueError, match="unknown pitch regime"):
+        ArxModel.from_dict(d)
+    with pytest.raises(ValueError, match="unknown pitch regime"):
+        RecursiveArx(L, regime="on")

@@ -132,9 +132,9 @@ def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
     real = history.select_arx
     calls = []
 
-    def flip_group_1(w, p, v, dt_s):
-        m, scores = real(w, p, v, dt_s=dt_s)
-        calls.append(1)
+    def flip_group_1(w, p, v, dt_s, pitch_deg):
+        m, scores = real(w, p, v, dt_s=dt_s, pitch_deg=pitch_deg)
+        calls.append(pitch_deg.shape == w.shape)
         if len(calls) == 1:     # the first group's model: its input gain turned around
             m.b = -m.b
         return m, scores
@@ -145,6 +145,7 @@ def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
         models = history.history_models(sc, 120.0, method="arx")
     assert isinstance(models[1][0], SdmdModel)
     assert all(isinstance(models[g][0], ArxStateSpace) and models[g][0].step_response_10s < 0 for g in (2, 3))
+    assert calls == [True] * 3   # each fitted with its history's blade pitch (the ARX's regime)
     with pytest.raises(ValueError, match="unknown fit method 'newton'"):
         history.history_models(sc, 120.0, method="newton")
 

@@ -234,6 +234,39 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
     assert ident.update(260.0)[0] is None and "since the last gap" in ident.last_reason
 
 
+def test_the_arx_method_fits_the_current_pitch_regime_and_chooses_again_when_it_changes():
+    """With the pitch in the samples, the identifier's ARX is of the latest sample's pitch regime;
+    the first update after the pitch loop switches on chooses again (without waiting for
+    arx_reselect_s), from the window's earlier rows of that regime. A non-finite pitch (not
+    measured) leaves the window without a regime."""
+    rng = np.random.default_rng(7)
+    n = 4000
+    pitch = np.where((np.arange(n) // 500) % 2 == 1, 5.0, 0.0)   # 500 samples off, 500 on, ...
+    p = 0.6 + 0.05 * rng.standard_normal(n)
+    v = 9.0 + rng.standard_normal(n)
+    w = np.full(n, 1.1)
+    for k in range(n - 1):
+        w[k + 1] = (0.9 * w[k] + 0.12 - 0.002 * (p[k] - 0.6)) if pitch[k] > 0.1 else w[k] - 0.01 * (p[k] - 0.6)
+    w += 1e-5 * rng.standard_normal(n)
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=1.0, method="arx", arx_reselect_s=600.0))
+    for k in range(2499):                       # ends 499 samples into an off block
+        ident.add(k * 0.1, w[k], p[k], v[k], pitch[k])
+        ident.update(k * 0.1)
+    assert ident.arx_rec.regime == "pitch_off"
+    chosen_until = ident.next_select_t
+    for k in range(2499, 2900):                 # the pitch loop switches on at 2500
+        ident.add(k * 0.1, w[k], p[k], v[k], pitch[k])
+        ident.update(k * 0.1)
+        if k == 2510:   # chosen again at once, on the on-blocks the window still holds
+            assert ident.next_select_t == pytest.approx(2500 * 0.1 + 600.0) and ident.arx_rec.regime == "pitch_on"
+    assert chosen_until < 2500 * 0.1 + 600.0
+    assert ident.arx_rec.model().step_response(100)[-1] == pytest.approx(-0.002 * (1 - 0.9 ** 100) / 0.1, rel=0.05)
+    ident.add(290.0, w[2900], p[2900], v[2900], float("nan"))
+    ident.next_update_t = ident.next_select_t = -math.inf
+    ident.update(290.0)
+    assert ident.arx_rec.regime == ""
+
+
 def test_an_arx_model_message_round_trips_and_a_malformed_one_is_refused(plant):
     from wfc_ros.core.arx import ArxStateSpace, fit_arx, load_model
     from wfc_ros.ros.convert import model_from_msg, model_msg

@@ -98,3 +98,22 @@ def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path, history_csv):
     write_csv(f, np.arange(300) * 0.1, w[:300], p[:300], v[:300])
     r = run(f, "--method", "arx", "--out", out)
     assert r.returncode == 2 and "cannot fit" in r.stderr and "too short" in r.stderr
+
+
+def test_identify_arx_takes_the_recorded_pitch_when_there_is_one(tmp_path, history_csv):
+    """A pitch_deg column gives the ARX its pitch regime (here the pitch never leaves fine pitch:
+    every row is of the latest sample's regime, pitch_off); a non-finite pitch in the segment,
+    or no such column, fits all rows ("all")."""
+    f, w, p, v = history_csv
+    out = tmp_path / "arx.json"
+    for pitch, want in ((np.zeros(3000), "pitch_off"), (np.r_[np.zeros(2999), np.nan], "all")):
+        g = tmp_path / "pitch.csv"
+        with open(g, "w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(["t_s", "omega_r_pu", "p_ref_pu", "wind_speed_mps", "pitch_deg"])
+            wr.writerows(zip(np.arange(3000) * 0.1, w, p, v, pitch))
+        r = run(g, "--method", "arx", "--out", out)
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["pitch_regime"] == want
+    r = run(f, "--method", "arx", "--out", out)
+    assert json.loads(r.stdout)["pitch_regime"] == "all"

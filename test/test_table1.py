@@ -59,6 +59,24 @@ def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1):
     assert set(s["lags"]) <= {"5", "10", "20"}
 
 
+def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(table1):
+    """The ARX is fitted on the rows of the latest sample's pitch regime (arx.select_arx, '' where
+    too few rows of it); the gain error is also given split by the pitch loop at the test's step,
+    for every method and the window peer, and the split covers every scored scenario."""
+    _, res = table1
+    per = res["per_scenario"]
+    for r in per:
+        assert r["arx"]["regime"] in ("", "pitch_on" if r["pitch_on"] else "pitch_off")
+    assert sum(bool(r["arx"]["regime"]) for r in per) >= 90
+    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx"):
+        s = res["summary"][name]
+        for t in ("1s", "5s", "10s"):
+            assert sum(s["gain_error_by_pitch"][g][t]["n"] for g in ("pitch_off", "pitch_on")) == s["gain_error"][t]["n"]
+    assert all(res["summary"]["arx"]["gain_error_by_pitch"]["pitch_off"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
+    for m in ("10min", "2min"):
+        assert set(res["gain_window_peer"][m]["by_pitch"]) == {"pitch_off", "pitch_on"}
+
+
 def test_sdmd_meets_the_paper_rmse(table1):
     _, res = table1
     assert res["summary"]["sdmd"]["lift_once"]["mean_rmse_pu"] <= 0.082

@@ -11,6 +11,12 @@ direct method of closed-loop identification). The model is linear in its delays,
 lift-once and the re-lifted predictions are the same, and its response to a P_ref step does
 not depend on the state. L, and how much of the latest history to fit, are chosen by
 validation on the window's own latest samples (select_arx). numpy only; no rclpy.
+
+That one response is the window's; the plant's is not one. Above rated wind the pitch loop
+holds the speed and takes back most of a P_ref step within seconds; below it the rotor
+answers the whole step. A window that holds both regimes gives a curve between them that is
+right for neither. Given the blade pitch (a SCADA measurement), each candidate is therefore
+fitted on the window's rows of the current pitch regime (pitch_regime) only.
 """
 from __future__ import annotations
 
@@ -31,6 +37,21 @@ LAG_CANDIDATES = (5, 10, 20)   # 0.5-2 s of delays at 0.1 s: the converter's and
 # nonlinear, so a linear model of the latest minutes can beat one of the whole history.
 WINDOW_CANDIDATES = (600, 1200, 3000)
 HOLDOUT_STEPS = 300            # the latest 30 s score the candidates: 8 starts of a 10 s horizon
+# The pitch regime: above fine pitch the pitch loop regulates the speed. 0.1 deg was chosen on
+# Table I's development seed 2 against 0.5 and 2 deg (10 s gain error 11-12 % against 12-20 %
+# with 5 min windows).
+PITCH_ACTIVE_DEG = 0.1
+REGIME_MIN_ROWS = 300          # fewer rows of the current regime in a window (30 s): fit all its rows
+REGIMES = ("", "pitch_off", "pitch_on")   # "": all rows (no pitch given, or too few of the regime)
+
+
+def pitch_regime(pitch_deg) -> np.ndarray:
+    """True where the pitch loop is active (blade pitch above PITCH_ACTIVE_DEG)."""
+    return np.asarray(pitch_deg, float) > PITCH_ACTIVE_DEG
+
+
+def regime_name(on: bool) -> str:
+    return "pitch_on" if on else "pitch_off"
 
 
 @dataclass
@@ -45,6 +66,7 @@ class ArxModel:
     n_samples: int = 0
     method: str = "arx"
     window: int = 0      # samples of the latest history it was fitted on (select_arx), 0 if not chosen
+    regime: str = ""     # the pitch regime of the rows it was fitted on (REGIMES; "" = all rows)
 
     @property
     def spectral_radius(self) -> float:
@@ -128,7 +150,8 @@ class ArxModel:
     def to_dict(self) -> dict:
         return {"format": ARX_FORMAT, "method": self.method, "lags": self.lags, "a": self.a.tolist(),
                 "c": self.c.tolist(), "b": self.b.tolist(), "d": self.d, "dt_s": self.dt_s,
-                "residual_rms": self.residual_rms, "n_samples": self.n_samples, "window": self.window}
+                "residual_rms": self.residual_rms, "n_samples": self.n_samples, "window": self.window,
+                "regime": self.regime}
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "<model>") -> "ArxModel":
@@ -138,9 +161,11 @@ class ArxModel:
             L = int(d["lags"])
             a, b, c = (np.asarray(d[k], float) for k in ("a", "b", "c"))
             m = cls(L, a, c, b, float(d["d"]), float(d.get("dt_s", 0.1)), float(d.get("residual_rms", np.nan)),
-                    int(d.get("n_samples", 0)), window=int(d.get("window", 0)))
+                    int(d.get("n_samples", 0)), window=int(d.get("window", 0)), regime=d.get("regime", ""))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{where}: malformed ARX model: {exc}") from None
+        if m.regime not in REGIMES:
+            raise ValueError(f"{where}: unknown pitch regime {m.regime!r}; known: {list(REGIMES)}")
         if L < 1 or any(x.shape != (L,) for x in (a, b, c)):
             raise ValueError(f"{where}: a, b and c must each hold lags = {L} values")
         if not all(np.isfinite(x).all() for x in (a, b, c)) or not np.isfinite(m.d):
@@ -204,9 +229,10 @@ def unfit_for_control(model: "ArxStateSpace") -> str:
     return "" if r < 0.0 else f"10 s response to more P_ref is {r:+.3g} pu/pu (it does not slow the rotor)"
 
 
-def design(omega, p_ref, v, lags: int, segments=None):
+def design(omega, p_ref, v, lags: int, segments=None, keep=None):
     """(X, y): rows [omega_k..omega_k-L+1, v_k.., P_ref,k.., 1] and y = omega_k+1 for every k with
-    its L delays and its successor inside one segment ((start, stop) ranges; default all)."""
+    its L delays and its successor inside one segment ((start, stop) ranges; default all), and
+    with keep (a bool per sample) only the rows whose k is kept."""
     omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
     xs, ys = [], []
     for a, b in segments or [(0, len(omega))]:
@@ -217,18 +243,22 @@ def design(omega, p_ref, v, lags: int, segments=None):
                 for i in range(lags):      # column j L + i: x_k-i for k = a + L - 1 .. b - 2
                     X[:, j * lags + i] = x[a + lags - 1 - i:b - 1 - i]
             X[:, -1] = 1.0
+            y = omega[a + lags:b]
+            if keep is not None:
+                k = np.asarray(keep, bool)[a + lags - 1:b - 1]
+                X, y = np.asfortranarray(X[k]), y[k]
             xs.append(X)
-            ys.append(omega[a + lags:b])
+            ys.append(y)
     if not xs:
         raise ValueError(f"an ARX fit with {lags} delays needs segments longer than {lags} samples")
     return (xs[0], ys[0]) if len(xs) == 1 else (np.vstack(xs), np.concatenate(ys))
 
 
-def fit_arx(omega, p_ref, v, lags: int, dt_s: float = 0.1, segments=None) -> ArxModel:
-    """Least squares of the ARX on the window (columns scaled to unit norm)."""
+def fit_arx(omega, p_ref, v, lags: int, dt_s: float = 0.1, segments=None, keep=None) -> ArxModel:
+    """Least squares of the ARX on the window (columns scaled to unit norm); keep: design()'s."""
     if lags < 1:
         raise ValueError(f"lags must be >= 1, got {lags}")
-    X, y = design(omega, p_ref, v, lags, segments)
+    X, y = design(omega, p_ref, v, lags, segments, keep)
     if len(y) < X.shape[1]:
         raise ValueError(f"{len(y)} samples for {X.shape[1]} ARX coefficients: window too short")
     scale = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, X), 1e-300))
@@ -255,12 +285,16 @@ class RecursiveArx:
     (x_k the design row: L omegas, L winds, L P_ref, 1; sdmd.SlidingGram). model()
     solves the normal equations from it (fit_arx's, without the refinement step, which needs
     the samples). The samples enter less the first sample's values, so that the constant
-    column is nearly orthogonal to the others and the Gram keeps its digits."""
+    column is nearly orthogonal to the others and the Gram keeps its digits. With a regime,
+    only the pairs whose x_k ends in a sample of that pitch regime enter (fit_arx's keep)."""
 
-    def __init__(self, lags: int, window: int = 6000, dt_s: float = 0.1):
+    def __init__(self, lags: int, window: int = 6000, dt_s: float = 0.1, regime: str = ""):
         if lags < 1 or window < 3 * lags + 1:
             raise ValueError(f"lags must be >= 1 and the window at least 3 lags + 1 pairs, got {lags}, {window}")
-        self.lags, self.window, self.dt_s = int(lags), int(window), dt_s
+        if regime not in REGIMES:
+            raise ValueError(f"unknown pitch regime {regime!r}; known: {list(REGIMES)}")
+        self.lags, self.window, self.dt_s, self.regime = int(lags), int(window), dt_s, regime
+        self._last_on = None        # the pitch regime of the latest sample
         self._gram = SlidingGram(3 * self.lags + 2, self.window)
         self._w: list = []          # the latest L samples less the reference, newest first
         self._v: list = []
@@ -271,14 +305,18 @@ class RecursiveArx:
         """Break continuity (a gap): delays and pairs start again from the next sample."""
         self._w, self._v, self._p = [], [], []
 
-    def add(self, omega: float, p_ref: float, v: float) -> None:
+    def add(self, omega: float, p_ref: float, v: float, pitch_deg: float = float("nan")) -> None:
         if self._ref is None:
             self._ref = (float(omega), float(v), float(p_ref))
         w0, v0, p0 = self._ref
         omega, p_ref, v = float(omega) - w0, float(p_ref) - p0, float(v) - v0
         L = self.lags
         if len(self._w) == L:   # the previous L samples form x_k; this omega is its successor
-            self._gram.add(np.array(self._w + self._v + self._p + [1.0, omega]))
+            if not self.regime or self._last_on == (self.regime == "pitch_on"):
+                self._gram.add(np.array(self._w + self._v + self._p + [1.0, omega]))
+            else:
+                self._gram.skip()
+        self._last_on = bool(pitch_regime(pitch_deg))
         for ring, x in ((self._w, omega), (self._v, v), (self._p, p_ref)):
             ring.insert(0, x)
             del ring[L:]
@@ -302,7 +340,7 @@ class RecursiveArx:
         w0, v0, p0 = self._ref
         d0 = float(sol[-1]) + w0 * (1.0 - a.sum()) - v0 * cv.sum() - p0 * b.sum()   # back to the samples' origin
         return ArxModel(L, a, cv, b, d0, self.dt_s, float(np.sqrt(rss / self.n_pairs)), self.n_pairs,
-                        window=self.n_pairs + L)
+                        window=self._gram.n_places + L, regime=self.regime)
 
 
 def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
@@ -323,15 +361,29 @@ def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: 
     return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
 
 
+def _regime_keep(on, sl: slice, lags: int, now):
+    """fit_arx's keep for the samples sl: their rows of the regime `now`, or None (all rows)
+    without a pitch or with fewer than REGIME_MIN_ROWS such rows."""
+    if on is None:
+        return None
+    keep = on[sl] == now
+    return keep if int(np.count_nonzero(keep[lags - 1:-1])) >= REGIME_MIN_ROWS else None
+
+
 def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
-               holdout_steps: int = HOLDOUT_STEPS, horizon: int = 100, dt_s: float = 0.1
-               ) -> tuple[ArxModel, dict]:
+               holdout_steps: int = HOLDOUT_STEPS, horizon: int = 100, dt_s: float = 0.1,
+               pitch_deg=None) -> tuple[ArxModel, dict]:
     """The fitting window and the number of delays by validation on the window's own data: each
     (window, delays) fitted on the `window` samples before the last `holdout_steps` (all of
     them if fewer, so the full history is always a candidate) and scored on those last samples
     (holdout_score). The best is refitted on the latest `window` samples, holdout included.
-    Returns it and {(window, delays): score}."""
+    With the blade pitch (deg, per sample), every fit takes only the rows of the latest
+    sample's pitch regime (_regime_keep). Returns the model and {(window, delays): score}."""
     omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
+    on = None if pitch_deg is None else pitch_regime(pitch_deg)
+    if on is not None and on.shape != omega.shape:
+        raise ValueError(f"pitch_deg has {on.shape} samples, omega {omega.shape}")
+    now = None if on is None else bool(on[-1])
     n_fit = len(omega) - holdout_steps
     usable = [L for L in lags if holdout_steps > horizon + L - 1]
     if n_fit < 2 * max(lags, default=1) or not usable:
@@ -342,7 +394,8 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
     for wn in sizes:
         for L in usable:
             try:
-                m = fit_arx(omega[n_fit - wn:n_fit], p_ref[n_fit - wn:n_fit], v[n_fit - wn:n_fit], L, dt_s)
+                sl = slice(n_fit - wn, n_fit)
+                m = fit_arx(omega[sl], p_ref[sl], v[sl], L, dt_s, keep=_regime_keep(on, sl, L, now))
                 scores[(wn, L)] = holdout_score(m, omega[n_fit - L + 1:], p_ref[n_fit - L + 1:],
                                                 v[n_fit - L + 1:], horizon)
             except (np.linalg.LinAlgError, ValueError):
@@ -352,8 +405,10 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
         raise ValueError("no ARX window and delay count predicts the holdout")
     wn, L = best
     wn = len(omega) if wn == n_fit else wn
-    model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s)
+    keep = _regime_keep(on, slice(len(omega) - wn, len(omega)), L, now)
+    model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s, keep=keep)
     model.window = wn
+    model.regime = regime_name(now) if keep is not None else ""
     return model, scores
 
 

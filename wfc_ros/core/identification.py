@@ -18,7 +18,9 @@ holdout on the first full window (select_alpha), unless given. With ``method`` a
 candidate is instead the ARX on delays (wfc_ros.core.arx), in its state-space form, under the
 same residual test: every ``arx_reselect_s`` its window and delays are chosen again on the
 window's latest contiguous samples (select_arx), and between, it is solved from the recursive
-sums of that window (RecursiveArx). numpy only; no rclpy.
+sums of that window (RecursiveArx). Given the blade pitch, it is fitted on the rows of the
+latest sample's pitch regime, and chosen again as soon as the latest sample is in the other
+regime. numpy only; no rclpy.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfc_ros.core.arx import ArxStateSpace, RecursiveArx, select_arx
+from wfc_ros.core.arx import ArxStateSpace, RecursiveArx, pitch_regime, regime_name, select_arx
 from wfc_ros.core.arx import holdout_score as arx_holdout_score
 from wfc_ros.core.arx import unfit_for_control as arx_unfit_for_control
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
@@ -46,7 +48,7 @@ IDENT_PARAMS = (
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
     Param("candidate_tolerance", 0.05, "", "a candidate worse than the current model by at most this share of its recent score is kept quietly (counted, no WARN, no log line)", "issue 16 (a candidate lost by 1e-4 p.u. gave WARN every period)", lo=0.0, hi=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
-    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout on the window's latest contiguous samples every arx_reselect_s, and between, solved from its recursive sums each update)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
+    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout on the window's latest contiguous samples every arx_reselect_s, and between, solved from its recursive sums each update; given the blade pitch, on the rows of the latest sample's pitch regime, chosen again when it changes)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
     Param("arx_reselect_s", 60.0, "s", "method arx: how often the ARX's fitting window and delays are chosen again (select_arx, about 18 ms); between, each update solves the chosen ARX from its recursive sums (about 0.1 ms)", "our choice", lo=0.0),
 )
 
@@ -89,7 +91,7 @@ class GroupIdentifier:
         self.alpha = v["alpha"] if v["alpha"] > 0 else None
         self.rec: RecursiveSdmd | None = None
         n = int(v["window_samples"])
-        self.buf = deque(maxlen=n)        # (t, omega, p_ref, v) of the window, for alpha and tests
+        self.buf = deque(maxlen=n)        # (t, omega, p_ref, v, pitch) of the window, for alpha and tests
         self.last_t = None
         self.model: SdmdModel | None = None
         self.model_score = math.inf
@@ -103,13 +105,15 @@ class GroupIdentifier:
     def _new_recursive(self):
         v = self.values
         self.rec = RecursiveSdmd(v["observables"], self.alpha, v["window_samples"], v["forgetting"], self.dt_s)
-        for i, (_, w, p, vv) in enumerate(self.buf):  # rebuild from the buffer (once, at alpha selection)
+        for i, (_, w, p, vv, _) in enumerate(self.buf):  # rebuild from the buffer (once, at alpha selection)
             if i and self.buf[i][0] - self.buf[i - 1][0] > self.values["max_gap_s"]:
                 self.rec.reset_segment()
             self.rec.add(w, p, vv)
 
-    def add(self, t_s: float, omega: float, p_ref: float, v: float) -> str | None:
-        """One sample; returns a rejection reason or None. Rejected samples never enter."""
+    def add(self, t_s: float, omega: float, p_ref: float, v: float, pitch_deg: float = math.nan) -> str | None:
+        """One sample; returns a rejection reason or None. Rejected samples never enter. The
+        pitch (deg) only sets the ARX's regime; a non-finite one (not measured) leaves a window
+        that holds it without a regime (all rows)."""
         c = self.counts
         bad = sample_problem(t_s, omega, p_ref, v, self.last_t, self.omega_range, self.p_range)
         if bad:
@@ -121,11 +125,12 @@ class GroupIdentifier:
                 if r is not None:
                     r.reset_segment()
         self.last_t = t_s
-        self.buf.append((t_s, omega, p_ref, v))
+        pitch_deg = float(pitch_deg) if math.isfinite(pitch_deg) else math.nan
+        self.buf.append((t_s, omega, p_ref, v, pitch_deg))
         if self.rec is not None:
             self.rec.add(omega, p_ref, v)
         if self.arx_rec is not None:
-            self.arx_rec.add(omega, p_ref, v)
+            self.arx_rec.add(omega, p_ref, v, pitch_deg)
         c.accepted += 1
         return None
 
@@ -165,22 +170,27 @@ class GroupIdentifier:
     def _update_arx(self, t_s: float):
         """A candidate ARX: every arx_reselect_s its window and delays are chosen again on the
         window's latest contiguous samples (a gap splits it) and it is fitted there; between,
-        it is solved from the recursive sums of that window, which slide with the samples."""
+        it is solved from the recursive sums of that window, which slide with the samples. A
+        model of one pitch regime is chosen again once the latest sample is in the other."""
         v = self.values
-        if self.arx_rec is None or t_s >= self.next_select_t:
+        rec = self.arx_rec
+        switched = (rec is not None and rec.regime != ""
+                    and regime_name(bool(pitch_regime(self.buf[-1][4]))) != rec.regime)
+        if rec is None or t_s >= self.next_select_t or switched:
             a = np.array(self.buf)
             gaps = np.flatnonzero(np.diff(a[:, 0]) > v["max_gap_s"])
             a = a[gaps[-1] + 1:] if gaps.size else a
             if len(a) < v["min_samples"]:
                 return self._keep(f"waiting for contiguous data ({len(a)}/{v['min_samples']} samples "
                                   "since the last gap), previous model kept")
+            pitch = a[:, 4] if np.isfinite(a[:, 4]).all() else None
             try:
-                fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s)
+                fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s, pitch_deg=pitch)
             except ValueError as exc:
                 return self._keep(f"no ARX candidate: {exc}; previous model kept")
-            self.arx_rec = RecursiveArx(fitted.lags, fitted.window - fitted.lags, self.dt_s)
-            for _, w, p, vv in a[-fitted.window:]:
-                self.arx_rec.add(w, p, vv)
+            self.arx_rec = RecursiveArx(fitted.lags, fitted.window - fitted.lags, self.dt_s, fitted.regime)
+            for _, w, p, vv, th in a[-fitted.window:]:
+                self.arx_rec.add(w, p, vv, th)
             self.next_select_t = t_s + v["arx_reselect_s"]
         else:
             try:

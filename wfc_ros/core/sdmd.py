@@ -476,13 +476,15 @@ def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | No
 class SlidingGram:
     """sum r r^T over the last ``window`` rows r added (or, with forgetting < 1, every row, the
     older ones faded by forgetting per row), updated in place by BLAS's rank-one dger: one call
-    for the newest row and one for the row that leaves the window."""
+    for the newest row and one for the row that leaves the window. skip() takes a place in the
+    window without a row (a sample whose row is left out)."""
 
     def __init__(self, n: int, window: int, forgetting: float = 1.0):
         self.F = np.zeros((n, n), order="F")
         self.window, self.forgetting = int(window), float(forgetting)
         self._rows: list = []
         self._head = 0
+        self._n_rows = 0
 
     def add(self, row: np.ndarray) -> None:
         if self.forgetting < 1.0:
@@ -490,12 +492,22 @@ class SlidingGram:
         self.F = dger(1.0, row, row, a=self.F, overwrite_a=1)
         if self.forgetting < 1.0:
             return
+        self._n_rows += 1
+        self._push(row)
+
+    def skip(self) -> None:
+        if self.forgetting == 1.0:
+            self._push(None)
+
+    def _push(self, row) -> None:
         self._rows.append(row)
         if len(self._rows) - self._head > self.window:
             old = self._rows[self._head]
             self._rows[self._head] = None
             self._head += 1
-            self.F = dger(-1.0, old, old, a=self.F, overwrite_a=1)
+            if old is not None:
+                self._n_rows -= 1
+                self.F = dger(-1.0, old, old, a=self.F, overwrite_a=1)
             if self._head > 4 * self.window:   # compact the list occasionally
                 self._rows = self._rows[self._head:]
                 self._head = 0
@@ -503,7 +515,12 @@ class SlidingGram:
     @property
     def n_pairs(self) -> int:
         """Rows in the window (-1 with forgetting, which keeps no window)."""
-        return len(self._rows) - self._head if self.forgetting == 1.0 else -1
+        return self._n_rows if self.forgetting == 1.0 else -1
+
+    @property
+    def n_places(self) -> int:
+        """Rows and skipped places in the window."""
+        return len(self._rows) - self._head
 
 
 class RecursiveSdmd:

@@ -73,8 +73,10 @@ class IdentificationNode(Node):
         self.last_wall[gid] = time.monotonic()
         stamp_ns = from_time_msg(msg.header.stamp)
         t = stamp_ns * 1e-9
+        pitch = np.asarray(msg.pitch_deg, float)   # the ARX's pitch regime; NaN if not measured
         sample = (stamp_ns, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
-                  float(np.mean(msg.wind_speed_mps)))
+                  float(np.mean(msg.wind_speed_mps)),
+                  float(np.mean(pitch)) if pitch.size == len(msg.omega_r_pu) else float("nan"))
         if sample == self.last_sample.get(gid):
             self.repeats[gid] += 1  # an exact re-send (a group re-announces its initial state): no news
             return
@@ -102,6 +104,8 @@ class IdentificationNode(Node):
                       "last_reason": self.reasons.get(g, ""),
                       "recent_rmse_pu": f"{ident.model_score:.4f}" if ident.model is not None else "-",
                       "skill_vs_persistence": f"{ident.model_skill:.3f}" if ident.model_skill is not None else "-"}
+            if ident.arx_rec is not None:   # the rows the ARX is fitted on ("all": no pitch, or too few)
+                values["arx_pitch_regime"] = ident.arx_rec.regime or "all"
             age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]
             if age is not None and age > SAMPLE_TIMEOUT_S:
                 st = dg.Status(dg.STALE, f"no state for {age:.1f} s", values)

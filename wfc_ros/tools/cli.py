@@ -179,11 +179,12 @@ def cmd_table1(args) -> int:
 
 
 IDENTIFY_COLUMNS = ("t_s", "omega_r_pu", "p_ref_pu", "wind_speed_mps")
+IDENTIFY_OPTIONAL = ("pitch_deg",)   # the ARX's pitch regime, where it was recorded
 
 
 def read_identify_csv(path: Path, group=None, unit: int = 0) -> dict:
-    """Columns t_s, omega_r_pu, p_ref_pu, wind_speed_mps; with group G the `wfc run`
-    timeseries.csv layout (g<G>_omega_r_pu[unit] ...)."""
+    """Columns t_s, omega_r_pu, p_ref_pu, wind_speed_mps (and pitch_deg if there); with group G
+    the `wfc run` timeseries.csv layout (g<G>_omega_r_pu[unit] ...)."""
     try:
         with open(path, newline="") as fh:
             rows = list(csv.reader(fh))
@@ -193,9 +194,11 @@ def read_identify_csv(path: Path, group=None, unit: int = 0) -> dict:
         raise ParamError(f"{path}: no samples")
     head = rows[0]
     out = {}
-    for name in IDENTIFY_COLUMNS:
+    for name in IDENTIFY_COLUMNS + IDENTIFY_OPTIONAL:
         cands = [name] if group is None or name == "t_s" else [f"g{group}_{name}[{unit}]", f"g{group}_{name}"]
         col = next((head.index(c) for c in cands if c in head), None)
+        if col is None and name in IDENTIFY_OPTIONAL:
+            continue
         if col is None:
             raise ParamError(f"{path}: missing column {cands[0]!r} (have {', '.join(head[:8])}...)")
         vals = []
@@ -226,7 +229,8 @@ def read_identify_bag(path: Path, group: int) -> dict:
     return {"t_s": np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in rows]),
             "omega_r_pu": np.array([np.mean(m.omega_r_pu) for m in rows]),
             "p_ref_pu": np.array([np.mean(m.p_ref_pu) for m in rows]),
-            "wind_speed_mps": np.array([np.mean(m.wind_speed_mps) for m in rows])}
+            "wind_speed_mps": np.array([np.mean(m.wind_speed_mps) for m in rows]),
+            "pitch_deg": np.array([np.mean(m.pitch_deg) if len(m.pitch_deg) else np.nan for m in rows])}
 
 
 def cmd_identify(args) -> int:
@@ -246,7 +250,8 @@ def cmd_identify(args) -> int:
     a, b = max(rep.segments, key=lambda s: s[1] - s[0])
     w, p, v = (d[k][a:b] for k in ("omega_r_pu", "p_ref_pu", "wind_speed_mps"))
     if args.method == "arx":
-        return _identify_arx(args, w, p, v, len(rep.segments), rejected)
+        pitch = d["pitch_deg"][a:b] if "pitch_deg" in d and np.isfinite(d["pitch_deg"][a:b]).all() else None
+        return _identify_arx(args, w, p, v, len(rep.segments), rejected, pitch)
     scores = None
     try:
         method = args.method
@@ -273,12 +278,13 @@ def cmd_identify(args) -> int:
     return 0
 
 
-def _identify_arx(args, w, p, v, segments: int, rejected: dict) -> int:
+def _identify_arx(args, w, p, v, segments: int, rejected: dict, pitch=None) -> int:
     """wfc identify --method arx: the ARX on delays of the longest segment (window and delays
-    by holdout on its latest 30 s), saved in its own format (wfc_ros.arx/1)."""
+    by holdout on its latest 30 s; with a finite recorded pitch, on the rows of its latest
+    pitch regime), saved in its own format (wfc_ros.arx/1)."""
     from wfc_ros.core.arx import select_arx, unfit_for_control
     try:
-        m, _ = select_arx(w, p, v, dt_s=args.dt)
+        m, _ = select_arx(w, p, v, dt_s=args.dt, pitch_deg=pitch)
     except ValueError as exc:
         raise ParamError(f"{args.source}: cannot fit: {exc}") from None
     out = Path(args.out)
@@ -288,6 +294,7 @@ def _identify_arx(args, w, p, v, segments: int, rejected: dict) -> int:
     if unfit:
         print(f"wfc identify: warning: {out} is unfit for the MPC: {unfit}", file=sys.stderr)
     print(json.dumps({"model": str(out), "method": "arx", "lags": m.lags, "window_samples": m.window,
+                      "pitch_regime": m.regime or "all",
                       "unfit_for_control": unfit, "step_response_10s_pu_per_pu": ss.step_response_10s,
                       "n_samples": m.n_samples, "residual_rms": m.residual_rms,
                       "spectral_radius": m.spectral_radius, "segments": segments, **rejected}, indent=1))

@@ -59,20 +59,21 @@ FIT_METHODS = ("paper", "multistep", "arx")
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
                    per_unit: bool = True, method: str = "paper"):
     """{group_id: [model per unit]} fitted on simulate_history (fit_for_control; with
-    method "multistep", refined by the multi-step fit; with "arx", the ARX on delays in its
-    state-space form); per_unit=False fits one model per group on the unit means (what the
+    method "multistep", refined by the multi-step fit; with "arx", the ARX on delays, fitted on
+    the rows of the latest sample's pitch regime, in its state-space form); per_unit=False fits one model per group on the unit means (what the
     identification node does)."""
     if method not in FIT_METHODS:
         raise ValueError(f"unknown fit method {method!r}; known: {list(FIT_METHODS)}")
-    hist = simulate_history(scenario, history_s)
+    hist = simulate_history(scenario, history_s, record=("theta",))
     out = {}
-    for gid, (w, p, v) in hist.items():
+    for gid, (w, p, v, rec) in hist.items():
+        pitch = rec["theta"]   # the blade pitch, deg (the ARX's regime)
         if not per_unit:
-            w, p, v = (a.mean(axis=1, keepdims=True) for a in (w, p, v))
+            w, p, v, pitch = (a.mean(axis=1, keepdims=True) for a in (w, p, v, pitch))
         out[gid] = []
         for j in range(w.shape[1]):
-            if method == "arx":   # on delays, window and delays by holdout (wfc_ros.core.arx)
-                m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s)[0].state_space()
+            if method == "arx":   # on delays, window and delays by holdout, rows of the pitch regime
+                m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s, pitch_deg=pitch[:, j])[0].state_space()
                 why = arx_unfit_for_control(m)
                 if not why:
                     out[gid].append(m)

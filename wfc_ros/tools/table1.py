@@ -25,7 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
-from wfc_ros.core.arx import ArxModel, fit_arx, select_arx
+from wfc_ros.core.arx import PITCH_ACTIVE_DEG, ArxModel, fit_arx, pitch_regime, select_arx
 from wfc_ros.core.edmd import N_CENTERS, fit_edmd
 from wfc_ros.core.sdmd import MULTISTEP_STRIDE, N_LIFT, eq30_rmse, fit, refine_multistep, select_alpha
 
@@ -233,8 +233,9 @@ def gain_error_stats(errors) -> dict:
             "median": float(np.median(g)) if g.size else None, "n": int(g.size)}
 
 
-def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1) -> dict:
-    """Mean and median over scenarios of window_gain_errors' rows."""
+def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1, pitch_on=None) -> dict:
+    """Mean and median over scenarios of window_gain_errors' rows; with pitch_on (a bool per
+    scenario), also split by the pitch loop at the test's step."""
     out = {"spacing_s": GAIN_WINDOW_SPACING_STEPS * dt_s}
     for m in minutes:
         key = f"{m}min"
@@ -243,6 +244,10 @@ def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float =
             tk = f"{t:g}s"
             s[tk] = gain_error_stats(r[key][tk] for r in rows)
             s["spread_median"][tk] = float(np.median([r[key]["spread"][tk] for r in rows]))
+        if pitch_on is not None:
+            s["by_pitch"] = {regime: {f"{t:g}s": gain_error_stats(r[key][f"{t:g}s"] for r, o in zip(rows, pitch_on)
+                                                                  if o == on) for t in GAIN_CHECK_S}
+                             for regime, on in (("pitch_off", False), ("pitch_on", True))}
         out[key] = s
     return out
 
@@ -280,8 +285,9 @@ def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
 METHODS = ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx")
 
 
-def _fit_methods(w, p, v) -> dict:
-    """Every method fitted on one window (SDMD's alpha by holdout on it)."""
+def _fit_methods(w, p, v, pitch_deg=None) -> dict:
+    """Every method fitted on one window (SDMD's alpha by holdout on it; the ARX on the rows of
+    the latest sample's pitch regime, given the pitch)."""
     models = {}
     for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
         try:
@@ -297,19 +303,21 @@ def _fit_methods(w, p, v) -> dict:
         models["sdmd_multistep"] = refine_multistep(models["sdmd"], w, p, v)
     except ValueError:  # too short, or eq. (20) diverges: the least-squares model stands
         models["sdmd_multistep"] = models["sdmd"]
-    models["arx"] = select_arx(w, p, v)[0]   # its window and delays by holdout on the latest 30 s
+    models["arx"] = select_arx(w, p, v, pitch_deg=pitch_deg)[0]   # window and delays by holdout on the latest 30 s
     return models
 
 
-def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw=None, dp_pu=None) -> dict:
+def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw=None, dp_pu=None,
+                 pitch_deg=None) -> dict:
     """Fit every method on [0, history) and predict [history, history + horizon); with the
     plant's step response (plant_dw for a P_ref step dp_pu from step history - 1 on), each
-    method's gain error too."""
+    method's gain error too. pitch_deg: the blade pitch per sample (the ARX's regime)."""
     k0 = history - 1
     u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
     true = w[history:history + horizon]
     out = {}
-    models = _fit_methods(w[:history], p[:history], v[:history])
+    models = _fit_methods(w[:history], p[:history], v[:history],
+                          None if pitch_deg is None else pitch_deg[:history])
     for name, m in models.items():
         res = {}
         for mode, relift in (("lift_once", False), ("relift", True)):
@@ -323,11 +331,13 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
         res["spectral_radius"] = (m.spectral_radius if isinstance(m, ArxModel)
                                   else float(np.max(np.abs(np.linalg.eigvals(m.A)))))
         if isinstance(m, ArxModel):
-            res["lags"], res["window_steps"] = m.lags, m.window
+            res["lags"], res["window_steps"], res["regime"] = m.lags, m.window, m.regime
         if hasattr(m, "stable_by_holdout"):
             res["stable_candidate"] = m.stable_by_holdout
         out[name] = res
     out["persistence"] = {"lift_once": eq30_rmse(np.full(horizon, w[k0]), true)}
+    if pitch_deg is not None:   # the pitch loop at the gain test's step: holding the speed or not
+        out["pitch_on"] = bool(pitch_regime(pitch_deg[k0]))
     return out
 
 
@@ -358,22 +368,22 @@ EXTRAPOLATION_MAX_SCENARIOS = 15     # per band, for the pooled fit
 
 def _shorter_history_errors(args) -> dict:
     """{minutes: {method: RMSE}} of one scenario's models fitted on its last 1 and 2 min."""
-    w, p, v, horizon = args
+    w, p, v, horizon, pitch = args
     k0 = HISTORY_STEPS - 1
     out = {}
     for minutes in DATA_MINUTES:
         n = int(minutes * 600)
         if n < HISTORY_STEPS:
             a, b = HISTORY_STEPS - n, HISTORY_STEPS
-            out[minutes] = {name: _predict_rmse(model, w, p, v, k0, horizon)
-                            for name, model in _fit_methods(w[a:b], p[a:b], v[a:b]).items()}
+            models = _fit_methods(w[a:b], p[a:b], v[a:b], None if pitch is None else pitch[a:b])
+            out[minutes] = {name: _predict_rmse(model, w, p, v, k0, horizon) for name, model in models.items()}
     return out
 
 
-def data_efficiency(w, p, v, rows, horizon=HORIZON_STEPS, pool=None) -> dict:
+def data_efficiency(w, p, v, rows, horizon=HORIZON_STEPS, pool=None, pitch=None) -> dict:
     """Per method and history length: each scenario's model fitted on the last 1, 2 or 10 min
     before the prediction (alpha by holdout on that shorter window), scored on the same horizon."""
-    tasks = [(w[:, j], p[:, j], v[:, j], horizon) for j in range(w.shape[1])]
+    tasks = [(w[:, j], p[:, j], v[:, j], horizon, None if pitch is None else pitch[:, j]) for j in range(w.shape[1])]
     shorter = list(pool.map(_shorter_history_errors, tasks, chunksize=4) if pool else map(_shorter_history_errors, tasks))
     out = {m: {} for m in METHODS}
     holds = [r["persistence"]["lift_once"] for r in rows]
@@ -456,13 +466,18 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
                 for t in GAIN_CHECK_S:
                     s["gain_error"][f"{t:g}s"] = gain_error_stats(r[name]["gain_error"][f"{t:g}s"]
                                                                   for r in per_scenario)
+                if "pitch_on" in per_scenario[0]:   # split by the pitch loop at the test's step
+                    s["gain_error_by_pitch"] = {
+                        regime: {f"{t:g}s": gain_error_stats(r[name]["gain_error"][f"{t:g}s"]
+                                                             for r in per_scenario if r["pitch_on"] == on)
+                                 for t in GAIN_CHECK_S} for regime, on in (("pitch_off", False), ("pitch_on", True))}
         summary[name] = s
     return summary
 
 
 def _evaluate_scenario(args) -> dict:
-    w, p, v, plant_dw, dp, mean, iref = args
-    r = evaluate_one(w, p, v, plant_dw=plant_dw, dp_pu=dp)
+    w, p, v, plant_dw, dp, mean, iref, pitch = args
+    r = evaluate_one(w, p, v, plant_dw=plant_dw, dp_pu=dp, pitch_deg=pitch)
     r["wind_mean_mps"], r["turbulence_ref"] = mean, iref
     return r
 
@@ -487,7 +502,9 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
     params = DfigParams.for_make(turbine_model)
     k0 = HISTORY_STEPS - 1
     points = gain_window_points()
-    w, p, states = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=[k0, *points])
+    rec = {"theta": None}   # the blade pitch (deg), a SCADA measurement: the ARX's regime
+    w, p, states = simulate_dispatch(params, sc.v_mps, sc.dp_pu, sc.cap_pu, state_at=[k0, *points], record=rec)
+    pitch = rec["theta"]
     fut = slice(k0, k0 + HORIZON_STEPS)
     dp = gain_step_pu(p[fut], params.p_max_pu)
     plant_dw = plant_step_response(states[k0], sc.v_mps[fut], p[fut], dp)
@@ -501,7 +518,7 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
     del states
     t_sim = time.perf_counter() - t0
     tasks = ((w[:, j], p[:, j], sc.v_mps[:, j], plant_dw[:, j], float(dp[j]), float(sc.wind_mean_mps[j]),
-              float(sc.turbulence_ref[j])) for j in range(n))
+              float(sc.turbulence_ref[j]), pitch[:, j]) for j in range(n))
     rows = []
     with ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread) as pool:
         for r in pool.map(_evaluate_scenario, tasks, chunksize=4):
@@ -509,7 +526,7 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
             rows.append(r)  # in scenario order, whatever the number of processes
             if progress:
                 progress(len(rows), n, r)
-        eff = data_efficiency(w, p, sc.v_mps, rows, pool=pool)
+        eff = data_efficiency(w, p, sc.v_mps, rows, pool=pool, pitch=pitch)
     summary = summarise(rows)
     ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
     for name in METHODS:
@@ -519,13 +536,13 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
             "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
-            "gain_window_peer": summarise_window_gain(window),
+            "gain_window_peer": summarise_window_gain(window, pitch_on=[r["pitch_on"] for r in rows]),
             "per_scenario": rows, "simulate_s": t_sim, "total_s": time.perf_counter() - t0, "jobs": jobs}
 
 
 NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, exp(-a v/w)",
          "sdmd_multistep": "SDMD eq. 16, A and B by the multi-step (prediction-error) fit",
-         "edmd": "EDMD, 100 Gaussian RBF + w", "arx": "ARX on delays of omega, v, P_ref (window and delays by holdout)",
+         "edmd": "EDMD, 100 Gaussian RBF + w", "arx": "ARX on delays of omega, v, P_ref (window and delays by holdout, rows of the pitch regime)",
          "persistence": "hold last omega (reference)"}
 
 
@@ -570,6 +587,21 @@ def markdown(res: dict) -> str:
                             for t in GAIN_CHECK_S)
             sp = " / ".join(f"{100 * p['spread_median'][f'{t:g}s']:.0f} %" for t in GAIN_CHECK_S)
             lines.append(f"| last {m} min | {p['tests']} | {ge} | {sp} |")
+    if "gain_error_by_pitch" in s["arx"]:
+        pct = lambda g: "-" if g["median"] is None else f"{100 * g['median']:.0f} %"  # noqa: E731
+        lines += ["", "Gain error split by the pitch loop at the test's step (pitch above "
+                  f"{PITCH_ACTIVE_DEG:g} deg: the pitch loop holds the speed and takes back most of the step "
+                  "within the 10 s), medians at 1 / 5 / 10 s, with the scenarios scored at 10 s:", "",
+                  "| method | pitch off | pitch on |", "|---|---|---|"]
+        rows_ = [(NAMES[n], s[n]["gain_error_by_pitch"]) for n in METHODS if "gain_error_by_pitch" in s[n]]
+        for m in GAIN_WINDOW_MINUTES:
+            bp = (peer or {}).get(f"{m}min", {}).get("by_pitch")
+            if bp:
+                rows_.append((f"window peer, last {m} min", bp))
+        for label, bp in rows_:
+            lines.append(f"| {label} | " + " | ".join(
+                " / ".join(pct(bp[r][f"{t:g}s"]) for t in GAIN_CHECK_S) + f" ({bp[r]['10s']['n']})"
+                for r in ("pitch_off", "pitch_on")) + " |")
     lines += ["", "Median skill vs holding omega with less history (data_efficiency) and across mean-wind "
               "bands (extrapolation: fitted on 6-10 m/s, tested on 10-14 m/s, and the reverse):", "",
               "| method | 1 min | 2 min | 10 min | low to high | high to low |", "|---|---|---|---|---|---|"]
