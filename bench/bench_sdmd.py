@@ -28,11 +28,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from wfc_ros.core.arx import RecursiveArx, fit_arx, select_arx  # noqa: E402
+from wfc_ros.core.arx import RecursiveArx, fit_arx, pitch_regime, regime_name, select_arx  # noqa: E402
 from wfc_ros.core.edmd import fit_edmd  # noqa: E402
 from wfc_ros.core import sdmd  # noqa: E402
 from wfc_ros.core.sdmd import RecursiveSdmd, fit  # noqa: E402
-from wfc_ros.tools.table1 import draw_scenarios, simulate  # noqa: E402
+from wfc_ros.tools.table1 import draw_scenarios, simulate, simulate_dispatch  # noqa: E402
+from sim_nodes.dfig import DfigParams  # noqa: E402
 
 
 def minpack_multistep(model, omega, p_ref, v, max_nfev=30):
@@ -111,8 +112,9 @@ def main():
     if a.solver_windows:
         return compare_solvers(a.solver_windows, a.solver_seeds)
     sc = draw_scenarios(1, seed=1)
-    w, p = simulate(sc)
-    w, p, v = w[:6100, 0], p[:6100, 0], sc.v_mps[:6100, 0]
+    pitch = {"theta": None}
+    w, p = simulate_dispatch(DfigParams(), sc.v_mps, sc.dp_pu, sc.cap_pu, record=pitch)
+    w, p, v, th = w[:6100, 0], p[:6100, 0], sc.v_mps[:6100, 0], pitch["theta"][:6100, 0]
     H = 6000
     u = np.column_stack([p[H - 1:H + 99], v[H - 1:H + 99]])
     sd = fit(w[:H], p[:H], v[:H], "paper", 0.02)
@@ -121,14 +123,15 @@ def main():
     for k in range(H):
         rec.add(w[k], p[k], v[k])
     it = iter(range(10 ** 9))
-    rarx = RecursiveArx(20, window=H)
+    # the identification node's: the rows of the latest sample's pitch regime
+    rarx = RecursiveArx(20, window=H, regime=regime_name(bool(pitch_regime(th[H - 1]))))
     for k in range(H):
-        rarx.add(w[k], p[k], v[k])
+        rarx.add(w[k], p[k], v[k], th[k])
     it_arx = iter(range(10 ** 9))
 
     def update_arx():
         k = next(it_arx) % 100
-        rarx.add(w[H + k], p[H + k], v[H + k])
+        rarx.add(w[H + k], p[H + k], v[H + k], th[H + k])
 
     def update():
         k = next(it) % 100
@@ -148,7 +151,7 @@ def main():
          timed(lambda: fit_arx(w[:H], p[:H], v[:H], 20), n_fit),
          timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
         ("ARX window and delays by holdout, 12 candidates (peer: eq. 20 least squares)",
-         timed(lambda: select_arx(w[:H], p[:H], v[:H]), max(5, n_fit // 4)),
+         timed(lambda: select_arx(w[:H], p[:H], v[:H], pitch_deg=th[:H]), max(5, n_fit // 4)),
          timed(lambda: fit(w[:H], p[:H], v[:H], "paper", 0.02), n_fit)),
         ("recursive update, 1 sample", timed(update, a.repeats * 10), None),
         ("model from recursive sums", timed(rec.model, a.repeats), None),

@@ -316,7 +316,7 @@ class RecursiveArx:
                 self._gram.add(np.array(self._w + self._v + self._p + [1.0, omega]))
             else:
                 self._gram.skip()
-        self._last_on = bool(pitch_regime(pitch_deg))
+        self._last_on = float(pitch_deg) > PITCH_ACTIVE_DEG   # pitch_regime's rule, for one float
         for ring, x in ((self._w, omega), (self._v, v), (self._p, p_ref)):
             ring.insert(0, x)
             del ring[L:]

@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
     pp.add_argument("--in-process", action="store_true", help="simulate without DDS")
     pp.set_defaults(func=cmd_paper)
-    cp = sub.add_parser("campaign", help="scenarios x policies x seeds with 95 % intervals (campaign.json, .md, box plots)")
+    cp = sub.add_parser("campaign", help="scenarios x policies x seeds with 95 %% intervals (campaign.json, .md, box plots)")
     cp.add_argument("spec", help="campaign spec (YAML), e.g. config/campaigns/sustained.yaml")
     cp.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     cp.add_argument("--first-seed", type=int, default=1, help="first seed (default 1)")
