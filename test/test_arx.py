@@ -220,3 +220,23 @@ def test_the_recursive_arx_of_one_regime_equals_the_batch_fit_of_its_rows():
         ArxModel.from_dict(d)
     with pytest.raises(ValueError, match="unknown pitch regime"):
         RecursiveArx(L, regime="on")
+
+
+def test_for_control_the_best_candidate_that_slows_the_rotor_is_chosen():
+    """The input gain turns around 700 samples before the end (a plant no MPC should believe):
+    the 300-sample window after the turn predicts the holdout best, and select_arx picks it; for
+    the MPC (for_control) the best-scoring candidate whose 10 s response to more P_ref is
+    negative wins instead, the whole history here; with no such candidate it says so."""
+    rng = np.random.default_rng(8)
+    a = np.array([0.9, 0.05, 0.02, 0.01, 0.005])
+    b = np.array([0.0, -0.002, -0.004, -0.003, -0.001])
+    w, p, v = _arx_data(a, b, np.zeros(5), 0.015, 3000, rng, noise=1e-5)
+    w2, p2, v2 = _arx_data(a, -b, np.zeros(5), 0.015, 700, rng, noise=1e-5)
+    w2 += w[-1] - w2[5]
+    W, P, V = (np.concatenate([x[:-1], y[5:]]) for x, y in ((w, w2), (p, p2), (v, v2)))
+    best, scores = select_arx(W, P, V, windows=(300,), lags=(5,))
+    assert best.window == 300 and best.step_response(100)[-1] > 0
+    m, same = select_arx(W, P, V, windows=(300,), lags=(5,), for_control=True)
+    assert same == scores and m.window == len(W) and m.step_response(100)[-1] < 0
+    with pytest.raises(ValueError, match="none of the 2 ARX candidates slows the rotor"):
+        select_arx(w2[5:], p2[5:], v2[5:], windows=(300,), lags=(5,), for_control=True)

@@ -132,16 +132,17 @@ def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
     real = history.select_arx
     calls = []
 
-    def flip_group_1(w, p, v, dt_s, pitch_deg):
-        m, scores = real(w, p, v, dt_s=dt_s, pitch_deg=pitch_deg)
+    def flip_group_1(w, p, v, dt_s, pitch_deg, for_control):
+        assert for_control      # the best candidate that slows the rotor (test_arx.py) ...
+        m, scores = real(w, p, v, dt_s=dt_s, pitch_deg=pitch_deg, for_control=True)
         calls.append(pitch_deg.shape == w.shape)
-        if len(calls) == 1:     # the first group's model: its input gain turned around
+        if len(calls) == 1:     # ... the first group's model turned around after it: caught still
             m.b = -m.b
         return m, scores
     monkeypatch.setattr(history, "select_arx", flip_group_1)
     from wfc_ros.tools.scenarios import load_scenario
     sc = load_scenario("config/damped_grid.yaml", {"seed": 3, "reserve_pu": 0.1})
-    with pytest.warns(UserWarning, match="group 1 unit 0: the ARX model's 10 s response .* SDMD model instead"):
+    with pytest.warns(UserWarning, match="group 1 unit 0: the ARX: 10 s response .* SDMD model instead"):
         models = history.history_models(sc, 120.0, method="arx")
     assert isinstance(models[1][0], SdmdModel)
     assert all(isinstance(models[g][0], ArxStateSpace) and models[g][0].step_response_10s < 0 for g in (2, 3))

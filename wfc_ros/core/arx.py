@@ -372,13 +372,15 @@ def _regime_keep(on, sl: slice, lags: int, now):
 
 def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
                holdout_steps: int = HOLDOUT_STEPS, horizon: int = 100, dt_s: float = 0.1,
-               pitch_deg=None) -> tuple[ArxModel, dict]:
+               pitch_deg=None, for_control: bool = False) -> tuple[ArxModel, dict]:
     """The fitting window and the number of delays by validation on the window's own data: each
     (window, delays) fitted on the `window` samples before the last `holdout_steps` (all of
     them if fewer, so the full history is always a candidate) and scored on those last samples
     (holdout_score). The best is refitted on the latest `window` samples, holdout included.
     With the blade pitch (deg, per sample), every fit takes only the rows of the latest
-    sample's pitch regime (_regime_keep). Returns the model and {(window, delays): score}."""
+    sample's pitch regime (_regime_keep). for_control: the best-scoring candidate whose refitted
+    model slows the rotor on more P_ref (unfit_for_control's sign; ValueError if none does).
+    Returns the model and {(window, delays): score}."""
     omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
     on = None if pitch_deg is None else pitch_regime(pitch_deg)
     if on is not None and on.shape != omega.shape:
@@ -400,16 +402,19 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
                                                 v[n_fit - L + 1:], horizon)
             except (np.linalg.LinAlgError, ValueError):
                 scores[(wn, L)] = np.inf
-    best = min(scores, key=scores.get)
-    if not np.isfinite(scores[best]):
+    ranked = sorted((k for k in scores if np.isfinite(scores[k])), key=scores.get)
+    if not ranked:
         raise ValueError("no ARX window and delay count predicts the holdout")
-    wn, L = best
-    wn = len(omega) if wn == n_fit else wn
-    keep = _regime_keep(on, slice(len(omega) - wn, len(omega)), L, now)
-    model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s, keep=keep)
-    model.window = wn
-    model.regime = regime_name(now) if keep is not None else ""
-    return model, scores
+    for wn, L in ranked:
+        wn = len(omega) if wn == n_fit else wn
+        keep = _regime_keep(on, slice(len(omega) - wn, len(omega)), L, now)
+        model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s, keep=keep)
+        model.window = wn
+        model.regime = regime_name(now) if keep is not None else ""
+        if not for_control or model.step_response(int(round(10.0 / dt_s)))[-1] < 0.0:
+            return model, scores
+    raise ValueError(f"none of the {len(ranked)} ARX candidates slows the rotor on more P_ref "
+                     "(10 s step response >= 0)")
 
 
 def load_model(path):

@@ -72,14 +72,18 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
             w, p, v, pitch = (a.mean(axis=1, keepdims=True) for a in (w, p, v, pitch))
         out[gid] = []
         for j in range(w.shape[1]):
-            if method == "arx":   # on delays, window and delays by holdout, rows of the pitch regime
-                m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s, pitch_deg=pitch[:, j])[0].state_space()
-                why = arx_unfit_for_control(m)
+            if method == "arx":   # on delays: the best candidate by holdout that slows the rotor on more P_ref
+                try:
+                    m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s, pitch_deg=pitch[:, j],
+                                   for_control=True)[0].state_space()
+                    why = arx_unfit_for_control(m)
+                except ValueError as exc:
+                    why = str(exc)
                 if not why:
                     out[gid].append(m)
                     continue
                 # the MPC would optimise through the wrong sign: the least-squares SDMD model instead
-                warnings.warn(f"group {gid} unit {j}: the ARX model's {why}: fit_for_control's SDMD model instead",
+                warnings.warn(f"group {gid} unit {j}: the ARX: {why}: fit_for_control's SDMD model instead",
                               stacklevel=2)
             m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
             if method == "multistep":
