@@ -458,7 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "the multi-step fit's figures may differ in their last digits between values")
     t1.add_argument("--out", required=True, help="output directory")
     t1.set_defaults(func=cmd_table1)
-    idf = sub.add_parser("identify", help="fit an SDMD model from recorded history (CSV or bag)")
+    idf = sub.add_parser("identify", help="fit an SDMD model (or, with --method arx, an ARX) from recorded history (CSV or bag)")
     idf.add_argument("source", help="CSV with t_s, omega_r_pu, p_ref_pu, wind_speed_mps "
                                     "(or a `wfc run` timeseries.csv with --group), or a bag directory / .mcap")
     idf.add_argument("--group", type=int, help="group id in a `wfc run` timeseries.csv or a bag (bag default 1)")
