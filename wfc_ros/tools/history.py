@@ -83,14 +83,14 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
                     out[gid].append(m)
                     continue
                 # the MPC would optimise through the wrong sign: the least-squares SDMD model instead
-                warnings.warn(f"group {gid} unit {j}: the ARX: {why}: fit_for_control's SDMD model instead",
+                warnings.warn(f"seed {scenario.grid['seed']}, group {gid} unit {j}: the ARX: {why}: fit_for_control's SDMD model instead",
                               stacklevel=2)
             m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
             if method == "multistep":
                 m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
                 why = unfit_for_control(m)
                 if why:   # used as asked: what the multi-step fit gives the MPC is the question
-                    warnings.warn(f"group {gid} unit {j}: the multi-step model is unfit for control: {why}",
+                    warnings.warn(f"seed {scenario.grid['seed']}, group {gid} unit {j}: the multi-step model is unfit for control: {why}",
                                   stacklevel=2)
             out[gid].append(m)
     return out
