@@ -637,14 +637,17 @@ def plot_fig9(res: dict, path: Path) -> None:
 
 
 def plot_control_questions(res: dict, path: Path) -> None:
-    """Skill against holding omega and the gain error at 1, 5, 10 s, per method (medians)."""
+    """Skill against holding omega and the gain error at 1, 5, 10 s, per method (medians); with
+    the pitch recorded, also the 10 s gain error split by the pitch at the test's step."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     s = res["summary"]
     methods = [m for m in METHODS if "gain_error" in s[m]]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.4))
+    split = all("gain_error_by_pitch" in s[m] for m in methods)
+    fig, axes = plt.subplots(1, 3 if split else 2, figsize=(13.5 if split else 9, 3.4))
+    a1, a2 = axes[:2]
     x = np.arange(len(methods))
     a1.bar(x, [s[m]["skill_vs_persistence"]["median"] for m in methods])
     a1.axhline(0.0, color="k", lw=0.8)
@@ -665,7 +668,26 @@ def plot_control_questions(res: dict, path: Path) -> None:
     a2.set_ylabel("gain error [%]")
     a2.set_title("response to a 0.05 pu P_ref step: |model - plant| / |plant| (median)", fontsize=8)
     a2.legend(fontsize=8)
-    for a in (a1, a2):
+    if split:   # one curve per window mixes the regimes; the ARX fits the current one's rows
+        a3 = axes[2]
+        bp = [s[m]["gain_error_by_pitch"] for m in methods]
+        lab3 = list(labels[:len(methods)])
+        for m in GAIN_WINDOW_MINUTES:
+            w = res.get("gain_window_peer", {}).get(f"{m}min", {}).get("by_pitch")
+            if w:
+                bp.append(w)
+                lab3.append(f"peer\n{m} min")
+        x3 = np.arange(len(bp))
+        for i, reg in enumerate(("pitch_off", "pitch_on")):
+            a3.bar(x3 + (i - 0.5) * 0.35, [100 * (b[reg]["10s"]["median"] if b[reg]["10s"]["median"] is not None
+                                                  else np.nan) for b in bp], 0.35, label=reg.replace("_", " "))
+        a3.set_yscale("log")
+        a3.axhline(10.0, color="k", lw=0.8, ls="--")
+        a3.set_xticks(x3, lab3, fontsize=8)
+        a3.set_ylabel("gain error at 10 s [%]")
+        a3.set_title("at 10 s, by the pitch at the step (median)", fontsize=8)
+        a3.legend(fontsize=8)
+    for a in axes:
         a.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
