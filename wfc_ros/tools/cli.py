@@ -230,7 +230,8 @@ def read_identify_bag(path: Path, group: int) -> dict:
             "omega_r_pu": np.array([np.mean(m.omega_r_pu) for m in rows]),
             "p_ref_pu": np.array([np.mean(m.p_ref_pu) for m in rows]),
             "wind_speed_mps": np.array([np.mean(m.wind_speed_mps) for m in rows]),
-            "pitch_deg": np.array([np.mean(m.pitch_deg) if len(m.pitch_deg) else np.nan for m in rows])}
+            "pitch_deg": np.array([np.mean(getattr(m, "pitch_deg", ())) if len(getattr(m, "pitch_deg", ())) else np.nan
+                                   for m in rows])}
 
 
 def cmd_identify(args) -> int:
