@@ -73,8 +73,12 @@ def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(ta
         for t in ("1s", "5s", "10s"):
             assert sum(s["gain_error_by_pitch"][g][t]["n"] for g in ("pitch_off", "pitch_on")) == s["gain_error"][t]["n"]
     assert all(res["summary"]["arx"]["gain_error_by_pitch"]["pitch_off"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
-    for m in ("10min", "2min"):
-        assert set(res["gain_window_peer"][m]["by_pitch"]) == {"pitch_off", "pitch_on"}
+    for m in ("10min", "2min"):   # the peer as a whole, and from the tests of the step's own regime
+        for name in ("by_pitch", "same_pitch_by_pitch"):
+            assert set(res["gain_window_peer"][m][name]) == {"pitch_off", "pitch_on"}
+        for r in per:
+            same = r["gain_window_peer"][f"{m}_same_pitch"]
+            assert 0 <= same["tests"] <= r["gain_window_peer"][m]["tests"]
 
 
 def test_sdmd_meets_the_paper_rmse(table1):

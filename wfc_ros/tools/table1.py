@@ -204,17 +204,25 @@ def gain_window_points(history: int = HISTORY_STEPS, horizon: int = HORIZON_STEP
 
 
 def window_gain_errors(point_dw: dict, point_dp: dict, plant_dw, dp_pu, k0: int,
-                       minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1) -> list:
+                       minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1, point_on=None, on_k0=None) -> list:
     """Per unit and window length, the gain error of the window's mean plant response per pu
     of step (the tests within the last `minutes` before k0), scaled to the gain test's step,
     against the plant's response at k0. point_dw: step -> (horizon, units); point_dp: step ->
-    (units,). Also the spread of the plant's own responses over the window (std / |mean|)."""
+    (units,). Also the spread of the plant's own responses over the window (std / |mean|).
+    With the pitch regime at each test (point_on: step -> (units,) bool) and at k0 (on_k0),
+    also "<m>min_same_pitch": the mean of the window's tests in k0's regime only (None if none)."""
     plant_dw = np.asarray(plant_dw, float)
     out = []
     for j in range(plant_dw.shape[1]):
         row = {}
         for m in minutes:
             ks = [k for k in point_dw if k0 - k <= m * 60.0 / dt_s]
+            if point_on is not None:   # one regime's curve: what a regime-wise linear model can know
+                same = [k for k in ks if point_on[k][j] == on_k0[j]]
+                row[f"{m}min_same_pitch"] = (gain_errors(np.mean([point_dw[k][:, j] / point_dp[k][j] for k in same],
+                                                                 axis=0) * dp_pu[j], plant_dw[:, j], dt_s)
+                                             if same else dict.fromkeys((f"{t:g}s" for t in GAIN_CHECK_S)))
+                row[f"{m}min_same_pitch"]["tests"] = len(same)
             per_pu = np.array([point_dw[k][:, j] / point_dp[k][j] for k in ks])
             mean = per_pu.mean(axis=0)
             row[f"{m}min"] = gain_errors(mean * dp_pu[j], plant_dw[:, j], dt_s)
@@ -245,9 +253,11 @@ def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float =
             s[tk] = gain_error_stats(r[key][tk] for r in rows)
             s["spread_median"][tk] = float(np.median([r[key]["spread"][tk] for r in rows]))
         if pitch_on is not None:
-            s["by_pitch"] = {regime: {f"{t:g}s": gain_error_stats(r[key][f"{t:g}s"] for r, o in zip(rows, pitch_on)
-                                                                  if o == on) for t in GAIN_CHECK_S}
-                             for regime, on in (("pitch_off", False), ("pitch_on", True))}
+            for name, k in (("by_pitch", key), ("same_pitch_by_pitch", f"{key}_same_pitch")):
+                if k in rows[0]:
+                    s[name] = {regime: {f"{t:g}s": gain_error_stats(r[k][f"{t:g}s"] for r, o in zip(rows, pitch_on)
+                                                                     if o == on) for t in GAIN_CHECK_S}
+                               for regime, on in (("pitch_off", False), ("pitch_on", True))}
         out[key] = s
     return out
 
@@ -514,7 +524,9 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
         win = slice(k, k + HORIZON_STEPS)
         point_dp[k] = gain_step_pu(p[win], params.p_max_pu)
         point_dw[k] = plant_step_response(states[k], sc.v_mps[win], p[win], point_dp[k])
-    window = window_gain_errors(point_dw, point_dp, plant_dw, dp, k0)
+    on = pitch_regime(pitch)
+    window = window_gain_errors(point_dw, point_dp, plant_dw, dp, k0, point_on={k: on[k] for k in points},
+                                on_k0=on[k0])
     del states
     t_sim = time.perf_counter() - t0
     tasks = ((w[:, j], p[:, j], sc.v_mps[:, j], plant_dw[:, j], float(dp[j]), float(sc.wind_mean_mps[j]),
@@ -595,9 +607,10 @@ def markdown(res: dict) -> str:
                   "| method | pitch off | pitch on |", "|---|---|---|"]
         rows_ = [(NAMES[n], s[n]["gain_error_by_pitch"]) for n in METHODS if "gain_error_by_pitch" in s[n]]
         for m in GAIN_WINDOW_MINUTES:
-            bp = (peer or {}).get(f"{m}min", {}).get("by_pitch")
-            if bp:
-                rows_.append((f"window peer, last {m} min", bp))
+            for name, label in (("by_pitch", ""), ("same_pitch_by_pitch", ", tests of the same pitch regime only")):
+                bp = (peer or {}).get(f"{m}min", {}).get(name)
+                if bp:
+                    rows_.append((f"window peer, last {m} min{label}", bp))
         for label, bp in rows_:
             lines.append(f"| {label} | " + " | ".join(
                 " / ".join(pct(bp[r][f"{t:g}s"]) for t in GAIN_CHECK_S) + f" ({bp[r]['10s']['n']})"
@@ -673,10 +686,11 @@ def plot_control_questions(res: dict, path: Path) -> None:
         bp = [s[m]["gain_error_by_pitch"] for m in methods]
         lab3 = list(labels[:len(methods)])
         for m in GAIN_WINDOW_MINUTES:
-            w = res.get("gain_window_peer", {}).get(f"{m}min", {}).get("by_pitch")
-            if w:
-                bp.append(w)
-                lab3.append(f"peer\n{m} min")
+            for name, tag in (("by_pitch", ""), ("same_pitch_by_pitch", "\nsame pitch")):
+                w = res.get("gain_window_peer", {}).get(f"{m}min", {}).get(name)
+                if w:
+                    bp.append(w)
+                    lab3.append(f"peer\n{m} min{tag}")
         x3 = np.arange(len(bp))
         for i, reg in enumerate(("pitch_off", "pitch_on")):
             a3.bar(x3 + (i - 0.5) * 0.35, [100 * (b[reg]["10s"]["median"] if b[reg]["10s"]["median"] is not None
