@@ -73,15 +73,14 @@ class IdentificationNode(Node):
         self.last_wall[gid] = time.monotonic()
         stamp_ns = from_time_msg(msg.header.stamp)
         t = stamp_ns * 1e-9
-        pitch = np.asarray(msg.pitch_deg, float)   # the ARX's pitch regime; NaN if not measured
         sample = (stamp_ns, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
-                  float(np.mean(msg.wind_speed_mps)),
-                  float(np.mean(pitch)) if pitch.size == len(msg.omega_r_pu) else float("nan"))
+                  float(np.mean(msg.wind_speed_mps)))
         if sample == self.last_sample.get(gid):
             self.repeats[gid] += 1  # an exact re-send (a group re-announces its initial state): no news
             return
         self.last_sample[gid] = sample
-        ident.add(t, *sample[1:])
+        pitch = np.asarray(msg.pitch_deg, float)   # the ARX's pitch regime; NaN if not measured
+        ident.add(t, *sample[1:], float(np.mean(pitch)) if pitch.size == len(msg.omega_r_pu) else float("nan"))
         model, reason = ident.update(t)
         if model is not None:
             self.publish(gid, model_msg(gid, model, ident, stamp_ns))

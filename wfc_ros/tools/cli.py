@@ -216,6 +216,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
     means when the group models every turbine), in recorded order: repeated or
     out-of-order stamps are left for clean_samples to reject and count."""
     from wfc_ros.ros.bag import BagError, deserialize, read_bag
+    from wfc_ros.ros.convert import group_fields
     try:
         b = read_bag(path)
     except BagError as exc:
@@ -230,8 +231,7 @@ def read_identify_bag(path: Path, group: int) -> dict:
             "omega_r_pu": np.array([np.mean(m.omega_r_pu) for m in rows]),
             "p_ref_pu": np.array([np.mean(m.p_ref_pu) for m in rows]),
             "wind_speed_mps": np.array([np.mean(m.wind_speed_mps) for m in rows]),
-            "pitch_deg": np.array([np.mean(getattr(m, "pitch_deg", ())) if len(getattr(m, "pitch_deg", ())) else np.nan
-                                   for m in rows])}
+            "pitch_deg": np.array([np.mean(group_fields(m)["pitch_deg"]) for m in rows])}   # NaN: not recorded
 
 
 def cmd_identify(args) -> int:

@@ -217,13 +217,12 @@ def window_gain_errors(point_dw: dict, point_dp: dict, plant_dw, dp_pu, k0: int,
         row = {}
         for m in minutes:
             ks = [k for k in point_dw if k0 - k <= m * 60.0 / dt_s]
-            if point_on is not None:   # one regime's curve: what a regime-wise linear model can know
-                same = [k for k in ks if point_on[k][j] == on_k0[j]]
-                row[f"{m}min_same_pitch"] = (gain_errors(np.mean([point_dw[k][:, j] / point_dp[k][j] for k in same],
-                                                                 axis=0) * dp_pu[j], plant_dw[:, j], dt_s)
-                                             if same else dict.fromkeys((f"{t:g}s" for t in GAIN_CHECK_S)))
-                row[f"{m}min_same_pitch"]["tests"] = len(same)
             per_pu = np.array([point_dw[k][:, j] / point_dp[k][j] for k in ks])
+            if point_on is not None:   # one regime's curve: what a regime-wise linear model can know
+                same = np.array([point_on[k][j] == on_k0[j] for k in ks], bool)
+                row[f"{m}min_same_pitch"] = (gain_errors(per_pu[same].mean(axis=0) * dp_pu[j], plant_dw[:, j], dt_s)
+                                             if same.any() else dict.fromkeys((f"{t:g}s" for t in GAIN_CHECK_S)))
+                row[f"{m}min_same_pitch"]["tests"] = int(same.sum())
             mean = per_pu.mean(axis=0)
             row[f"{m}min"] = gain_errors(mean * dp_pu[j], plant_dw[:, j], dt_s)
             row[f"{m}min"]["spread"] = {f"{t:g}s": float(np.std(per_pu[:, int(round(t / dt_s)) - 1])
@@ -241,6 +240,14 @@ def gain_error_stats(errors) -> dict:
             "median": float(np.median(g)) if g.size else None, "n": int(g.size)}
 
 
+def by_pitch(errors, pitch_on) -> dict:
+    """{pitch_off, pitch_on: {1s, 5s, 10s: gain_error_stats}} of per-scenario gain errors
+    ({1s, 5s, 10s: error}), split by the pitch loop at each scenario's test step."""
+    errors = list(errors)
+    return {regime: {f"{t:g}s": gain_error_stats(e[f"{t:g}s"] for e, o in zip(errors, pitch_on) if o == on)
+                     for t in GAIN_CHECK_S} for regime, on in (("pitch_off", False), ("pitch_on", True))}
+
+
 def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float = 0.1, pitch_on=None) -> dict:
     """Mean and median over scenarios of window_gain_errors' rows; with pitch_on (a bool per
     scenario), also split by the pitch loop at the test's step."""
@@ -255,9 +262,7 @@ def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float =
         if pitch_on is not None:
             for name, k in (("by_pitch", key), ("same_pitch_by_pitch", f"{key}_same_pitch")):
                 if k in rows[0]:
-                    s[name] = {regime: {f"{t:g}s": gain_error_stats(r[k][f"{t:g}s"] for r, o in zip(rows, pitch_on)
-                                                                     if o == on) for t in GAIN_CHECK_S}
-                               for regime, on in (("pitch_off", False), ("pitch_on", True))}
+                    s[name] = by_pitch((r[k] for r in rows), pitch_on)
         out[key] = s
     return out
 
@@ -477,10 +482,8 @@ def summarise(per_scenario: list, horizon=HORIZON_STEPS) -> dict:
                     s["gain_error"][f"{t:g}s"] = gain_error_stats(r[name]["gain_error"][f"{t:g}s"]
                                                                   for r in per_scenario)
                 if "pitch_on" in per_scenario[0]:   # split by the pitch loop at the test's step
-                    s["gain_error_by_pitch"] = {
-                        regime: {f"{t:g}s": gain_error_stats(r[name]["gain_error"][f"{t:g}s"]
-                                                             for r in per_scenario if r["pitch_on"] == on)
-                                 for t in GAIN_CHECK_S} for regime, on in (("pitch_off", False), ("pitch_on", True))}
+                    s["gain_error_by_pitch"] = by_pitch((r[name]["gain_error"] for r in per_scenario),
+                                                        [r["pitch_on"] for r in per_scenario])
         summary[name] = s
     return summary
 
@@ -558,6 +561,23 @@ NAMES = {"sdmd": "SDMD, eq. 16 as printed, exp(-a w v)", "sdmd_inverse": "SDMD, 
          "persistence": "hold last omega (reference)"}
 
 
+def pitch_split_rows(res: dict, short: bool = False) -> list:
+    """[(label, by_pitch split)] of every method with one, then the window peers (as a whole and
+    from the tests of the step's own regime): the rows of the pitch-split table (short: the
+    figure's labels)."""
+    s, peer = res["summary"], res.get("gain_window_peer", {})
+    rows = [(n.replace("_", "\n") if short else NAMES[n], s[n]["gain_error_by_pitch"])
+            for n in METHODS if "gain_error_by_pitch" in s[n]]
+    for m in GAIN_WINDOW_MINUTES:
+        for key, same in (("by_pitch", False), ("same_pitch_by_pitch", True)):
+            bp = peer.get(f"{m}min", {}).get(key)
+            if bp:
+                label = (f"peer\n{m} min" + ("\nsame pitch" if same else "") if short else
+                         f"window peer, last {m} min" + (", tests of the same pitch regime only" if same else ""))
+                rows.append((label, bp))
+    return rows
+
+
 def markdown(res: dict) -> str:
     s = res["summary"]
     lines = [f"Table I: {res['scenarios']} scenarios of one {res.get('turbine_model', 'ge_1.5mw')} unit, seed {res['seed']}, I_ref "
@@ -605,13 +625,7 @@ def markdown(res: dict) -> str:
                   f"{PITCH_ACTIVE_DEG:g} deg: the pitch loop holds the speed and takes back most of the step "
                   "within the 10 s), medians at 1 / 5 / 10 s, with the scenarios scored at 10 s:", "",
                   "| method | pitch off | pitch on |", "|---|---|---|"]
-        rows_ = [(NAMES[n], s[n]["gain_error_by_pitch"]) for n in METHODS if "gain_error_by_pitch" in s[n]]
-        for m in GAIN_WINDOW_MINUTES:
-            for name, label in (("by_pitch", ""), ("same_pitch_by_pitch", ", tests of the same pitch regime only")):
-                bp = (peer or {}).get(f"{m}min", {}).get(name)
-                if bp:
-                    rows_.append((f"window peer, last {m} min{label}", bp))
-        for label, bp in rows_:
+        for label, bp in pitch_split_rows(res):
             lines.append(f"| {label} | " + " | ".join(
                 " / ".join(pct(bp[r][f"{t:g}s"]) for t in GAIN_CHECK_S) + f" ({bp[r]['10s']['n']})"
                 for r in ("pitch_off", "pitch_on")) + " |")
@@ -683,14 +697,7 @@ def plot_control_questions(res: dict, path: Path) -> None:
     a2.legend(fontsize=8)
     if split:   # one curve per window mixes the regimes; the ARX fits the current one's rows
         a3 = axes[2]
-        bp = [s[m]["gain_error_by_pitch"] for m in methods]
-        lab3 = list(labels[:len(methods)])
-        for m in GAIN_WINDOW_MINUTES:
-            for name, tag in (("by_pitch", ""), ("same_pitch_by_pitch", "\nsame pitch")):
-                w = res.get("gain_window_peer", {}).get(f"{m}min", {}).get(name)
-                if w:
-                    bp.append(w)
-                    lab3.append(f"peer\n{m} min{tag}")
+        lab3, bp = zip(*pitch_split_rows(res, short=True))
         x3 = np.arange(len(bp))
         for i, reg in enumerate(("pitch_off", "pitch_on")):
             a3.bar(x3 + (i - 0.5) * 0.35, [100 * (b[reg]["10s"]["median"] if b[reg]["10s"]["median"] is not None
