@@ -56,7 +56,7 @@ DFIG_PARAMS = (
     Param("pitch_max_deg", 27.0, "deg", "pitch angle upper limit", "GE 2003", lo=1.0, hi=90.0),
     Param("substep_s", 0.01, "s", "integration sub-step inside a control step (torsional mode ~1.8 Hz)", "our choice, see test_dfig", lo=1e-4, hi=0.05),
     Param("turbine_model", "ge_1.5mw", "", "turbine make: ge_1.5mw (GE 1.5 MW, the paper's) or nrel_5mw (NREL 5 MW reference turbine, its Cp table and baseline controller); a make's own values (TURBINE_MAKES) replace the defaults of the parameters a scenario does not set", "paper; NREL/TP-500-38060; NREL ROSCO", choices=("ge_1.5mw", "nrel_5mw")),
-    Param("speed_control", "ge", "", "MPPT speed controller: ge (GE's: speed reference omega_ref(P_e), lagged 5 s, and a PI torque loop on omega_g, which also drives the pitch's speed error); static (the power order as a function of omega_r, on which the paper's case was first calibrated); nrel (the NREL 5 MW baseline torque law: k omega^3, a 10 %-slip ramp, rated power from 99 % of rated speed)", "GE 2003; OpenIPSL GE Type_3 Turbine_Model; NREL/TP-500-38060 sec. 7.1", choices=("static", "ge", "nrel")),
+    Param("speed_control", "ge", "", "MPPT speed controller: ge (GE's: speed reference omega_ref(P_e), lagged 5 s, and a PI torque loop on omega_g, which also drives the pitch's speed error); static (the paper's Section II MPPT law: the power order P_MPPT(omega_r) of the MPPT curve, which P_e follows, eq. 8, and to which droop adds, eq. 24; config/paper_case.yaml); nrel (the NREL 5 MW baseline torque law: k omega^3, a 10 %-slip ramp, rated power from 99 % of rated speed)", "ge: GE 2003, OpenIPSL GE Type_3 Turbine_Model; static: paper sec. II, eqs. 8, 24; nrel: NREL/TP-500-38060 sec. 7.1", choices=("static", "ge", "nrel")),
     Param("pitch_gain_schedule_deg", 0.0, "deg", "pitch PI gains scaled by 1 / (1 + theta / this); 0 = no scheduling", "NREL/TP-500-38060 sec. 7.2 (theta_K 6.302336 deg); GE: none", lo=0.0),
     Param("torque_kp_pu_per_pu", 3.0, "pu/pu", "torque loop proportional gain Kptrq on omega_g - omega_ref", "GE 2003 (Kptrq); OpenIPSL GE_WT", lo=0.0),
     Param("torque_ki_pu_per_pu_s", 0.6, "pu/(pu s)", "torque loop integral gain Kitrq", "GE 2003 (Kitrq); OpenIPSL GE_WT", lo=0.0),
@@ -229,9 +229,9 @@ def make_values(values: dict, explicit) -> dict:
 
 # MPPT characteristic. GE's torque controller (speed_control "ge", the default) tracks
 # omega_ref(P_e) = -0.67 P^2 + 1.42 P + 0.51 (P < 0.75), lagged 5 s, with a PI loop on
-# omega_g; above 0.75 pu the loop holds the rated 1.2 pu. The static map (speed_control
-# "static") orders P_MPPT(omega_r): the inverse of omega_ref up to 1.17 pu, then a
-# straight ramp to 1 pu at 1.2 pu.
+# omega_g; above 0.75 pu the loop holds the rated 1.2 pu. The paper's Section II law
+# (speed_control "static") orders P_MPPT(omega_r) on the same curve: the inverse of omega_ref
+# up to 1.17 pu, then a straight ramp to 1 pu at 1.2 pu.
 _MPPT_A, _MPPT_B, _MPPT_C = -0.67, 1.42, 0.51
 MPPT_KNEE_OMEGA_PU = 1.17
 

@@ -224,10 +224,12 @@ def test_identify_from_a_recorded_bag(recorded, tmp_path):
     assert r.returncode == 2 and "no messages on /farm/group_9/state" in r.stderr
 
 
-@pytest.mark.parametrize("name, nadir, gamma", [("mppt_kdf0.2", 49.270, 1.874e-3), ("droop_kdf0.2", 49.447, 2.229e-3),
-                                                ("mpc_kdf0.2", 49.447, 2.208e-3)])
-def test_reference_bags(name, nadir, gamma):
-    """The committed bags open with both readers and hold the results bags/README.md lists."""
+@pytest.mark.parametrize("name, nadir, gamma, at_end", [("mppt_kdf0.2", 49.276, 2.302e-3, False),
+                                                        ("droop_kdf0.2", 49.730, 3.729e-3, True),
+                                                        ("mpc_kdf0.2", 49.728, 3.500e-3, True)])
+def test_reference_bags(name, nadir, gamma, at_end):
+    """The committed bags (the paper's plant) open with both readers and hold the results
+    bags/README.md lists."""
     from pathlib import Path
     from mcap_ros2.reader import read_ros2_messages
     from wfc_ros.tools import bag_tools
@@ -236,7 +238,7 @@ def test_reference_bags(name, nadir, gamma):
     assert b.problems == []
     m = bag_tools.metrics(b)
     assert round(m["nadir_hz"], 3) == nadir and float(f"{m['rotor_speed_distortion_pu_per_s']:.3e}") == gamma
-    assert not m["nadir_at_end"]                                  # every nadir lies inside the 10 s
+    assert m["nadir_at_end"] is at_end                              # droop's and the MPC's: the last sample
     assert m["rotor_speed_distortion_from_s"] == pytest.approx(0.4)  # from the event (0.5 s) on
     n = sum(1 for _ in read_ros2_messages(str(next(bag.glob("*.mcap")))))
     assert n == len(b.messages)

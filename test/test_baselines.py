@@ -29,12 +29,13 @@ def test_droop_lifts_the_nadir(runs):
     assert runs["droop0.2"]["nadir_hz"] > runs["mppt"]["nadir_hz"]
 
 
-def test_droop_nadir_on_the_static_mppt_map_is_the_papers(paper_case):
-    """The paper's local-droop nadir (49.7 Hz) holds on the static MPPT map, on which the case
-    was first calibrated. With GE's speed controller, the default, the torque loop takes the
-    droop offset back within seconds and the nadir is lower (docs/results.md)."""
-    m = metrics(paper_case, control_mode="droop", speed_control="static")
-    assert m["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+def test_droop_nadir_is_the_papers_on_the_papers_plant_and_lower_on_ges(runs, paper_case):
+    """The paper's local-droop nadir (49.7 Hz) holds on the paper's Section II plant, which the
+    paper's case selects (speed_control static). On GE's speed controller the torque loop takes
+    the droop offset back within seconds and the nadir is lower (docs/results.md)."""
+    assert runs["droop0.2"]["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+    ge = metrics(paper_case, control_mode="droop", speed_control="ge")
+    assert ge["nadir_hz"] < runs["droop0.2"]["nadir_hz"] - 0.1
 
 
 def test_higher_droop_gain_higher_nadir(runs):

@@ -1,6 +1,4 @@
-"""The MPC node: operator parameters, fallbacks, and the paper's closed loop through the graph."""
-import json
-import subprocess
+"""The MPC node: operator parameters and fallbacks (the paper's closed loop through the graph: test_paper.py)."""
 import sys
 
 import numpy as np
@@ -112,35 +110,6 @@ def test_missing_model_and_stale_group_fall_back_to_droop(node):
     for g in (1, 2, 3):
         p = np.asarray(out["cmd"][g].p_ref_pu)
         assert np.all(np.isfinite(p)) and np.all((p >= 0.1) & (p <= 1.12))
-
-
-def run_cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
-
-
-@pytest.mark.parametrize("kdf", [0.2, 0.3])
-@pytest.mark.graph
-def test_mpc_closed_loop_through_the_graph(tmp_path, kdf):
-    """The MPC delivers the droop requirement: its nadir is local droop's (within 0.05 Hz, the
-    paper's tolerance), with no fallback, and the graph run equals the in-process one."""
-    out = tmp_path / f"mpc{kdf}"
-    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--out", str(out))
-    assert r.returncode == 0, r.stderr[-3000:]
-    m = json.loads((out / "metrics.json").read_text())
-    assert m["path"] == "ros-graph" and m["policy"] == "mpc"
-    droop = tmp_path / "droop"
-    assert run_cli("run", "--policy", "droop", "--kdf", str(kdf), "--in-process", "--out", str(droop)).returncode == 0
-    assert abs(m["nadir_hz"] - json.loads((droop / "metrics.json").read_text())["nadir_hz"]) <= 0.05
-    s = m["mpc"]
-    assert s["steps"] >= 100 and s["fallbacks"] == 0  # every step (the grid's last tick may be served too)
-    assert s["max_droop_tracking_error_pu"] < 1e-6
-    inproc = tmp_path / "ip"   # a generous budget: a loaded machine's slow solve would fall back here only
-    r = run_cli("run", "--policy", "mpc", "--kdf", str(kdf), "--in-process", "--out", str(inproc),
-                "--mpc-set", "time_budget_s=1.0")
-    assert r.returncode == 0, r.stderr[-3000:]
-    mi = json.loads((inproc / "metrics.json").read_text())
-    assert abs(mi["nadir_hz"] - m["nadir_hz"]) < 1e-6  # the node is the same core as in-process
 
 
 def test_duplicated_out_of_order_and_bad_frequency_samples_are_rejected_and_counted(node):

@@ -1,29 +1,89 @@
-"""`wfc paper`: Tables II and III and the figure set (in-process; the graph path is the
-same `wfc run` tested in test_mpc_node.py)."""
+"""`wfc paper` (= make run) through the ROS graph: Tables II and III on the paper's plant against
+the paper's numbers, GE's speed controller beside them, the figures; and the same rows in-process."""
 import json
 import subprocess
 import sys
 
+import pytest
 
-def test_paper_writes_tables_and_figures(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "paper", "--in-process", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=600)
+
+def wfc_paper(out, *extra):
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "paper", *extra, "--out", str(out)],
+                       capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
-    md = (tmp_path / "results.md").read_text()
-    assert "Table II: K_df = 0.2" in md and "Table III: K_df = 0.3" in md
-    rows = json.loads((tmp_path / "results.json").read_text())
-    assert {(x["policy"], x["kdf_pu_per_hz"]) for x in rows} == {
-        (p, k) for p in ("mppt", "mpc", "droop") for k in (0.2, 0.3)}
-    for x in rows:
-        if x["policy"] == "mpc":
-            assert x["mpc"]["fallbacks"] == 0 and x["mpc"]["max_droop_tracking_error_pu"] < 1e-6
-    pngs = sorted(p.name for p in tmp_path.glob("fig_*.png"))
-    # the set of Figs. 11-20 and, per K_df, the response as a TSO meters it
-    assert len(pngs) == 12 and all((tmp_path / p).stat().st_size > 5000 for p in pngs)
+    return json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper_graph")
+    return out, wfc_paper(out)
+
+
+def row(rows, plant, policy, kdf):
+    (r,) = [x for x in rows if (x["plant"], x["policy"], x["kdf_pu_per_hz"]) == (plant, policy, kdf)]
+    return r
+
+
+def test_the_papers_nadirs_on_the_papers_plant_through_the_graph(graph):
+    """The paper's nadirs (section IV.B), within its 0.05 Hz, through the graph on the paper's
+    Section II plant (config/paper_case.yaml): MPPT 49.3, droop and MPC 49.7 at K_df 0.2, MPC
+    49.75 at K_df 0.3."""
+    _, rows = graph
+    assert all(x["path"] == "ros-graph" for x in rows)
+    assert row(rows, "paper", "mppt", 0.2)["nadir_hz"] == pytest.approx(49.3, abs=0.05)
+    assert row(rows, "paper", "droop", 0.2)["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+    assert row(rows, "paper", "mpc", 0.2)["nadir_hz"] == pytest.approx(49.7, abs=0.05)
+    assert row(rows, "paper", "mpc", 0.3)["nadir_hz"] == pytest.approx(49.75, abs=0.05)
+
+
+@pytest.mark.parametrize("kdf", [0.2, 0.3])
+def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph, kdf):
+    """On both plants: the MPC's gamma is at most local droop's, it delivers the droop
+    requirement at every step with no fallback, and its nadir is droop's within 0.05 Hz."""
+    _, rows = graph
+    for plant in ("paper", "ge"):
+        mpc, droop = row(rows, plant, "mpc", kdf), row(rows, plant, "droop", kdf)
+        g = "rotor_speed_distortion_pu_per_s"
+        assert mpc[g] <= droop[g]
+        assert mpc["mpc"]["steps"] >= 100 and mpc["mpc"]["fallbacks"] == 0
+        assert mpc["mpc"]["max_droop_tracking_error_pu"] < 1e-6
+        assert abs(mpc["nadir_hz"] - droop["nadir_hz"]) <= 0.05
+
+
+def test_the_report_gives_both_plants_every_target_and_the_figures(graph):
+    out, rows = graph
+    md = (out / "results.md").read_text()
+    assert {(x["plant"], x["policy"], x["kdf_pu_per_hz"]) for x in rows} == {
+        (pl, p, k) for pl in ("paper", "ge") for p in ("mppt", "mpc", "droop") for k in (0.2, 0.3)}
+    paper_at, ge_at = md.index("## On the paper's plant"), md.index("## On GE's speed controller")
+    assert paper_at < ge_at and md.count("Table II: K_df = 0.2") == 2 and md.count("Table III: K_df = 0.3") == 2
+    # every target stated met or missed, from the measured rows (not a fixed text)
+    for plant, at in (("paper", paper_at), ("ge", ge_at)):
+        for label, r, paper in (("MPPT nadir", row(rows, plant, "mppt", 0.2), 49.3),
+                                ("local droop nadir at K_df 0.2", row(rows, plant, "droop", 0.2), 49.7),
+                                ("MPC nadir at K_df 0.2", row(rows, plant, "mpc", 0.2), 49.7),
+                                ("MPC nadir at K_df 0.3", row(rows, plant, "mpc", 0.3), 49.75)):
+            met = "yes" if abs(r["nadir_hz"] - paper) <= 0.05 else "no"
+            assert md.find(f"| {label}: {paper} +/- 0.05 Hz | {r['nadir_hz']:.3f} Hz | {met} |", at) > 0
+    # GE's torque loop takes the droop offset back: less is delivered at 5 s, the nadir is lower
+    p, g = row(rows, "paper", "droop", 0.2), row(rows, "ge", "droop", 0.2)
+    assert g["delivered_ratio_5s"] < p["delivered_ratio_5s"] and g["nadir_hz"] < p["nadir_hz"]
+    assert f"Local droop's nadir is {g['nadir_hz']:.3f} Hz there, against {p['nadir_hz']:.3f} Hz" in md
+    # the set of Figs. 11-20 on the paper's plant and, per K_df, the response on both plants
+    pngs = sorted(x.name for x in out.glob("fig_*.png"))
+    assert len(pngs) == 12 and all((out / x).stat().st_size > 5000 for x in pngs)
     assert {"fig_response_kdf0.2.png", "fig_response_kdf0.3.png"} <= set(pngs)
-    assert all(f"![{p}]({p})" in md for p in pngs)  # one report, figures embedded
-    # the targets, each stated met or missed from the measured rows (not a fixed text)
-    assert "## Targets" in md
-    mpc02 = next(x for x in rows if x["policy"] == "mpc" and x["kdf_pu_per_hz"] == 0.2)
-    met = "yes" if abs(mpc02["nadir_hz"] - 49.7) <= 0.05 else "no"
-    assert f"| MPC nadir at K_df 0.2: 49.7 +/- 0.05 Hz | {mpc02['nadir_hz']:.3f} Hz | {met} |" in md
+    assert all(f"![{x}]({x})" in md for x in pngs)  # one report, figures embedded
+    assert (out / "mpc_kdf0.2" / "bag").is_dir() and (out / "ge" / "mpc_kdf0.2" / "bag").is_dir()
+
+
+def test_the_graph_equals_in_process(graph, tmp_path):
+    """Every row of the report through the graph equals the in-process run of the same cores."""
+    _, rows = graph
+    inproc = wfc_paper(tmp_path, "--in-process")
+    for x in rows:
+        y = row(inproc, x["plant"], x["policy"], x["kdf_pu_per_hz"])
+        assert y["path"] == "in-process"
+        assert abs(x["nadir_hz"] - y["nadir_hz"]) < 1e-6
+        assert x["rotor_speed_distortion_pu_per_s"] == pytest.approx(y["rotor_speed_distortion_pu_per_s"], rel=1e-6)

@@ -9,16 +9,35 @@ import pytest
 
 @pytest.fixture(scope="module")
 def table1(tmp_path_factory):
+    """The paper's table on the paper's plant (DIR/), GE's speed controller beside it (DIR/ge/)."""
     out = tmp_path_factory.mktemp("table1")
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "100", "--seed", "1",
-                        "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=600)
+                        "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     return out, json.loads((out / "table1.json").read_text())
 
 
+@pytest.fixture(scope="module")
+def table1_ge(table1):
+    out, _ = table1
+    return out / "ge", json.loads((out / "ge" / "table1.json").read_text())
+
+
+def test_the_papers_table_is_on_the_papers_plant_and_ges_beside_it(table1, table1_ge):
+    out, res = table1
+    _, ge = table1_ge
+    assert res["plant"] == "paper" and res["speed_control"] == "static"
+    assert ge["plant"] == "ge" and ge["speed_control"] == "ge"
+    assert res["beside"]["ge"]["summary"] == ge["summary"]      # the same table, not a second run's
+    md = (out / "table1.md").read_text()
+    assert md.index("speed_control static") < md.index("## Beside it: Table I on GE's speed controller") \
+        < md.index("speed_control ge")
+    assert (out / "ge" / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
+
+
 def test_outputs_and_keys(table1):
     out, res = table1
-    assert (out / "table1.md").read_text().startswith("Table I")
+    assert (out / "table1.md").read_text().startswith("On the paper's plant")
     assert (out / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
     assert (out / "fig_control_questions.png").stat().st_size > 10_000
     s = res["summary"]
@@ -47,11 +66,13 @@ def test_outputs_and_keys(table1):
         pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
 
 
-def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1):
-    """Issue 15's targets on Table I's scenarios (GE 1.5 MW, seed 1, the evaluation seed): mean
-    skill against holding omega at least 0.5, and a median gain error below 10 % at 1, 5 and
-    10 s. Its window and delays are chosen per history, among the candidates of arx.py."""
-    _, res = table1
+@pytest.mark.parametrize("plant", ["paper", "ge"])
+def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1, table1_ge, plant):
+    """Issue 15's targets on Table I's scenarios (GE 1.5 MW, seed 1, the evaluation seed), on
+    both speed controllers: mean skill against holding omega at least 0.5, and a median gain
+    error below 10 % at 1, 5 and 10 s. Its window and delays are chosen per history, among the
+    candidates of arx.py."""
+    _, res = table1 if plant == "paper" else table1_ge
     s = res["summary"]["arx"]
     assert s["skill_vs_persistence"]["mean"] >= 0.5
     assert all(s["gain_error"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
@@ -59,11 +80,12 @@ def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1):
     assert set(s["lags"]) <= {"5", "10", "20"}
 
 
-def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(table1):
+def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(table1_ge):
     """The ARX is fitted on the rows of the latest sample's pitch regime (arx.select_arx, '' where
     too few rows of it); the gain error is also given split by the pitch loop at the test's step,
-    for every method and the window peer, and the split covers every scored scenario."""
-    _, res = table1
+    for every method and the window peer, and the split covers every scored scenario (GE's
+    speed controller, where issue 15 measured it)."""
+    _, res = table1_ge
     per = res["per_scenario"]
     for r in per:
         assert r["arx"]["regime"] in ("", "pitch_on" if r["pitch_on"] else "pitch_off")
@@ -82,7 +104,9 @@ def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(ta
 
 
 def test_sdmd_meets_the_paper_rmse(table1):
+    """Table I's SDMD row on the paper's plant: the paper's 0.082 p.u. at most."""
     _, res = table1
+    assert res["plant"] == "paper"
     assert res["summary"]["sdmd"]["lift_once"]["mean_rmse_pu"] <= 0.082
 
 
@@ -106,6 +130,9 @@ def test_bad_arguments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--dither-pu", "-0.1", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--dither-pu" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--turbine-model", "nrel_5mw", "--plant",
+                        "ge", "--out", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "nrel_5mw runs on its own" in r.stderr
 
 
 def test_the_dither_moves_only_the_history_of_the_same_scenarios():

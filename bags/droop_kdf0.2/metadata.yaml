@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 8007728343
+    nanoseconds: 2000498499
   starting_time:
-    nanoseconds_since_epoch: 1797395134815564944
-  message_count: 541
+    nanoseconds_since_epoch: 1797921348788333372
+  message_count: 523
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -15,7 +15,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -28,38 +28,16 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 24
+    message_count: 11
   - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
-      name: /grid/state
-      type: msg_schemas/msg/GridState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -74,14 +52,14 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /clock
-      type: rosgraph_msgs/msg/Clock
+      name: /grid/state
+      type: msg_schemas/msg/GridState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -103,7 +81,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -116,7 +94,29 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 109
+    message_count: 103
+  - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 104
   - topic_metadata:
       name: /farm/group_3/state
       type: msg_schemas/msg/TurbineGroupState
@@ -125,7 +125,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -146,11 +146,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797395134815564944
+      nanoseconds_since_epoch: 1797921348788333372
     duration:
-      nanoseconds: 8007728343
-    message_count: 541
+      nanoseconds: 2000498499
+    message_count: 523
   custom_data:
     writer: wfc_ros
-    messages_lost: '4'
+    messages_lost: '0'
   ros_distro: jazzy

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 7000808331
+    nanoseconds: 4207842602
   starting_time:
-    nanoseconds_since_epoch: 1797543596018052481
-  message_count: 958
+    nanoseconds_since_epoch: 1797921360621560146
+  message_count: 951
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 36
+    message_count: 27
   - topic_metadata:
       name: /farm/group_1/model
       type: msg_schemas/msg/KoopmanModel
@@ -52,28 +52,6 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 1
   - topic_metadata:
-      name: /farm/group_1/p_ref
-      type: msg_schemas/msg/PowerCommand
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 101
-  - topic_metadata:
       name: /farm/group_2/model
       type: msg_schemas/msg/KoopmanModel
       serialization_format: cdr
@@ -95,6 +73,94 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 1
+  - topic_metadata:
+      name: /farm/group_3/model
+      type: msg_schemas/msg/KoopmanModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 1
+  - topic_metadata:
+      name: /farm/group_1/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
+  - topic_metadata:
+      name: /farm/group_3/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 106
+  - topic_metadata:
+      name: /farm/group_1/p_ref
+      type: msg_schemas/msg/PowerCommand
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 101
   - topic_metadata:
       name: /farm/group_2/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -118,8 +184,8 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /farm/group_3/model
-      type: msg_schemas/msg/KoopmanModel
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -138,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 1
+    message_count: 106
   - topic_metadata:
       name: /farm/group_3/p_ref
       type: msg_schemas/msg/PowerCommand
@@ -204,76 +270,10 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 3
+    message_count: 0
   - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
-      name: /farm/group_1/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 104
-  - topic_metadata:
-      name: /farm/group_3/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 103
-  - topic_metadata:
-      name: /grid/state
-      type: msg_schemas/msg/GridState
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -294,8 +294,8 @@ rosbag2_bagfile_information:
       type_description_hash: ''
     message_count: 101
   - topic_metadata:
-      name: /clock
-      type: rosgraph_msgs/msg/Clock
+      name: /grid/state
+      type: msg_schemas/msg/GridState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -322,10 +322,10 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797543596018052481
+      nanoseconds_since_epoch: 1797921360621560146
     duration:
-      nanoseconds: 7000808331
-    message_count: 958
+      nanoseconds: 4207842602
+    message_count: 951
   custom_data:
     writer: wfc_ros
     messages_lost: '0'

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 8002005263
+    nanoseconds: 2248932546
   starting_time:
-    nanoseconds_since_epoch: 1797395119347148467
-  message_count: 551
+    nanoseconds_since_epoch: 1797921341860545233
+  message_count: 525
   topics_with_message_count:
   - topic_metadata:
       name: /diagnostics
@@ -15,7 +15,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -28,29 +28,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 29
-  - topic_metadata:
-      name: /farm/group_2/state
-      type: msg_schemas/msg/TurbineGroupState
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 2147483647
-          nsec: 4294967295
-        lifespan:
-          sec: 2147483647
-          nsec: 4294967295
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 2147483647
-          nsec: 4294967295
-        avoid_ros_namespace_conventions: false
-      type_description_hash: ''
-    message_count: 114
+    message_count: 10
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -59,7 +37,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -81,7 +59,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -94,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 103
+    message_count: 105
   - topic_metadata:
       name: /farm/group_3/state
       type: msg_schemas/msg/TurbineGroupState
@@ -103,7 +81,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -116,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 4294967295
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 103
+    message_count: 105
   - topic_metadata:
       name: /grid/state
       type: msg_schemas/msg/GridState
@@ -125,7 +103,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 1
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 2147483647
           nsec: 4294967295
@@ -139,6 +117,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 101
+  - topic_metadata:
+      name: /farm/group_2/state
+      type: msg_schemas/msg/TurbineGroupState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 2147483647
+          nsec: 4294967295
+        lifespan:
+          sec: 2147483647
+          nsec: 4294967295
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 2147483647
+          nsec: 4294967295
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 103
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -146,11 +146,11 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797395119347148467
+      nanoseconds_since_epoch: 1797921341860545233
     duration:
-      nanoseconds: 8002005263
-    message_count: 551
+      nanoseconds: 2248932546
+    message_count: 525
   custom_data:
     writer: wfc_ros
-    messages_lost: '7'
+    messages_lost: '0'
   ros_distro: jazzy

@@ -7,8 +7,10 @@ policies: [mpc]
 scenarios:
   paper_10s:
     file: config/paper_case.yaml
+    set: {speed_control: ge}      # GE's speed controller, as every campaign
   paper_10s_arx:
     file: config/paper_case.yaml
+    set: {speed_control: ge}      # GE's speed controller, as every campaign
     fit_method: arx
   mixed:
     file: config/mixed_farm.yaml

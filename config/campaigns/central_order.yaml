@@ -13,10 +13,10 @@ scenarios:
     set: {duration_s: 30.0, central_order: follow_mppt}
   paper_hold:
     file: config/paper_case.yaml
-    set: {duration_s: 30.0, central_order: hold}
+    set: {speed_control: ge, duration_s: 30.0, central_order: hold}
   paper_follow:
     file: config/paper_case.yaml
-    set: {duration_s: 30.0, central_order: follow_mppt}
+    set: {speed_control: ge, duration_s: 30.0, central_order: follow_mppt}
 compare:
   - [kundur_follow, kundur_hold]
   - [paper_follow, paper_hold]

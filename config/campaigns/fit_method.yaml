@@ -8,8 +8,10 @@ policies: [mpc]
 scenarios:
   paper_10s:
     file: config/paper_case.yaml
+    set: {speed_control: ge}      # GE's speed controller, as every campaign
   paper_10s_multistep:
     file: config/paper_case.yaml
+    set: {speed_control: ge}      # GE's speed controller, as every campaign
     fit_method: multistep
   underfrequency_120s:
     file: config/damped_grid.yaml

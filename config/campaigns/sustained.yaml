@@ -13,6 +13,7 @@ policies: [mppt, droop, mpc]
 scenarios:
   paper_10s:                      # the paper's case, as it is (no reserve)
     file: config/paper_case.yaml
+    set: {speed_control: ge}      # GE's speed controller, as every campaign
   underfrequency_120s:            # 5 % load step, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
@@ -30,7 +31,7 @@ scenarios:
     set: {load_step_pu: 0.1}
   paper_10s_iec_a:                # each again at IEC class A turbulence (I_ref 0.16)
     file: config/paper_case.yaml
-    set: {turbulence_ref: 0.16}
+    set: {speed_control: ge, turbulence_ref: 0.16}
   underfrequency_120s_iec_a:
     file: config/damped_grid.yaml
     reserve_pu: 0.1

@@ -40,25 +40,30 @@ def mpc_settings(items, policy: str) -> dict:
         return {}
     if policy != "mpc":
         raise ParamError("--mpc-set: the MPC's parameters need --policy mpc")
-    import yaml
     from wfc_ros.core.controller import CONTROLLER_PARAMS
     from wfc_ros.core.params import validate
+    values = name_values(items, "--mpc-set")
+    validate(values, CONTROLLER_PARAMS, "--mpc-set")
+    return values
+
+
+def name_values(items, flag: str) -> dict:
+    """NAME=VALUE items of a flag, the values read as YAML."""
+    import yaml
     values = {}
-    for item in items:
+    for item in items or ():
         name, eq, text = item.partition("=")
         if not eq or not name:
-            raise ParamError(f"--mpc-set: {item!r} is not NAME=VALUE")
+            raise ParamError(f"{flag}: {item!r} is not NAME=VALUE")
         values[name] = yaml.safe_load(text)
-    validate(values, CONTROLLER_PARAMS, "--mpc-set")
     return values
 
 
 def cmd_run(args) -> int:
     from wfc_ros.tools.scenarios import load_scenario
-    from wfc_ros.core.metrics import run_metrics
 
     mpc_values = mpc_settings(args.mpc_set, args.policy)
-    overrides = {"control_mode": "droop" if args.policy == "mpc" else args.policy}
+    overrides = {**name_values(args.set, "--set"), "control_mode": "droop" if args.policy == "mpc" else args.policy}
     for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
         if val is not None:
             overrides[key] = val
@@ -66,9 +71,21 @@ def cmd_run(args) -> int:
         overrides["per_turbine"] = True
     scenario_path = Path(args.scenario) if args.scenario else default_scenario()
     sc = load_scenario(scenario_path, overrides)
-    out = Path(args.out)
+    m = run_policy(sc, scenario_path, args.policy, Path(args.out), args.in_process, args.no_bag, mpc_values)
+    print(f"{args.policy} ({m['path']}): nadir {m['nadir_hz']:.3f} Hz at {m['nadir_time_s']:.1f} s, "
+          f"gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s  -> {Path(args.out) / 'metrics.json'}")
+    return 0
+
+
+def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool, no_bag: bool = False,
+               mpc_values: dict | None = None, models: dict | None = None) -> dict:
+    """One run of `wfc run`: DIR/metrics.json, timeseries.csv, the bag (graph) or params.yaml
+    (in-process); returns the metrics. models: the MPC's pre-run models when already fitted."""
+    from wfc_ros.core.metrics import run_metrics
+
+    mpc_values = mpc_values or {}
     out.mkdir(parents=True, exist_ok=True)
-    bag_dir = None if (args.no_bag or args.in_process) else out / "bag"
+    bag_dir = None if (no_bag or in_process) else out / "bag"
     if bag_dir is not None and bag_dir.exists():
         import shutil
         shutil.rmtree(bag_dir)  # a re-run into the same DIR replaces its bag
@@ -78,17 +95,18 @@ def cmd_run(args) -> int:
 
     def progress(t, f):
         print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
-    if args.policy == "mpc":
+    if policy == "mpc":
         from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
-        print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
-        if args.in_process:
-            log, mpc_status = run_mpc_in_process(sc, kdf, mpc_values)
+        if models is None:
+            print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
+        if in_process:
+            log, mpc_status = run_mpc_in_process(sc, kdf, mpc_values, models=models)
             path = "in-process"
         else:
-            log = run_mpc_graph(sc, out, kdf, progress, mpc_overrides=mpc_values, bag_dir=bag_dir)
+            log = run_mpc_graph(sc, out, kdf, progress, mpc_overrides=mpc_values, bag_dir=bag_dir, models=models)
             mpc_status = log.mpc_status
             path = "ros-graph"
-    elif args.in_process:
+    elif in_process:
         from sim_nodes.farm import FarmSim
         log = FarmSim(sc).run(sc.grid["duration_s"])
         path = "in-process"
@@ -102,58 +120,70 @@ def cmd_run(args) -> int:
         from wfc_ros.core.metrics import mpc_summary
         m["mpc"] = mpc_summary(mpc_status)
         m["mpc"]["settings"] = mpc_values      # what --mpc-set changed from the defaults
-    m.update({"policy": args.policy, "kdf_pu_per_hz": sc.groups[0]["kdf_pu_per_hz"],
+    m.update({"policy": policy, "kdf_pu_per_hz": kdf,
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
               "grid_model": sc.grid.get("grid_model", "sfr"),
+              "speed_control": sorted({g["speed_control"] for g in sc.groups}),
               "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall,
               "ros_domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")) if path == "ros-graph" else None})
     (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
     write_timeseries_csv(out / "timeseries.csv", log)
-    if args.in_process:
+    if in_process:
         from sim_nodes.scenario import scenario_sections
         from wfc_ros.ros.params_file import write_params_file
         write_params_file(out / "params.yaml", scenario_sections(sc))
-    print(f"{args.policy} ({path}): nadir {m['nadir_hz']:.3f} Hz at {m['nadir_time_s']:.1f} s, "
-          f"gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s  -> {out / 'metrics.json'}")
-    return 0
+    return m
+
+
+PAPER_ROW_KEYS = ("nadir_hz", "nadir_time_s", "nadir_at_end", "rotor_speed_distortion_pu_per_s",
+                  "rotor_speed_distortion_pre_event_pu_per_s", "rotor_speed_distortion_detrended_pu_per_s",
+                  "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s")
 
 
 def cmd_paper(args) -> int:
-    """The paper's case study: MPPT, MPC and local droop at K_df 0.2 and 0.3 (Tables II, III)."""
+    """The paper's case study: MPPT, MPC and local droop at K_df 0.2 and 0.3 (Tables II, III),
+    on the paper's Section II plant and on GE's speed controller beside it."""
+    from wfc_ros.tools.closed_loop import pre_run_models
     from wfc_ros.tools.report import write_report
+    from wfc_ros.tools.scenarios import PLANTS, load_scenario, mpc_scenario
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    scenario_path = Path(args.scenario) if args.scenario else default_scenario()
     rows, runs = [], {}
-    for kdf in (0.2, 0.3):
-        for policy in ("mppt", "mpc", "droop"):
-            if policy == "mppt" and kdf != 0.2:  # MPPT ignores K_df: the same run
-                r = next(x for x in rows if x["policy"] == "mppt")
-                rows.append(dict(r, kdf_pu_per_hz=kdf))
-                runs[(policy, kdf)] = runs[(policy, 0.2)]
-                continue
-            sub = out / f"{policy}_kdf{kdf}"
-            print(f"[paper] {policy} at K_df {kdf} ...", file=sys.stderr, flush=True)
-            run_args = argparse.Namespace(policy=policy, kdf=kdf, seed=args.seed, duration=None,
-                                          scenario=args.scenario, per_turbine=False,
-                                          in_process=args.in_process, no_bag=False, mpc_set=None, out=str(sub))
-            cmd_run(run_args)
-            m = json.loads((sub / "metrics.json").read_text())
-            rows.append({"policy": policy, "kdf_pu_per_hz": kdf,
-                         **{k: m.get(k) for k in ("nadir_hz", "nadir_time_s", "nadir_at_end",
-                                                  "rotor_speed_distortion_pu_per_s",
-                                                  "rotor_speed_distortion_pre_event_pu_per_s",
-                                                  "rotor_speed_distortion_detrended_pu_per_s",
-                                                  "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s")},
-                         "path": m["path"], "mpc": m.get("mpc")})
-            runs[(policy, kdf)] = sub
+    for plant in dict.fromkeys(args.plant):     # in the order given, once each
+        base = out if plant == "paper" else out / plant
+        models = None    # fitted once per plant: the pre-run history does not depend on K_df
+        for kdf in (0.2, 0.3):
+            for policy in ("mppt", "mpc", "droop"):
+                if policy == "mppt" and kdf != 0.2:  # MPPT ignores K_df: the same run
+                    r = next(x for x in rows if x["policy"] == "mppt" and x["plant"] == plant)
+                    rows.append(dict(r, kdf_pu_per_hz=kdf))
+                    runs[(plant, policy, kdf)] = runs[(plant, policy, 0.2)]
+                    continue
+                sub = base / f"{policy}_kdf{kdf}"
+                print(f"[paper] {PLANTS[plant]['title']}: {policy} at K_df {kdf} ...", file=sys.stderr, flush=True)
+                overrides = {**PLANTS[plant]["set"], "kdf_pu_per_hz": kdf,
+                             "control_mode": "droop" if policy == "mpc" else policy}
+                if args.seed is not None:
+                    overrides["seed"] = args.seed
+                sc = load_scenario(scenario_path, overrides)
+                if policy == "mpc" and models is None:
+                    print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
+                    models = pre_run_models(mpc_scenario(sc, kdf), graph=not args.in_process)
+                m = run_policy(sc, scenario_path, policy, sub, args.in_process, models=models)
+                print(f"  nadir {m['nadir_hz']:.3f} Hz, gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s",
+                      file=sys.stderr, flush=True)
+                rows.append({"plant": plant, "policy": policy, "kdf_pu_per_hz": kdf,
+                             **{k: m.get(k) for k in PAPER_ROW_KEYS}, "path": m["path"], "mpc": m.get("mpc")})
+                runs[(plant, policy, kdf)] = sub
     print(write_report(rows, runs, out))
     return 0
 
 
 def cmd_table1(args) -> int:
     """Table I: SDMD against EDMD-101 on random scenarios of the plant simulator."""
-    from wfc_ros.tools.table1 import markdown, run_table1, write_outputs
+    from wfc_ros.tools.table1 import run_table1, write_outputs
 
     def progress(j, n, r):
         print(f"\r[table1] scenario {j}/{n}  v_mean {r['wind_mean_mps']:5.1f} m/s  "
@@ -169,12 +199,32 @@ def cmd_table1(args) -> int:
         raise ParamError("--jobs must be at least 1")
     if not 0.0 <= args.dither_pu <= 0.2:
         raise ParamError("--dither-pu must be within 0 and 0.2 pu")
-    res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model,
-                     dither_pu=args.dither_pu)
-    write_outputs(res, Path(args.out))
-    print(markdown(res))
-    print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png "
-          f"({res['total_s']:.0f} s)")
+    from wfc_ros.tools.scenarios import PLANTS
+    if args.turbine_model != "ge_1.5mw":
+        if args.plant:
+            raise ParamError(f"--plant: the paper's and GE's speed controllers are the GE 1.5 MW's; "
+                             f"{args.turbine_model} runs on its own")
+        plants = [None]
+    else:
+        plants = list(dict.fromkeys(args.plant or ("paper", "ge")))
+    out = Path(args.out)
+    results = []
+    for plant in plants:   # the first plant in DIR/, each further one in DIR/<plant>/ beside it
+        if plant:
+            print(f"[table1] on {PLANTS[plant]['title']}", file=sys.stderr, flush=True)
+        res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model,
+                         dither_pu=args.dither_pu,
+                         speed_control=PLANTS[plant]["set"]["speed_control"] if plant else None)
+        res["plant"] = plant
+        results.append(res)
+    main, beside = results[0], results[1:]
+    for res in beside:
+        write_outputs(res, out / res["plant"])
+    write_outputs(main, out, beside)
+    print((out / "table1.md").read_text())
+    print(f"wrote {args.out}/table1.json, table1.md, fig9_rmse_per_scenario.png"
+          + "".join(f"; {args.out}/{r['plant']}/ the same on {PLANTS[r['plant']]['title']}" for r in beside)
+          + f" ({sum(r['total_s'] for r in results):.0f} s)")
     return 0
 
 
@@ -429,6 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-bag", action="store_true", help="do not record the run into DIR/bag")
     r.add_argument("--mpc-set", nargs="+", metavar="NAME=VALUE",
                    help="MPC parameters (the mpc node's; `wfc params` lists them), e.g. time_budget_s=0.08")
+    r.add_argument("--set", nargs="+", metavar="NAME=VALUE",
+                   help="plant parameters for every node that has them (`wfc params`), e.g. speed_control=ge")
     r.add_argument("--out", required=True, help="output directory")
     r.set_defaults(func=cmd_run)
     pp = sub.add_parser("paper", help="the paper's case study: every policy at K_df 0.2 and 0.3")
@@ -436,6 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--seed", type=int, help="wind seed (default from the scenario)")
     pp.add_argument("--scenario", help="scenario params file (default: the paper's case study)")
     pp.add_argument("--in-process", action="store_true", help="simulate without DDS")
+    pp.add_argument("--plant", nargs="+", choices=("paper", "ge"), default=["paper", "ge"],
+                    help="the plants to run: paper (the paper's Section II MPPT law, speed_control static; "
+                         "DIR/) and ge (GE's speed controller; DIR/ge/); default both")
     pp.set_defaults(func=cmd_paper)
     cp = sub.add_parser("campaign", help="scenarios x policies x seeds with 95 %% intervals (campaign.json, .md, box plots)")
     cp.add_argument("spec", help="campaign spec (YAML), e.g. config/campaigns/sustained.yaml")
@@ -452,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="I_ref drawn uniformly in [LO, HI] (default 0.02 0.035; IEC B is 0.14)")
     t1.add_argument("--turbine-model", choices=("ge_1.5mw", "nrel_5mw"), default="ge_1.5mw",
                     help="the make of the scenarios' unit (ge_1.5mw, the paper's)")
+    t1.add_argument("--plant", nargs="+", choices=("paper", "ge"),
+                    help="the GE 1.5 MW's speed controllers to run on: paper (the paper's Section II MPPT law; "
+                         "DIR/) and ge (GE's speed controller; DIR/ge/, and its table beside in DIR/table1.md); "
+                         "default both")
     t1.add_argument("--dither-pu", type=float, default=0.0,
                     help="add a +/- this P_ref square wave (held 0.5-3 s at random) to the history: an "
                          "identification experiment's excitation; the predicted 10 s stay as they are (0)")

@@ -18,14 +18,23 @@ from wfc_ros.ros.params_file import write_params_file
 from wfc_ros.tools.scenarios import mpc_scenario
 
 
+def pre_run_models(sc: Scenario, graph: bool, history_s: float = 600.0, fit_method: str = "paper") -> dict:
+    """The MPC's models from the pre-run history: through the graph one per group (the
+    identification node models each group on its unit means), in-process one per unit."""
+    return history_models(sc, history_s, per_unit=not graph, method=fit_method)
+
+
 def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,
-                  bag_dir: Path | None = None, history_s: float = 600.0, fit_method: str = "paper") -> RunLog:
+                  bag_dir: Path | None = None, history_s: float = 600.0, fit_method: str = "paper",
+                  models: dict | None = None) -> RunLog:
+    """models: pre_run_models(sc, graph=True, ...) when already fitted (they do not depend on
+    K_df), else fitted here."""
     from wfc_ros.tools.graph import NODE_MODULES, collect_run, node_command
 
     sc = mpc_scenario(sc, kdf_pu_per_hz)
     out.mkdir(parents=True, exist_ok=True)
-    # the identification node models each group
-    models = history_models(sc, history_s, per_unit=False, method=fit_method)
+    if models is None:
+        models = pre_run_models(sc, True, history_s, fit_method)
     paths = save_models(models, out / "models")
     gids = [g["group_id"] for g in sc.groups]
     shared = {"dt_s": sc.dt_s, "group_ids": gids}
@@ -68,9 +77,11 @@ class InProcessMpc:
         return step.p_ref_pu
 
 
-def run_mpc_in_process(sc: Scenario, kdf_pu_per_hz: float, values: dict | None = None):
+def run_mpc_in_process(sc: Scenario, kdf_pu_per_hz: float, values: dict | None = None,
+                       models: dict | None = None):
     sc = mpc_scenario(sc, kdf_pu_per_hz)
-    models = history_models(sc)
+    if models is None:
+        models = pre_run_models(sc, False)
     sim = FarmSim(sc)
     ctrl = InProcessMpc(sim, models, kdf_pu_per_hz, values)
     log = sim.run(sc.grid["duration_s"], ctrl)

@@ -60,17 +60,38 @@ def tables(rows: list) -> str:
     return "\n".join(out)
 
 
+def _response_panel(ax, runs: dict, kdf: float, title: str) -> None:
+    """Delivered against required, as a TSO meters it (against the output before the event)."""
+    styles = {"mppt": ("k", "--"), "droop": ("tab:blue", "-."), "mpc": ("tab:red", "-")}
+    for (pol, k), d in runs.items():
+        if k != kdf:
+            continue
+        m = json.loads((Path(d) / "metrics.json").read_text())
+        if "response_t_s" not in m:
+            continue
+        c, ls = styles[pol]
+        ax.plot(m["response_t_s"], m["delivered_response_mw"], color=c, ls=ls, label=f"{POLICY_NAMES[pol]} delivered")
+        if pol == "droop":
+            ax.plot(m["response_t_s"], m["required_response_mw"], color="0.5", lw=3, alpha=0.4,
+                    label="required -K_df df W (droop run)")
+    ax.set_title(title, fontsize=9)
+
+
 def figures(runs: dict, out: Path) -> list:
-    """runs: {(policy, kdf): timeseries dir}. Per K_df: frequency, farm power, rotor speed per
-    group, each comparing the policies (the paper's Figs. 11-20)."""
+    """runs: {(plant, policy, kdf): run dir}. Per K_df, on the first plant: frequency, farm
+    power and rotor speed per group, each comparing the policies (the paper's Figs. 11-20); and
+    the delivered against the required response, one panel per plant."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from wfc_ros.tools.scenarios import PLANTS
+    plants = list(dict.fromkeys(pl for pl, _, _ in runs))
+    main = {(pol, k): d for (pl, pol, k), d in runs.items() if pl == plants[0]}
     written = []
     styles = {"mppt": ("k", "--"), "droop": ("tab:blue", "-."), "mpc": ("tab:red", "-")}
     for kdf in TABLE_OF_KDF:
-        ts = {pol: read_timeseries(Path(d) / "timeseries.csv") for (pol, k), d in runs.items() if k == kdf}
+        ts = {pol: read_timeseries(Path(d) / "timeseries.csv") for (pol, k), d in main.items() if k == kdf}
         if not ts:
             continue
         gids = sorted({int(c[1:].split("_")[0]) for c in next(iter(ts.values())) if c.startswith("g") and "_omega_r_pu" in c})
@@ -78,25 +99,25 @@ def figures(runs: dict, out: Path) -> list:
         panels += [("delivered", "farm response [MW]", "response")]
         panels += [(f"g{g}_omega_r_pu", f"group {g} rotor speed [pu]", f"rotor_speed_g{g}") for g in gids]
         for col, ylabel, stem in panels:
-            fig, ax = plt.subplots(figsize=(6, 3.2))
-            for pol, d in ts.items():
-                c, ls = styles[pol]
-                if col == "delivered":  # as a TSO meters it: against the output before the event
-                    m = json.loads((Path(runs[(pol, kdf)]) / "metrics.json").read_text())
-                    if "response_t_s" not in m:
-                        continue
-                    ax.plot(m["response_t_s"], m["delivered_response_mw"], color=c, ls=ls,
-                            label=f"{POLICY_NAMES[pol]} delivered")
-                    if pol == "droop":
-                        ax.plot(m["response_t_s"], m["required_response_mw"], color="0.5", lw=3, alpha=0.4,
-                                label="required -K_df df W (droop run)")
-                    continue
-                ax.plot(d["t_s"], d[col], color=c, ls=ls, label=POLICY_NAMES[pol])
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel(ylabel)
-            ax.set_title(f"{ylabel.split(' [')[0]}, K_df = {kdf} pu/Hz")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+            if col == "delivered":
+                fig, axes = plt.subplots(1, len(plants), figsize=(6 * len(plants), 3.2), sharey=True, squeeze=False)
+                for ax, pl in zip(axes[0], plants):
+                    _response_panel(ax, {(pol, k): d for (p_, pol, k), d in runs.items() if p_ == pl}, kdf,
+                                    f"farm response, K_df = {kdf} pu/Hz: {PLANTS[pl]['title']}")
+                    ax.set_xlabel("time [s]")
+                    ax.grid(alpha=0.3)
+                    ax.legend(fontsize=8)
+                axes[0][0].set_ylabel(ylabel)
+            else:
+                fig, ax = plt.subplots(figsize=(6, 3.2))
+                for pol, d in ts.items():
+                    c, ls = styles[pol]
+                    ax.plot(d["t_s"], d[col], color=c, ls=ls, label=POLICY_NAMES[pol])
+                ax.set_xlabel("time [s]")
+                ax.set_ylabel(ylabel)
+                ax.set_title(f"{ylabel.split(' [')[0]}, K_df = {kdf} pu/Hz ({PLANTS[plants[0]]['title']})", fontsize=9)
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=8)
             fig.tight_layout()
             f = out / f"fig_{stem}_kdf{kdf}.png"
             fig.savefig(f, dpi=110)
@@ -106,20 +127,33 @@ def figures(runs: dict, out: Path) -> list:
 
 
 def targets(rows: list) -> str:
-    """The paper's closed-loop targets (issue 4), each met or missed as measured."""
+    """The paper's closed-loop targets, each met or missed as measured (rows of one plant)."""
     def get(pol, kdf):
         return next((r for r in rows if r["policy"] == pol and r["kdf_pu_per_hz"] == kdf), None)
+
+    def nadir_row(label, r, paper):
+        at = "" if label == "MPPT" else f" at K_df {r['kdf_pu_per_hz']}"
+        return (f"| {label} nadir{at}: {paper} +/- 0.05 Hz | "
+                f"{r['nadir_hz']:.3f} Hz | {'yes' if abs(r['nadir_hz'] - paper) <= 0.05 else 'no'} |")
     out = ["| target | measured | met |", "|---|---|---|"]
     base = get("mppt", 0.2)
+    if base is not None:
+        out.append(nadir_row("MPPT", base, PAPER_NADIR_HZ[("mppt", 0.2)]))
+    if get("droop", 0.2) is not None:
+        out.append(nadir_row("local droop", get("droop", 0.2), PAPER_NADIR_HZ[("droop", 0.2)]))
     for kdf in TABLE_OF_KDF:
         paper_nadir = PAPER_NADIR_HZ[("mpc", kdf)]
         r = get("mpc", kdf)
         if r is None or base is None:
             continue
-        d = r["nadir_hz"] - paper_nadir
-        out.append(f"| MPC nadir at K_df {kdf}: {paper_nadir} +/- 0.05 Hz | {r['nadir_hz']:.3f} Hz | "
-                   f"{'yes' if abs(d) <= 0.05 else 'no'} |")
-        rel = r["rotor_speed_distortion_pu_per_s"] / base["rotor_speed_distortion_pu_per_s"] - 1
+        out.append(nadir_row("MPC", r, paper_nadir))
+        g = r["rotor_speed_distortion_pu_per_s"]
+        droop = get("droop", kdf)
+        if droop is not None:
+            gd = droop["rotor_speed_distortion_pu_per_s"]
+            out.append(f"| MPC gamma at K_df {kdf}: at most local droop's | {100 * (g / gd - 1):+.1f} % vs droop | "
+                       f"{'yes' if g <= gd else 'no'} |")
+        rel = g / base["rotor_speed_distortion_pu_per_s"] - 1
         want = -0.04 if kdf == 0.2 else 0.0
         label = "at least 4 % below MPPT" if kdf == 0.2 else "below MPPT"
         out.append(f"| MPC gamma at K_df {kdf}: {label} | {100 * rel:+.1f} % vs MPPT | "
@@ -131,17 +165,42 @@ def targets(rows: list) -> str:
     return "\n".join(out) + "\n"
 
 
+def why_ge_differs(rows: list) -> str:
+    """Two or three sentences, from the measured rows, on why local droop's nadir moves on GE's
+    speed controller."""
+    def get(plant, pol):
+        return next((r for r in rows if r["plant"] == plant and r["policy"] == pol and r["kdf_pu_per_hz"] == 0.2), None)
+    p, g = get("paper", "droop"), get("ge", "droop")
+    if p is None or g is None:
+        return ""
+    return (f"Why local droop's nadir moves: on GE's controller the droop offset is added to the order of a PI "
+            f"torque loop on omega_g - omega_ref(P_e). As the support slows the rotor, that loop lowers the order "
+            f"again within seconds, so 5 s after the event the farm delivers {ratio(g['delivered_ratio_5s'])} of "
+            f"the requirement at K_df 0.2, against {ratio(p['delivered_ratio_5s'])} on the paper's plant, whose "
+            f"order P_MPPT(omega_r) falls only as fast as the rotor slows. Local droop's nadir is "
+            f"{g['nadir_hz']:.3f} Hz there, against {p['nadir_hz']:.3f} Hz on the paper's plant.\n")
+
+
 def write_report(rows: list, runs: dict, out: Path) -> str:
+    """rows: one per (plant, policy, K_df); runs: {(plant, policy, kdf): run dir}."""
+    from wfc_ros.tools.scenarios import PLANTS
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
     md = ["# Paper case study: MPPT, MPC and local droop at K_df 0.2 and 0.3", "",
           "Every run went through the ROS graph unless its path says in-process "
           f"({', '.join(sorted({r.get('path', '?') for r in rows}))}). Seed, scenario and parameters: "
           "each run's folder (params.yaml, metrics.json, bag/).", "",
           "gamma is eq. (31) with absolute increments from the load step on; detrended: about each "
           "unit's own linear trend over that window. Delivered / required: the farm's output against "
-          "its output before the event, over -K_df delta_f W, 5 s and 10 s after the event.", "", tables(rows),
-          "## Targets", "", targets(rows)]
+          "its output before the event, over -K_df delta_f W, 5 s and 10 s after the event.", ""]
+    for plant in plants:
+        sub = [r for r in rows if r["plant"] == plant]
+        md += [f"## On {PLANTS[plant]['title']}", "", f"{PLANTS[plant]['what']}.", "", tables(sub),
+               "Targets:", "", targets(sub)]
+        if plant == "ge":
+            md += [why_ge_differs(rows)]
     figs = figures(runs, out)
-    md += ["## Figures (the set of the paper's Figs. 11-20)", ""]
+    md += [f"## Figures (the set of the paper's Figs. 11-20, on {PLANTS[plants[0]]['title']}; the response on "
+           f"{' and '.join(PLANTS[p]['title'] for p in plants)})", ""]
     md += [f"![{f}]({f})" + "\n" for f in figs]
     text = "\n".join(md)
     (out / "results.md").write_text(text)

@@ -10,6 +10,18 @@ from sim_nodes.scenario import Scenario, scenario_from_sections
 from wfc_ros.ros.params_file import read_params_file
 
 
+# The plants `wfc paper` and `wfc table1` run the paper's case on: the values set on the
+# scenario, a title and one line on what the plant is.
+PLANTS = {
+    "paper": {"set": {"speed_control": "static"}, "title": "the paper's plant",
+              "what": "Section II: the local MPPT law orders P_MPPT(omega_r) on the MPPT curve, P_e follows "
+                      "P_ref (eq. 8), droop adds to that order (eq. 24); `speed_control: static`"},
+    "ge": {"set": {"speed_control": "ge"}, "title": "GE's speed controller",
+           "what": "GE's published torque loop: a PI on omega_g - omega_ref(P_e), omega_ref lagged 5 s "
+                   "(Miller, Price, Sanchez-Gasca 2003); `speed_control: ge`, every other scenario's default"},
+}
+
+
 def default_scenario() -> Path:
     """The paper's case study, installed with the package (share/wfc_ros/config) or in the tree."""
     here = Path(__file__).resolve().parents[2] / "config" / "paper_case.yaml"

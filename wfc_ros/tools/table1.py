@@ -500,19 +500,21 @@ def _one_blas_thread():
 
 
 def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1,
-               turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0) -> dict:
+               turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0, speed_control: str | None = None) -> dict:
+    """Table I on n scenarios of one unit of the make; speed_control: its MPPT speed controller
+    (None: the make's default; for the GE 1.5 MW static is the paper's Section II law)."""
     # BLAS on one thread, here and in every worker: the multi-step fit's Levenberg-Marquardt
     # path follows the last bits of its products, which a threaded BLAS splits by core count.
     # So the table is the same whatever --jobs and the machine (and the workers do not
     # oversubscribe the cores).
     with threadpool_limits(1):
-        return _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu)
+        return _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control)
 
 
-def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -> dict:
+def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control) -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence, dither_pu=dither_pu)
-    params = DfigParams.for_make(turbine_model)
+    params = DfigParams.for_make(turbine_model, **({"speed_control": speed_control} if speed_control else {}))
     k0 = HISTORY_STEPS - 1
     points = gain_window_points()
     rec = {"theta": None}   # the blade pitch (deg), a SCADA measurement: the ARX's regime
@@ -547,7 +549,8 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu) -
     for name in METHODS:
         summary[name]["data_efficiency"] = eff[name]
         summary[name]["extrapolation"] = ext[name]
-    return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "dither_pu": dither_pu,
+    return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "speed_control": params.speed_control,
+            "dither_pu": dither_pu,
             "turbulence_ref_range": list(turbulence),
             "wind_mean_range_mps": list(WIND_MEAN_RANGE_MPS), "history_steps": HISTORY_STEPS,
             "horizon_steps": HORIZON_STEPS, "paper": PAPER_TABLE1, "summary": summary,
@@ -580,7 +583,8 @@ def pitch_split_rows(res: dict, short: bool = False) -> list:
 
 def markdown(res: dict) -> str:
     s = res["summary"]
-    lines = [f"Table I: {res['scenarios']} scenarios of one {res.get('turbine_model', 'ge_1.5mw')} unit, seed {res['seed']}, I_ref "
+    lines = [f"Table I: {res['scenarios']} scenarios of one {res.get('turbine_model', 'ge_1.5mw')} unit "
+             f"(speed_control {res.get('speed_control', 'ge')}), seed {res['seed']}, I_ref "
              f"{res['turbulence_ref_range'][0]}-{res['turbulence_ref_range'][1]}, "
              f"{res['history_steps']}-sample history, {res['horizon_steps']}-step prediction. "
              "RMSE of eq. (30) in p.u. (root of the sum over the horizon); per-step RMS in brackets.",
@@ -715,9 +719,22 @@ def plot_control_questions(res: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def write_outputs(res: dict, out: Path) -> None:
+def write_outputs(res: dict, out: Path, beside=()) -> None:
+    """table1.json, table1.md and the figures of res in out; each result of ``beside`` (the same
+    table on another plant, written to out/<plant>/) adds its summary to table1.json under
+    beside.<plant> and its tables to table1.md."""
+    from wfc_ros.tools.scenarios import PLANTS
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table1.json").write_text(json.dumps(res, indent=1))
-    (out / "table1.md").write_text(markdown(res))
+    doc = dict(res)
+    if beside:
+        doc["beside"] = {r["plant"]: {k: r[k] for k in ("speed_control", "summary", "gain_window_peer")} for r in beside}
+    (out / "table1.json").write_text(json.dumps(doc, indent=1))
+    text = markdown(res)
+    if res.get("plant"):
+        text = f"On {PLANTS[res['plant']]['title']} ({PLANTS[res['plant']]['what']}).\n\n" + text
+    for r in beside:
+        text += (f"\n## Beside it: Table I on {PLANTS[r['plant']]['title']}\n\n{PLANTS[r['plant']]['what']}; "
+                 f"its figures in {r['plant']}/.\n\n" + markdown(r))
+    (out / "table1.md").write_text(text)
     plot_fig9(res, out / "fig9_rmse_per_scenario.png")
     plot_control_questions(res, out / "fig_control_questions.png")
