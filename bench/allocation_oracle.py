@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from nmpc_deloaded import KDF, reference_runs  # noqa: E402
 from sim_nodes.farm import FarmSim  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
-from wfc_ros.tools.campaign import ci95  # noqa: E402
+from wfc_ros.core.stats import ci95  # noqa: E402
 
 GAMMA = "rotor_speed_distortion_pu_per_s"
 

@@ -80,7 +80,7 @@ def main():
               f"{m['nadir_hz']:.3f} / {n['nadir_hz']:.3f} | {1e3 * np.median(lat):.1f} / "
               f"{1e3 * np.percentile(lat, 99):.1f} | {fails} |")
     if len(rows) > 1:
-        from wfc_ros.tools.campaign import ci95
+        from wfc_ros.core.stats import ci95
         g = {k: np.array([r[i]["rotor_speed_distortion_pu_per_s"] for r in rows]) for i, k in ((1, "droop"), (2, "mpc"), (3, "nmpc"))}
         ratio, (lo, hi) = ci95(g["mpc"] / g["nmpc"])
         print(f"\nmean gamma: droop {g['droop'].mean():.4e}, SDMD MPC {g['mpc'].mean():.4e}, NMPC peer "

@@ -1,7 +1,9 @@
 """MPPT, local droop and the MPC over many winds: nadir, gamma (eq. 31 from the event on) and
-its detrended form, with paired differences against MPPT, in-process on the paper's scenario.
+its detrended form, with paired differences against MPPT, in-process on the paper's scenario
+(the paper's plant; --set speed_control=ge: GE's speed controller).
 
     python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc] [--fit-method multistep]
+        [--set NAME=VALUE ...]
 
 --nmpc adds the CasADi/IPOPT peer (bench/nmpc_casadi.py, needs requirements-bench.txt) on the
 same winds, with its paired difference against the SDMD MPC. --fit-method multistep adds the
@@ -19,7 +21,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
+from wfc_ros.core.stats import half_width  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
+from wfc_ros.tools.cli import name_values  # noqa: E402
 from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
 from wfc_ros.tools.history import history_models  # noqa: E402
 from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
@@ -28,8 +32,9 @@ KEYS = ("nadir_hz", "rotor_speed_distortion_pu_per_s", "rotor_speed_distortion_d
 
 
 def ci95(x):
+    """(mean, half width of the Student-t 95 % interval)."""
     x = np.asarray(x, float)
-    return x.mean(), 1.96 * x.std(ddof=1) / np.sqrt(len(x))
+    return x.mean(), half_width(x)
 
 
 def main():
@@ -38,15 +43,17 @@ def main():
     ap.add_argument("--kdf", type=float, default=0.2)
     ap.add_argument("--nmpc", action="store_true", help="add the CasADi/IPOPT peer")
     ap.add_argument("--fit-method", choices=("multistep",), help="add the MPC on models of this fit")
+    ap.add_argument("--set", nargs="+", metavar="NAME=VALUE", help="plant parameters, e.g. speed_control=ge")
     a = ap.parse_args()
+    plant = name_values(a.set, "--set")
     extra = (("nmpc",) if a.nmpc else ()) + ((f"mpc_{a.fit_method}",) if a.fit_method else ())
     res = {p: [] for p in ("mppt", "droop", "mpc") + extra}
     for seed in a.seeds:
         for pol in ("mppt", "droop"):
             sc = load_scenario(ROOT / "config" / "paper_case.yaml",
-                               {"seed": seed, "control_mode": pol, "kdf_pu_per_hz": a.kdf})
+                               {**plant, "seed": seed, "control_mode": pol, "kdf_pu_per_hz": a.kdf})
             res[pol].append([run_metrics(FarmSim(sc).run(sc.grid["duration_s"]))[k] for k in KEYS])
-        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {"seed": seed}), a.kdf)
+        sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml", {**plant, "seed": seed}), a.kdf)
         sim = FarmSim(sc)
         m = run_metrics(sim.run(sc.grid["duration_s"], InProcessMpc(sim, history_models(sc), a.kdf)))
         res["mpc"].append([m[k] for k in KEYS])
@@ -64,8 +71,8 @@ def main():
             res["nmpc"].append([m[k] for k in KEYS])
         print(f"seed {seed} done", file=sys.stderr, flush=True)
     base = np.array(res["mppt"])
-    print(f"\nPolicies over seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s; mean +/- 95 % interval; "
-          "paired differences against MPPT)\n")
+    print(f"\nPolicies over seeds {a.seeds} (K_df {a.kdf}, in-process, 10 s, {plant or 'the scenario as it is'}; "
+          "mean +/- Student-t 95 % interval; paired differences against MPPT)\n")
     print("| policy | nadir (Hz) | gamma (pu/s) | gamma - MPPT's | gamma detrended (pu/s) | detrended - MPPT's |")
     print("|---|---|---|---|---|---|")
     for pol, rows in res.items():

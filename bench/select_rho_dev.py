@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
+from wfc_ros.core.stats import half_width  # noqa: E402
 from wfc_ros.core.metrics import mpc_summary, run_metrics  # noqa: E402
 from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
 from wfc_ros.tools.history import history_models  # noqa: E402
@@ -22,9 +23,9 @@ from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
 
 
 def ci95(x):
+    """(mean, half width of the Student-t 95 % interval)."""
     x = np.asarray(x, float)
-    half = 1.96 * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else float("nan")
-    return x.mean(), half
+    return x.mean(), half_width(x)
 
 
 def main():

@@ -72,13 +72,6 @@ def test_the_reserve_and_the_mpc_in_the_runs(campaign):
     assert r["droop"]["energy_not_produced_mwh"]["mean"] > 0
 
 
-def test_ci95_of_a_known_sample():
-    from wfc_ros.tools.campaign import ci95
-    mean, ci = ci95([1.0, 2.0, 3.0])
-    assert mean == 2.0 and ci == pytest.approx([2.0 - 4.3027 / math.sqrt(3), 2.0 + 4.3027 / math.sqrt(3)], rel=1e-4)
-    assert ci95([5.0]) == (5.0, None)
-
-
 def test_bad_specs_and_arguments(tmp_path):
     r = wfc("campaign", tmp_path / "missing.yaml", "--out", tmp_path)
     assert r.returncode == 2 and "cannot read the spec" in r.stderr

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wfc_ros.core.stats import ci95
 
 POLICIES = ("mppt", "droop", "mpc", "reserve")
 
@@ -174,17 +175,6 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             wall = time.perf_counter() - t0
             rows.append(_row(name, policy, seed, log, status, fit_s=0.0, run_s=wall, wall_s=wall))
     return rows
-
-
-def ci95(x) -> tuple[float, list | None]:
-    """Mean and Student-t 95 % interval (None with fewer than two values)."""
-    from scipy import stats
-    x = np.asarray(x, float)
-    mean = float(np.mean(x))
-    if x.size < 2:
-        return mean, None
-    h = float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
-    return mean, [mean - h, mean + h]
 
 
 PAIRS = (("mpc", "droop"), ("droop", "reserve"), ("mpc", "reserve"))   # paired.<scenario>.<a>_vs_<b>
