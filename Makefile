@@ -57,7 +57,7 @@ test: setup $(ANDES_STAMP)
 # has its own ROS_DOMAIN_ID (test/conftest.py); a file's tests stay on one worker, so that its
 # module fixtures are built once
 test-fast: setup $(ANDES_STAMP)
-	$(PY) -m pytest -q -n 2 --dist loadfile -m "not graph and not slow" test
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not graph and not slow and not realtime" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
 $(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)

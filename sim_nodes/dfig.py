@@ -12,7 +12,7 @@ pitch controller's integral (Fig. 3).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import field, make_dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -65,46 +65,11 @@ DFIG_PARAMS = (
     Param("reserve_pu", 0.0, "", "share of the available power held back as reserve (deloading; 0: MPPT). The unit orders (1 - reserve) P_avail: it over-speeds, and pitches where the speed would pass omega_max_pu", "RfG (EU 2016/631) FSM needs a reserve; value per scenario", lo=0.0, hi=0.5),
     Param("central_order", "follow_mppt", "", "how a unit applies a central P_ref within its 0.1 s step: hold (the commanded value, held); follow_mppt (the commanded value plus the movement of the unit's own MPPT order since the step's start, as local droop follows it)", "issue 17: held orders lag GE's torque loop within the step; follow_mppt lifted the MPC nadir on development seeds 27-46 (docs/results.md, Kundur)", choices=("hold", "follow_mppt")),
     Param("p_avail_filter_s", 5.0, "s", "first-order filter of the available-power estimate P_avail(v) at the measured hub wind (p_avail_estimate)", "our choice: the deloaded order follows the wind's slow part, the rotor takes the rest", lo=0.01, hi=120.0),
-    Param("p_avail_estimate", "power_curve", "", "the available-power curve P_avail(v) at the measured hub wind: power_curve (the MPPT steady state, what the unit's speed controller produces there) or cp_max (the most the rotor converts there at zero pitch, over omega_min..omega_max, capped at rated power: the headroom a deloaded unit reaches by unpitching)", "issue 14: GE's speed reference runs below the cp optimum, so its power curve is 7-10 % below cp_max at 6-11 m/s (docs/results.md)", choices=("power_curve", "cp_max")),
+    Param("p_avail_estimate", "power_curve", "", "the available-power curve P_avail(v) at the measured hub wind: power_curve (the MPPT steady state, what the unit's speed controller produces there) or cp_max (the most the rotor converts there at zero pitch, over omega_min..omega_max, capped at rated power: the headroom a deloaded unit reaches by unpitching)", "issue 14: GE's speed reference runs below the cp optimum, so its power curve is 7-10 % below cp_max at 6-11 m/s (docs/results.md)", choices=("power_curve", "cp_max"), research="experiments/available_power"),
 )
 
 
-@dataclass(frozen=True)
-class DfigParams:
-    h_turbine_s: float = 4.33
-    h_generator_s: float = 0.62
-    k_shaft_pu_per_rad: float = 1.11
-    d_shaft_pu: float = 1.5
-    omega_base_rad_per_s: float = 2 * math.pi * 60 / 3
-    tip_speed_coeff: float = 56.6
-    aero_power_coeff: float = 0.00159
-    omega_rated_pu: float = 1.2
-    omega_min_pu: float = 0.7
-    omega_max_pu: float = 1.3
-    p_min_pu: float = 0.1
-    p_max_pu: float = 1.12
-    p_rate_pu_per_s: float = 0.45
-    t_power_s: float = 0.05
-    pitch_kp_deg_per_pu: float = 150.0
-    pitch_ki_deg_per_pu_s: float = 25.0
-    pitch_kpc_deg_per_pu: float = 3.0
-    pitch_kic_deg_per_pu_s: float = 30.0
-    pitch_lag_s: float = 0.3
-    pitch_rate_deg_per_s: float = 10.0
-    pitch_max_deg: float = 27.0
-    substep_s: float = 0.01
-    turbine_model: str = "ge_1.5mw"
-    speed_control: str = "ge"
-    pitch_gain_schedule_deg: float = 0.0
-    torque_kp_pu_per_pu: float = 3.0
-    torque_ki_pu_per_pu_s: float = 0.6
-    speed_ref_lag_s: float = 5.0
-    speed_ref_knee_p_pu: float = 0.75
-    reserve_pu: float = 0.0
-    p_avail_filter_s: float = 5.0
-    p_avail_estimate: str = "power_curve"
-    central_order: str = "follow_mppt"
-
+class _DfigParamsMethods:
     @classmethod
     def from_params(cls, values: dict) -> "DfigParams":
         return cls(**{p.name: values[p.name] for p in DFIG_PARAMS if p.name in values})
@@ -113,6 +78,14 @@ class DfigParams:
     def for_make(cls, turbine_model: str, **overrides) -> "DfigParams":
         """A make's parameters (TURBINE_MAKES), with ``overrides``."""
         return cls.from_params(make_values({"turbine_model": turbine_model, **overrides}, set(overrides)))
+
+
+# One unit's DFIG parameters: a frozen dataclass whose fields and defaults are DFIG_PARAMS (one
+# source of truth for the nodes, the scenario files and the simulator).
+DfigParams = make_dataclass(
+    "DfigParams", [(prm.name, prm.kind, field(default=prm.default)) for prm in DFIG_PARAMS],
+    bases=(_DfigParamsMethods,), frozen=True)
+DfigParams.__module__ = __name__
 
 
 _POWERS = np.arange(5.0)

@@ -46,7 +46,6 @@ GRID_PARAMS = (
     Param("tgov1_vmax_pu", 1.2, "pu", "TGOV1 valve upper limit", "ANDES 2.0 TGOV1 default", lo=0.1, hi=2.0),
     Param("tgov1_vmin_pu", 0.0, "pu", "TGOV1 valve lower limit", "ANDES 2.0 TGOV1 default", lo=0.0, hi=1.0),
     Param("tgov1_dt_pu", 0.0, "pu/pu", "TGOV1 turbine damping Dt (with the machines' own damping D in an equivalent)", "ANDES 2.0 TGOV1 default", lo=0.0, hi=50.0),
-    Param("grid_integrator", "rk4", "", "rk4: classical Runge-Kutta per sub-step, governor limits applied in every stage; euler: forward Euler (the reference at small sub-steps)", "our choice", choices=("rk4", "euler")),
 )
 
 
@@ -147,32 +146,33 @@ class Grid(GridOutputs):
                 out.append((a, h))
         return out
 
+    def _advance(self, x, h: float, p_wind_mw: float, on: bool):
+        """One sub-step of the classical Runge-Kutta method, the governor limits in every stage
+        (test_grid.py holds it to a 0.1 ms forward-Euler reference)."""
+        rates = self._rates
+        (d1, d2, d3, d4), _ = rates(x, p_wind_mw, on)
+        x1, x2, x3, x4 = x
+        hh = 0.5 * h
+        (e1, e2, e3, e4), _ = rates((x1 + hh * d1, x2 + hh * d2, x3 + hh * d3, x4 + hh * d4), p_wind_mw, on)
+        (f1, f2, f3, f4), _ = rates((x1 + hh * e1, x2 + hh * e2, x3 + hh * e3, x4 + hh * e4), p_wind_mw, on)
+        (g1, g2, g3, g4), _ = rates((x1 + h * f1, x2 + h * f2, x3 + h * f3, x4 + h * f4), p_wind_mw, on)
+        h6 = h / 6.0
+        return (x1 + h6 * (d1 + 2.0 * e1 + 2.0 * f1 + g1), x2 + h6 * (d2 + 2.0 * e2 + 2.0 * f2 + g2),
+                x3 + h6 * (d3 + 2.0 * e3 + 2.0 * f3 + g3), x4 + h6 * (d4 + 2.0 * e4 + 2.0 * f4 + g4))
+
     def integrate(self, dt: float, p_wind_mw: float):
         """Advance dt with the wind farm's electrical power held at p_wind_mw."""
         x = (self.w, self.x_lag1, self.x_lag3, self.x_water)
         w0 = self.w
         ts = self.v["load_step_time_s"]
-        rk4 = self.v["grid_integrator"] == "rk4"
-        rates = self._rates
         valve = (self.v["tgov1_vmin_pu"], self.v["tgov1_vmax_pu"]) if self.v["governor"] == "tgov1" else None
         for a, h in self._substeps(dt):
             on = a + 0.5 * h >= ts   # the load over this sub-step (it never straddles the step)
-            (d1, d2, d3, d4), _ = rates(x, p_wind_mw, on)
-            if rk4:
-                x1, x2, x3, x4 = x
-                hh = 0.5 * h
-                (e1, e2, e3, e4), _ = rates((x1 + hh * d1, x2 + hh * d2, x3 + hh * d3, x4 + hh * d4), p_wind_mw, on)
-                (f1, f2, f3, f4), _ = rates((x1 + hh * e1, x2 + hh * e2, x3 + hh * e3, x4 + hh * e4), p_wind_mw, on)
-                (g1, g2, g3, g4), _ = rates((x1 + h * f1, x2 + h * f2, x3 + h * f3, x4 + h * f4), p_wind_mw, on)
-                h6 = h / 6.0
-                x = (x1 + h6 * (d1 + 2.0 * e1 + 2.0 * f1 + g1), x2 + h6 * (d2 + 2.0 * e2 + 2.0 * f2 + g2),
-                     x3 + h6 * (d3 + 2.0 * e3 + 2.0 * f3 + g3), x4 + h6 * (d4 + 2.0 * e4 + 2.0 * f4 + g4))
-            else:
-                x = (x[0] + h * d1, x[1] + h * d2, x[2] + h * d3, x[3] + h * d4)
+            x = self._advance(x, h, p_wind_mw, on)
             if valve:        # anti-windup: the valve state itself stays within its limits
                 x = (x[0], min(max(x[1], valve[0]), valve[1]), x[2], x[3])
         self.t += dt
         self.w, self.x_lag1, self.x_lag3, self.x_water = x
-        _, self.p_hydro_mw = rates(x, p_wind_mw, self.t >= ts - 1e-9)
+        _, self.p_hydro_mw = self._rates(x, p_wind_mw, self.t >= ts - 1e-9)
         self.rocof_hz_per_s = (self.w - w0) * self.v["f_ref_hz"] / dt
         self.p_wind_mw = p_wind_mw

@@ -35,24 +35,7 @@ def wait_for(pred, timeout_s, what):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-# Modules whose every test starts nodes or a whole run in other processes.
-GRAPH_MODULES = {"test_graph", "test_up", "test_launch_file", "test_replay", "test_gateway", "test_paper",
-                 "test_table1", "test_bag"}
-# Modules whose graphs run in real time (the plant does not wait for its controller): `make
-# test` runs them, and the tests marked realtime, alone, after the others (a loaded CPU stalls them).
-REALTIME_MODULES = {"test_up", "test_chaos"}
-
-
 def pytest_configure(config):
     config.addinivalue_line("markers", "graph: starts ROS nodes or a whole run in other processes (multi-process DDS)")
     config.addinivalue_line("markers", "slow: a long in-process reproduction (tens of seconds)")
     config.addinivalue_line("markers", "realtime: a graph paced by the wall clock (run alone: CPU load stalls it)")
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        name = item.module.__name__.rsplit(".", 1)[-1]
-        if name in GRAPH_MODULES:
-            item.add_marker(pytest.mark.graph)
-        if name in REALTIME_MODULES:
-            item.add_marker(pytest.mark.realtime)

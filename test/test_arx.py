@@ -3,7 +3,8 @@ consistent under feedback where a one-delay fit is not, and its delays chosen by
 import numpy as np
 import pytest
 
-from wfc_ros.core.arx import ArxModel, fit_arx, holdout_score, select_arx
+from wfc_ros.core.arx import ArxModel, fit_arx, select_arx
+from wfc_ros.core.models import holdout_score, response_at
 
 
 def _arx_data(a, b, c, d, n, rng, noise=0.0):
@@ -109,18 +110,19 @@ def test_the_state_space_form_predicts_what_the_arx_predicts():
     w, p, v = _arx_data(a, b, c, 0.015, 500, rng)
     for L in (1, 3, 6):
         m = fit_arx(w, p, v, L)
-        ss = m.state_space()
-        assert ss.A.shape == (3 * L - 1, 3 * L - 1) and ss.B.shape == (3 * L - 1, 2)
+        assert m.A.shape == (3 * L - 1, 3 * L - 1) and m.B.shape == (3 * L - 1, 2)
         k0 = 300
-        z = ss.state(w[k0::-1], v[k0::-1], p[k0 - 1::-1])
+        z = ArxModel.states([m], w[k0::-1][None], v[k0::-1][None], p[k0 - 1::-1][None])[0]
         u = np.column_stack([p[k0:k0 + 50], v[k0:k0 + 50]])
         out = []
         for k in range(50):
-            z = ss.A @ z + ss.B @ u[k]
+            z = m.A @ z + m.B @ u[k]
             out.append(z[0])
         want = m.predict(w[k0 - L + 1:k0 + 1], np.column_stack([p[k0 - L + 1:k0], v[k0 - L + 1:k0]]), u)
         np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
-        assert ss.step_response_10s == pytest.approx(m.step_response(100)[-1], rel=1e-12)
+        np.testing.assert_allclose(m.predict_many(w, p, v, np.array([k0]), u[:, None, :])[:, 0], want, rtol=0, atol=0)
+        assert response_at(m) == pytest.approx(m.step_response(100)[-1], rel=1e-12)
+        assert m.step_response_10s == m.step_response(100)[-1]
 
 
 def test_the_recursive_arx_equals_the_batch_fit_of_its_window():
@@ -238,5 +240,5 @@ def test_for_control_the_best_candidate_that_slows_the_rotor_is_chosen():
     assert best.window == 300 and best.step_response(100)[-1] > 0
     m, same = select_arx(W, P, V, windows=(300,), lags=(5,), for_control=True)
     assert same == scores and m.window == len(W) and m.step_response(100)[-1] < 0
-    with pytest.raises(ValueError, match="none of the 2 ARX candidates slows the rotor"):
+    with pytest.raises(ValueError, match="none of the 2 ARX candidates is fit for control"):
         select_arx(w2[5:], p2[5:], v2[5:], windows=(300,), lags=(5,), for_control=True)

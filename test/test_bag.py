@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from wfc_ros.ros.bag import BagError, BagWriter, deserialize, read_bag
@@ -27,6 +28,7 @@ def recorded(tmp_path_factory):
     return out, rows
 
 
+@pytest.mark.graph
 def test_bag_layout_and_metadata(recorded):
     out, _ = recorded
     import yaml
@@ -41,6 +43,7 @@ def test_bag_layout_and_metadata(recorded):
     assert meta["custom_data"]["messages_lost"] == "0"
 
 
+@pytest.mark.graph
 def test_rosbags_reads_what_was_published(recorded):
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -64,6 +67,7 @@ def test_rosbags_reads_what_was_published(recorded):
         assert omega[k] == pytest.approx(float(row["g2_omega_r_pu"]), rel=1e-8)
 
 
+@pytest.mark.graph
 def test_mcap_ros2_reads_what_was_published(recorded):
     from mcap_ros2.reader import read_ros2_messages
     out, rows = recorded
@@ -75,6 +79,7 @@ def test_mcap_ros2_reads_what_was_published(recorded):
         assert grid[k] == pytest.approx(float(row["frequency_hz"]), rel=1e-8)  # the CSV keeps 9 digits
 
 
+@pytest.mark.graph
 def test_offline_tools_agree_with_the_run(recorded, tmp_path):
     out, rows = recorded
     r = run_cli("bag", "metrics", out / "bag")
@@ -95,6 +100,7 @@ def test_offline_tools_agree_with_the_run(recorded, tmp_path):
     assert r.returncode == 0 and (tmp_path / "png" / "frequency_hz.png").stat().st_size > 5000
 
 
+@pytest.mark.graph
 @pytest.mark.realtime
 def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case):
     from sim_nodes.scenario import scenario_sections
@@ -122,15 +128,29 @@ def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path, paper_case
                     break
             except BagError:
                 pass
-        time.sleep(2.0)
+        # the recorder's flushes as they happen (each rewrites metadata.yaml), for 2.5 s
+        flushes, end = [], time.monotonic() + 2.5
+        while time.monotonic() < end:
+            t = (tmp_path / "bag" / "metadata.yaml").stat().st_mtime_ns
+            if not flushes or t != flushes[-1]:
+                flushes.append(t)
+            time.sleep(0.02)
         t_kill = time.time_ns()
         os.killpg(rec.pid, signal.SIGKILL)
         rec.wait()
+    # by design a flush comes within flush_period_s (1 s) and the 0.2 s period of its check; a
+    # recorder that flushed later did not keep real time, and the loss bound cannot be judged
+    design_s = 1.0 + 0.2
+    gaps_s = np.diff(flushes + [t_kill]) * 1e-9
+    assert gaps_s.max() <= design_s + 0.1, (
+        f"the recorder's flushes came up to {gaps_s.max():.2f} s apart (design {design_s} s): it did not "
+        "keep real time on this machine, so what SIGKILL loses is not what its flush period bounds")
     b = read_bag(tmp_path / "bag")
     steps = [m for m in b.messages if m.topic == "/grid/state"]
     assert len(steps) >= 5
     lost_s = (t_kill - max(m.log_time_ns for m in steps)) * 1e-9
-    assert lost_s < 1.2, f"{lost_s:.2f} s lost"  # at most the 1 s flush period (+ a step)
+    # what was received before the last flush is in the file: the loss is the time since it and a step
+    assert lost_s <= gaps_s[-1] + 0.1 + 0.05, f"{lost_s:.2f} s lost, {gaps_s[-1]:.2f} s after the last flush"
     assert any("truncated" in p for p in b.problems)  # no footer: reported, and the rest is read
     # the recovered records decode with mcap-ros2-support's decoder and the bag's own schema
     from mcap.records import Schema
@@ -208,6 +228,7 @@ def test_bag_without_schemas_is_reported(tmp_path):
     assert len(b.messages) == 1 and any("no schema" in p or "no metadata.yaml" in p for p in b.problems)
 
 
+@pytest.mark.graph
 def test_identify_from_a_recorded_bag(recorded, tmp_path):
     out, rows = recorded
     r = run_cli("identify", out / "bag", "--group", "2", "--alpha", "0.02", "--out", tmp_path / "m.json")
@@ -258,6 +279,7 @@ def _publisher_node(topic="/chatter", n=30):
     return ctx, node, pub, String
 
 
+@pytest.mark.graph
 def test_recorder_finalises_on_sigterm(tmp_path):
     """SIGTERM (what a process manager sends): a complete bag that rosbags opens."""
     import rclpy

@@ -116,13 +116,14 @@ def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
 
 
 def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
-    """fit_method arx gives each group its ARX in state-space form; an ARX whose 10 s response to
+    """fit_method arx gives each group its ARX; an ARX whose 10 s response to
     more P_ref does not slow the rotor is replaced by fit_for_control's SDMD model, with a
     warning (the MPC takes mixed models: test_mpc.py)."""
+    import wfc_ros.core.arx as arx
     import wfc_ros.tools.history as history
-    from wfc_ros.core.arx import ArxStateSpace
+    from wfc_ros.core.arx import ArxModel
     from wfc_ros.core.sdmd import SdmdModel
-    real = history.select_arx
+    real = arx.select_arx
     calls = []
 
     def flip_group_1(w, p, v, dt_s, pitch_deg, for_control):
@@ -132,13 +133,13 @@ def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
         if len(calls) == 1:     # ... the first group's model turned around after it: caught still
             m.b = -m.b
         return m, scores
-    monkeypatch.setattr(history, "select_arx", flip_group_1)
+    monkeypatch.setattr(arx, "select_arx", flip_group_1)
     from wfc_ros.tools.scenarios import load_scenario
     sc = load_scenario("config/damped_grid.yaml", {"seed": 3, "reserve_pu": 0.1})
     with pytest.warns(UserWarning, match="group 1 unit 0: the ARX: 10 s response .* SDMD model instead"):
         models = history.history_models(sc, 120.0, method="arx")
     assert isinstance(models[1][0], SdmdModel)
-    assert all(isinstance(models[g][0], ArxStateSpace) and models[g][0].step_response_10s < 0 for g in (2, 3))
+    assert all(isinstance(models[g][0], ArxModel) and models[g][0].step_response_10s < 0 for g in (2, 3))
     assert calls == [True] * 3   # each fitted with its history's blade pitch (the ARX's regime)
     with pytest.raises(ValueError, match="unknown fit method 'newton'"):
         history.history_models(sc, 120.0, method="newton")
@@ -213,10 +214,11 @@ def test_the_same_spec_through_the_graph(tmp_path):
     assert "initial arx model" in (run / "logs" / "identification.log").read_text()
 
 
-@pytest.mark.parametrize("spec", sorted((ROOT / "config" / "campaigns").glob("*.yaml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("spec", sorted([*(ROOT / "config" / "campaigns").glob("*.yaml"),
+                                         *(ROOT / "experiments").glob("*/*.yaml")]), ids=lambda p: p.name)
 def test_every_shipped_spec_loads(spec):
-    """The specs docs/ runs are valid: their scenario files exist, their policies and MPC
-    parameters are known."""
+    """The specs docs/ and experiments/ run are valid: their scenario files exist, their policies
+    and MPC parameters are known."""
     from wfc_ros.tools.campaign import load_spec
     s = load_spec(spec)
     assert s["scenarios"] and s["policies"]

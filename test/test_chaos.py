@@ -26,6 +26,7 @@ def test_published_counts_add_up_every_instance(tmp_path):
     assert published_counts([tmp_path / "a.log", tmp_path / "missing.log"]) == {"/t": 5, "/u": 1}
 
 
+@pytest.mark.realtime
 @pytest.mark.graph
 def test_chaos_quick(tmp_path):
     out = tmp_path / "chaos"
@@ -35,6 +36,12 @@ def test_chaos_quick(tmp_path):
     res = json.loads((out / "chaos.json").read_text())
     assert [f["fault"] for f in res["faults"]] == list(QUICK)
     assert res["baseline"]["survived"] and res["baseline"]["bag_messages_lost"] == 0
+    # the timing figures mean what they say only if the plant kept real time (chaos checks it:
+    # its longest step within 0.5 s); otherwise this machine was too loaded to judge them
+    for f in [res["baseline"], *res["faults"]]:
+        assert f["plant_kept_real_time"] is not False, (
+            f"{f.get('fault', 'baseline')}: the plant's longest step took {f['plant_max_step_wall_s']} s: "
+            "it did not keep real time here, and fallback and recovery figures cannot be judged")
     assert res["baseline"]["local_fallback_steps"] == 0 and res["baseline"]["messages_published"] > 900
     for f in res["faults"]:
         assert ENTRY_KEYS <= set(f), f
@@ -57,7 +64,7 @@ def test_chaos_quick(tmp_path):
     assert not any("writers on" in msg for _, msg in kill["diagnostics"].values()), kill["diagnostics"]
     # a second writer jumping between the limits: the envelope holds, and it is reported
     hostile = by["p_ref_writer_jumping"]
-    assert hostile["local_fallback_steps"] == 0
+    assert hostile["local_fallback_steps"] <= 1   # by design: the fault node's own DDS start may delay one command
     assert any("writers on /farm/group_1/p_ref" in msg for _, msg in hostile["diagnostics"].values())
     # the recorder killed: a second split, nothing missing from /grid/state
     rec = by["kill_recorder"]

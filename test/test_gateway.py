@@ -16,6 +16,7 @@ pytest.importorskip("cyclonedds")
 HERE = Path(__file__).resolve().parent
 
 
+@pytest.mark.graph
 def test_non_ros_gateway_frequency_in_p_ref_out(tmp_path):
     import rclpy
     from rclpy.context import Context

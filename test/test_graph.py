@@ -17,6 +17,7 @@ from wfc_ros.core.metrics import run_metrics
 from wfc_ros.ros.params_file import write_params_file
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("policy", ["mppt", "droop"])
 def test_graph_matches_in_process(tmp_path, paper_case, policy):
     sc = load_scenario(paper_case, {"control_mode": policy})
@@ -26,6 +27,7 @@ def test_graph_matches_in_process(tmp_path, paper_case, policy):
     assert graph["rotor_speed_distortion_pu_per_s"] == pytest.approx(local["rotor_speed_distortion_pu_per_s"], rel=1e-6)
 
 
+@pytest.mark.graph
 def test_wfc_run_cli_writes_metrics(tmp_path):
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--policy", "droop", "--kdf", "0.2",
@@ -101,6 +103,7 @@ def start_plant(tmp_path, paper_case, probed_gid, **grid_over):
     return ch, pf
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("case", ["paper_case", "ieee14_andes"])
 def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case, case):
     """Lock-step with a group missing: the grid (one-machine or ANDES, issue 17) holds the
@@ -133,6 +136,7 @@ def test_killed_node_leaves_others_running_and_rejoins(tmp_path, paper_case, cas
     assert all(p.poll() is not None for _, p in ch.procs)
 
 
+@pytest.mark.graph
 def test_bad_p_ref_over_dds_is_not_applied(tmp_path, paper_case):
     probe = Probe(gid=1)
     ch, _ = start_plant(tmp_path, paper_case, 1)
@@ -173,6 +177,7 @@ def test_invalid_runtime_parameter_rejected_with_reason():
         rclpy.shutdown(context=ctx)
 
 
+@pytest.mark.graph
 @pytest.mark.realtime
 def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
     sc = load_scenario(paper_case, {"control_mode": "droop", "duration_s": 1.5})
@@ -185,6 +190,7 @@ def test_real_time_mode_paces_by_wall_clock(tmp_path, paper_case):
     assert log.frequency_hz[-1] == pytest.approx(fast.frequency_hz[-1], abs=1e-9)
 
 
+@pytest.mark.graph
 def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case, monkeypatch):
     """collect_run waits for the MPC's /mpc/status (so that no step's status is lost), and a
     run in which it never came says so instead of returning a run without the MPC."""
@@ -203,6 +209,7 @@ def test_a_run_whose_mpc_never_publishes_status_is_an_error(tmp_path, paper_case
         collect_run(sc, tmp_path, extra_nodes=[silent], timeout_s=120)
 
 
+@pytest.mark.graph
 def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     """config/mixed_farm.yaml: group 3 is the NREL 5 MW make. Identification (pre-run models)
     and the MPC run on it unchanged; the graph equals the in-process run (a generous time
@@ -225,6 +232,7 @@ def test_mixed_farm_runs_through_the_graph_with_the_mpc(tmp_path):
     assert g["rotor_speed_distortion_pu_per_s"] == pytest.approx(i["rotor_speed_distortion_pu_per_s"], rel=1e-9)
 
 
+@pytest.mark.graph
 @pytest.mark.realtime
 def test_two_writers_are_reported_and_a_hostile_one_moves_the_unit_only_at_the_rate_limit(tmp_path, paper_case):
     """The issue's case: a second writer on /farm/group_1/p_ref answering every step with 0.0

@@ -37,6 +37,13 @@ def test_more_wind_power_raises_frequency():
     assert b.frequency_hz > a.frequency_hz
 
 
+class EulerGrid(Grid):
+    """The reference: forward Euler on the same rates and sub-steps."""
+    def _advance(self, x, h, p_wind_mw, on):
+        d, _ = self._rates(x, p_wind_mw, on)
+        return tuple(xi + h * di for xi, di in zip(x, d))
+
+
 @pytest.mark.parametrize("loading", [0.3, 0.97])  # the paper case; a gate that hits its upper limit
 def test_rk4_steps_are_within_0_1_mhz_of_a_0_1_ms_euler_reference(loading):
     """Every grid output of the default integrator (RK4, 5 ms sub-steps) against forward Euler
@@ -44,7 +51,7 @@ def test_rk4_steps_are_within_0_1_mhz_of_a_0_1_ms_euler_reference(loading):
     import math
     vals = {"hydro_loading_pu": loading}
     fast = Grid(vals).initialise(120.0)
-    ref = Grid({**vals, "grid_integrator": "euler", "grid_substep_s": 1e-4}).initialise(120.0)
+    ref = EulerGrid({**vals, "grid_substep_s": 1e-4}).initialise(120.0)
     worst = {"frequency_hz": 0.0, "delta_f_hz": 0.0, "rocof_hz_per_s": 0.0, "p_hydro_mw": 0.0}
     saturated = False
     for k in range(600):
@@ -96,7 +103,7 @@ def test_tgov1_valve_stops_at_its_limit():
 def test_tgov1_rk4_is_within_0_1_mhz_of_a_0_1_ms_euler_reference():
     import math
     fast = Grid(TGOV1).initialise(120.0)
-    ref = Grid({**TGOV1, "grid_integrator": "euler", "grid_substep_s": 1e-4}).initialise(120.0)
+    ref = EulerGrid({**TGOV1, "grid_substep_s": 1e-4}).initialise(120.0)
     worst = 0.0
     for k in range(300):
         p_wind = 120.0 - 6.0 * min(k / 100.0, 1.0) + 2.0 * math.sin(0.37 * k)

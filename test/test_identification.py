@@ -50,7 +50,7 @@ def test_nothing_before_enough_good_data_then_a_model(plant):
 
 def test_the_live_skill_is_the_published_models_score_against_holding_omega(plant):
     """At publication: the model's recent score and holding omega's, on the same samples."""
-    from wfc_ros.core.sdmd import holdout_score, persistence_score
+    from wfc_ros.core.models import holdout_score, persistence_score
     w, p, v = plant
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0))
     assert ident.model_skill is None
@@ -66,7 +66,7 @@ def test_the_live_skill_is_the_published_models_score_against_holding_omega(plan
 
 
 def test_persistence_score_is_holding_the_last_omega():
-    from wfc_ros.core.sdmd import persistence_score
+    from wfc_ros.core.models import persistence_score
     w = np.arange(300) * 0.001                     # a ramp: holding omega is off by 0.001 k
     expected = np.sqrt(np.sum((0.001 * np.arange(1, 101)) ** 2))
     assert persistence_score(w) == pytest.approx(expected)
@@ -197,8 +197,8 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
     chosen every arx_reselect_s and solved from its recursive sums between, scored like an SDMD
     candidate on the recent samples; it predicts the plant's next 10 s. A gap in the stream
     restarts its contiguous window."""
-    from wfc_ros.core.arx import ArxStateSpace, holdout_score
-    from wfc_ros.core.sdmd import persistence_score
+    from wfc_ros.core.arx import ArxModel
+    from wfc_ros.core.models import holdout_score, persistence_score
     w, p, v = plant
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0, method="arx"))
     first = None
@@ -209,13 +209,13 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
             first, first_select = m, k * 0.1
             n = ident.values["test_samples"]
             rw, rp, rv = (np.array([s[i] for s in list(ident.buf)[-n:]]) for i in (1, 2, 3))
-            assert ident.model_score == pytest.approx(holdout_score(m.arx, rw, rp, rv))
+            assert ident.model_score == pytest.approx(holdout_score(m, rw, rp, rv))
             assert ident.model_skill == pytest.approx(1 - ident.model_score / persistence_score(rw))
     m = ident.model
-    assert isinstance(first, ArxStateSpace) and isinstance(m, ArxStateSpace) and ident.model_skill > 0
+    assert isinstance(first, ArxModel) and isinstance(m, ArxModel) and ident.model_skill > 0
     assert m.lags in (5, 10, 20) and m.step_response_10s < 0
     k0 = 2800
-    pred = m.arx.predict(w[k0 - m.lags + 1:k0 + 1], np.column_stack([p[k0 - m.lags + 1:k0], v[k0 - m.lags + 1:k0]]),
+    pred = m.predict(w[k0 - m.lags + 1:k0 + 1], np.column_stack([p[k0 - m.lags + 1:k0], v[k0 - m.lags + 1:k0]]),
                          np.column_stack([p[k0:k0 + 100], v[k0:k0 + 100]]))
     assert np.sqrt(np.sum((pred - w[k0 + 1:k0 + 101]) ** 2)) < 0.5
     # between selections the candidate is solved from the recursive sums of the chosen window,
@@ -268,15 +268,16 @@ def test_the_arx_method_fits_the_current_pitch_regime_and_chooses_again_when_it_
 
 
 def test_an_arx_model_message_round_trips_and_a_malformed_one_is_refused(plant):
-    from wfc_ros.core.arx import ArxStateSpace, fit_arx, load_model
+    from wfc_ros.core.arx import ArxModel, fit_arx
+    from wfc_ros.core.models import load_model
     from wfc_ros.ros.convert import model_from_msg, model_msg
     w, p, v = plant
-    ss = fit_arx(w, p, v, 5).state_space()
+    ss = fit_arx(w, p, v, 5)
     msg = model_msg(3, ss, GroupIdentifier(values()), 0)
     assert (msg.method, msg.delays, msg.n_lift, msg.observables) == ("arx", 5, 14, "arx")
     assert msg.observable_exprs[0] == "w[k-1]" and msg.observable_exprs[-1] == "1"
     back = model_from_msg(msg)
-    assert isinstance(back, ArxStateSpace) and np.array_equal(back.A, ss.A) and np.array_equal(back.B, ss.B)
+    assert isinstance(back, ArxModel) and np.array_equal(back.A, ss.A) and np.array_equal(back.B, ss.B)
     msg.delays = 4
     with pytest.raises(ValueError, match="an ARX with 4 delays has A 11x11"):
         model_from_msg(msg)

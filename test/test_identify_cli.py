@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from wfc_ros.core.sdmd import SdmdModel, unfit_for_control
+from wfc_ros.core.models import unfit_for_control
+from wfc_ros.core.sdmd import SdmdModel
 from wfc_ros.tools.table1 import draw_scenarios, simulate
 
 
@@ -84,17 +85,18 @@ def test_identify_method_by_validation(tmp_path, history_csv):
 
 def test_identify_an_arx_for_the_mpc_and_the_node(tmp_path, history_csv):
     """--method arx writes the ARX on delays in its own format, which the identification node and
-    the MPC node load as initial_model_files (arx.load_model); a window too short says so."""
-    from wfc_ros.core.arx import ArxStateSpace, load_model
+    the MPC node load as initial_model_files (models.load_model); a window too short says so."""
+    from wfc_ros.core.arx import ArxModel
+    from wfc_ros.core.models import load_model
     f, w, p, v = history_csv
     out = tmp_path / "arx.json"
     r = run(f, "--method", "arx", "--out", out)
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     m = load_model(out)
-    assert isinstance(m, ArxStateSpace) and rep["method"] == "arx" and rep["lags"] == m.lags in (5, 10, 20)
+    assert isinstance(m, ArxModel) and rep["method"] == "arx" and rep["lags"] == m.lags in (5, 10, 20)
     assert rep["step_response_10s_pu_per_pu"] == pytest.approx(m.step_response_10s)
-    assert (rep["unfit_for_control"] == "") == (m.step_response_10s < 0)
+    assert rep["unfit_for_control"] == unfit_for_control(m)
     write_csv(f, np.arange(300) * 0.1, w[:300], p[:300], v[:300])
     r = run(f, "--method", "arx", "--out", out)
     assert r.returncode == 2 and "cannot fit" in r.stderr and "too short" in r.stderr

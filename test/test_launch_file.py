@@ -11,6 +11,7 @@ import time
 import types
 from pathlib import Path
 
+import pytest
 import yaml
 
 from conftest import ROOT
@@ -100,6 +101,7 @@ def ros2_run_command(node, tmp: Path) -> list:
     return cmd
 
 
+@pytest.mark.graph
 def test_launch_file_run_as_ros2_launch_does_the_paper_case(tmp_path, monkeypatch):
     """The paper case for 3 s with models fitted on pre-run history (what `wfc identify`
     would give): every node starts from the launch file's actions, the grid runs to its

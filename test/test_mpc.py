@@ -187,14 +187,14 @@ def test_the_over_speed_bound_applies_where_omega_upper_bound_says(models):
     w, v, pm, pp = measurement(meas)
 
     def run(mode, om_max, p_hi=None):
-        mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, om_max, 0.045,
-                      validate({"omega_upper_bound": mode}, SCHEMA, "test"))
+        mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, om_max, 0.045, validate({}, SCHEMA, "test"))
         for i in range(3):
             mpc.set_model(i, ms[i])
-        r = mpc.step(w, v, pm, pp, 0.1, 0.2, p_hi_pu=p_hi)   # over-frequency: P down, rotors speed up
+        # over-frequency: P down, rotors speed up
+        r = mpc.step(w, v, pm, pp, 0.1, 0.2, mpc.bounds(p_hi, omega_upper_bound=mode))
         assert r.fallback == "" and abs(r.tracking_error_pu) < 1e-9
         over = (r.predicted_omega_pu[:, mpc.check] - np.broadcast_to(om_max, (3,))[:, None]).max(axis=1)
-        return r, over, r._costs[3]
+        return r, over, r._costs[4]
 
     peak = run("none", 1.3)[0].predicted_omega_pu.max(axis=1)
     assert np.all(peak > w + 0.04)
@@ -220,12 +220,11 @@ def test_the_cost_split_adds_up_to_the_objective(models):
     r = mpc.step(w, v, pm, pp, -0.1, 0.2)
     c = r.cost_terms
     assert all(x >= -1e-9 for x in c.values()) and c["omega"] > 0 and c["dev"] > 0
-    val = validate({}, SCHEMA, "t")
     # the constant OSQP drops: omega term's free part, rho_move pp^2 and rho_dev sum len pm^2
     z = r._prediction
     P0 = np.zeros_like(z[5])
     free = MpcResult(r.p_ref_pu, r.status, 0, 0.0, 0.0, 0.0, "", False, _prediction=(*z[:5], P0),
-                     _costs=(w, pp, pm, np.zeros(len(w)), val, mpc.block_len)).cost_terms
+                     _costs=(mpc.objective, w, pp, pm, np.zeros(len(w)))).cost_terms
     total = sum(c.values())
     assert total == pytest.approx(r.objective + free["omega"] + free["move"] + free["dev"], rel=1e-6)
 
@@ -239,21 +238,21 @@ def test_headroom_bounds_p_ref_and_saturates_when_the_reserve_runs_out(models):
     w, v, _, _ = measurement(meas)
     p_avail = np.array([0.5, 0.6, 0.4])
     p_del = 0.9 * p_avail                                   # a 10 % reserve
-    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, p_hi_pu=p_avail)   # asks +0.02 pu of 0.05 headroom
+    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, mpc.bounds(p_avail))   # asks +0.02 pu of 0.05 headroom
     assert not r.saturated and abs(r.tracking_error_pu) < 1e-9
     assert np.all(r.p_ref_pu <= p_avail + 1e-12)
     for _ in range(3):                                      # asks +0.1 pu: more than the reserve
-        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, p_hi_pu=p_avail)
+        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, mpc.bounds(p_avail))
     assert r.saturated and r.fallback == ""
     np.testing.assert_allclose(r.p_ref_pu, p_avail, atol=1e-9)
     assert r.tracking_error_pu < -0.04                      # the shortfall is reported
     # a bound that falls below the last P_ref: down as fast as the rate limit allows
-    r = mpc.step(w, v, p_del, p_avail, 0.0, 0.2, p_hi_pu=p_avail - 0.1)
+    r = mpc.step(w, v, p_del, p_avail, 0.0, 0.2, mpc.bounds(p_avail - 0.1))
     assert r.fallback == "" and np.all(r.p_ref_pu <= p_avail - 0.045 + 1e-9)
 
 
 def test_beyond_the_reserve_p_ref_draws_kinetic_energy_and_is_flagged(models):
-    """beyond_p_hi (p_ref_upper_bound p_avail_then_p_max): within the headroom the available
+    """beyond_reserve (p_ref_upper_bound p_avail_then_p_max): within the headroom the available
     power still bounds P_ref; a requirement beyond it is met in full, above the available power
     (the rotors' kinetic energy, as local droop draws it), and the step is flagged saturated."""
     ms, meas = models
@@ -261,17 +260,17 @@ def test_beyond_the_reserve_p_ref_draws_kinetic_energy_and_is_flagged(models):
     w, v, _, _ = measurement(meas)
     p_avail = np.array([0.5, 0.6, 0.4])
     p_del = 0.9 * p_avail
-    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+    r = mpc.step(w, v, p_del, p_del, -0.1, 0.2, mpc.bounds(p_avail, beyond_reserve=True))
     assert not r.saturated and abs(r.tracking_error_pu) < 1e-9
     assert np.all(r.p_ref_pu <= p_avail + 1e-12)
     for _ in range(3):                                      # asks +0.1 pu: more than the reserve
-        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+        r = mpc.step(w, v, p_del, r.p_ref_pu, -0.5, 0.2, mpc.bounds(p_avail, beyond_reserve=True))
         assert r.fallback == ""
     assert r.saturated and abs(r.tracking_error_pu) < 1e-9
     assert np.any(r.p_ref_pu > p_avail + 1e-6) and np.all(r.p_ref_pu <= 1.12 + 1e-12)
     # its fallback is local droop's allocation, not bounded by the available power
     w[1] = np.nan
-    r = mpc.step(w, v, p_del, p_del, -0.5, 0.2, p_hi_pu=p_avail, beyond_p_hi=True)
+    r = mpc.step(w, v, p_del, p_del, -0.5, 0.2, mpc.bounds(p_avail, beyond_reserve=True))
     assert r.fallback and np.allclose(r.p_ref_pu, p_del + 0.1)
 
 
@@ -288,7 +287,7 @@ def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
     v = sc.v_mps[:, 0]
     arx = fit_arx(w[:, 0], p[:, 0], v, 5)
     mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, SCHEMA, "test"))
-    mpc.set_model(0, arx.state_space())
+    mpc.set_model(0, arx)
     for i in (1, 2):
         mpc.set_model(i, ms[i])
     w3, v3, pm3, _ = measurement(meas)

@@ -25,6 +25,7 @@ def row(rows, plant, policy, kdf):
     return r
 
 
+@pytest.mark.graph
 def test_the_papers_nadirs_on_the_papers_plant_through_the_graph(graph):
     """The paper's nadirs (section IV.B), within its 0.05 Hz, through the graph on the paper's
     Section II plant (config/paper_case.yaml): MPPT 49.3, droop and MPC 49.7 at K_df 0.2, MPC
@@ -37,6 +38,7 @@ def test_the_papers_nadirs_on_the_papers_plant_through_the_graph(graph):
     assert row(rows, "paper", "mpc", 0.3)["nadir_hz"] == pytest.approx(49.75, abs=0.05)
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("kdf", [0.2, 0.3])
 def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph, kdf):
     """On both plants: the MPC's gamma is at most local droop's, it delivers the droop
@@ -51,6 +53,7 @@ def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph
         assert abs(mpc["nadir_hz"] - droop["nadir_hz"]) <= 0.05
 
 
+@pytest.mark.graph
 def test_the_report_gives_both_plants_every_target_and_the_figures(graph):
     out, rows = graph
     md = (out / "results.md").read_text()
@@ -78,6 +81,7 @@ def test_the_report_gives_both_plants_every_target_and_the_figures(graph):
     assert (out / "mpc_kdf0.2" / "bag").is_dir() and (out / "ge" / "mpc_kdf0.2" / "bag").is_dir()
 
 
+@pytest.mark.graph
 def test_the_graph_equals_in_process(graph, tmp_path):
     """Every row of the report through the graph equals the in-process run of the same cores."""
     _, rows = graph

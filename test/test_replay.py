@@ -10,6 +10,7 @@ import pytest
 from wfc_ros.ros.bag import deserialize, read_bag
 
 
+@pytest.mark.graph
 def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
     import rclpy
     from rclpy.context import Context
@@ -83,6 +84,7 @@ def test_replayed_plant_gives_the_same_models_and_p_ref(tmp_path):
         np.testing.assert_allclose(got_p[key], rec_p[key], atol=1e-6)
 
 
+@pytest.mark.graph
 def test_replay_rate_start_topics_and_clock(tmp_path):
     """A reference bag replayed at 4x from 5 s into the bag, two topics only: the right
     messages, spaced by a quarter of their recorded spacing, and /clock from the bag."""

@@ -4,8 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from wfc_ros.core.sdmd import (OBSERVABLE_SETS, RCOND, RHO_MAX, RecursiveSdmd, SdmdModel, alpha_candidates,
-                               clean_samples, fit, holdout_score, lift, refine_multistep, regressors,
+from wfc_ros.core.models import RHO_MAX, holdout_score
+from wfc_ros.core.sdmd import (OBSERVABLE_SETS, RCOND, RecursiveSdmd, SdmdModel, alpha_candidates,
+                               clean_samples, fit, lift, refine_multistep, regressors,
                                select_alpha, select_method)
 
 
@@ -138,22 +139,6 @@ def test_fit_for_control_has_a_stable_a_and_the_physical_input_sign():
         m = fit_for_control(w[:, j], p[:, j], sc.v_mps[:, j])
         assert m.spectral_radius <= RHO_MAX
         assert m.B[0, 0] < 0  # more electrical power slows the rotor
-
-
-def test_a_model_unfit_for_control_says_why():
-    from wfc_ros.core.sdmd import unfit_for_control
-    A, B = 0.9 * np.eye(5), np.zeros((5, 2))
-    B[0, 0] = -0.01
-    assert unfit_for_control(SdmdModel(A, B)) == ""
-    B2 = B.copy()
-    B2[0, 0] = 0.01
-    assert unfit_for_control(SdmdModel(A, B2)) == "B[0, 0] = 0.01: more P_ref does not slow the rotor"
-    A2 = A.copy()
-    A2[1, 1] = 1.05
-    assert unfit_for_control(SdmdModel(A2, B)) == f"spectral radius 1.05 > {RHO_MAX}"
-    assert unfit_for_control(SdmdModel(A2, B2)).count(";") == 1
-    A2[1, 1] = np.nan
-    assert unfit_for_control(SdmdModel(A2, B)) == "non-finite A or B"
 
 
 def test_multistep_sensitivities_are_the_derivatives_of_the_prediction():

@@ -23,6 +23,7 @@ def table1_ge(table1):
     return out / "ge", json.loads((out / "ge" / "table1.json").read_text())
 
 
+@pytest.mark.slow
 def test_the_papers_table_is_on_the_papers_plant_and_ges_beside_it(table1, table1_ge):
     out, res = table1
     _, ge = table1_ge
@@ -35,6 +36,7 @@ def test_the_papers_table_is_on_the_papers_plant_and_ges_beside_it(table1, table
     assert (out / "ge" / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_outputs_and_keys(table1):
     out, res = table1
     assert (out / "table1.md").read_text().startswith("On the paper's plant")
@@ -66,6 +68,7 @@ def test_outputs_and_keys(table1):
         pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["paper", "ge"])
 def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1, table1_ge, plant):
     """Issue 15's targets on Table I's scenarios (GE 1.5 MW, seed 1, the evaluation seed), on
@@ -80,6 +83,7 @@ def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1, table1_g
     assert set(s["lags"]) <= {"5", "10", "20"}
 
 
+@pytest.mark.slow
 def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(table1_ge):
     """The ARX is fitted on the rows of the latest sample's pitch regime (arx.select_arx, '' where
     too few rows of it); the gain error is also given split by the pitch loop at the test's step,
@@ -103,6 +107,7 @@ def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(ta
             assert 0 <= same["tests"] <= r["gain_window_peer"][m]["tests"]
 
 
+@pytest.mark.slow
 def test_sdmd_meets_the_paper_rmse(table1):
     """Table I's SDMD row on the paper's plant: the paper's 0.082 p.u. at most."""
     _, res = table1
@@ -110,6 +115,7 @@ def test_sdmd_meets_the_paper_rmse(table1):
     assert res["summary"]["sdmd"]["lift_once"]["mean_rmse_pu"] <= 0.082
 
 
+@pytest.mark.slow
 def test_the_multistep_fit_predicts_better_than_eq20_and_than_holding_omega(table1):
     """The prediction-error fit minimises the error Table I scores (on the history, not on the
     scored horizon): it must beat eq. (20)'s fit and holding omega there, scenario by scenario
@@ -151,6 +157,7 @@ def test_the_dither_moves_only_the_history_of_the_same_scenarios():
         assert runs.min() >= 5 and runs.max() <= 30
 
 
+@pytest.mark.slow
 def test_table1_per_make_and_whatever_the_processes():
     """--turbine-model nrel_5mw: the NREL 5 MW unit's own plant and fits. Every method's
     figures are the same whatever --jobs (BLAS on one thread everywhere: the multi-step fit's
@@ -175,8 +182,8 @@ class _LinearModel:
     def __init__(self, a, b):
         self.a, self.b = a, b
 
-    def predict(self, omega0, v0, u, relift=False):
-        out, x = [], omega0
+    def predict_at(self, omega, p_ref, v, k0, u, relift=False):
+        out, x = [], omega[k0]
         for p, _ in u:
             x = self.a * x + self.b * p
             out.append(x)

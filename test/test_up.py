@@ -41,6 +41,8 @@ def children_alive(out):
     return [int(x) for x in r.stdout.split()]
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_up_runs_the_case_study_and_records_everything(tmp_path):
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 2.0})
@@ -61,6 +63,8 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
     assert not children_alive(out)
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 @pytest.mark.parametrize("case", ["ieee14_andes", "kundur_andes"])
 def test_up_runs_each_andes_case(tmp_path, case):
     """The ANDES grid backend under wfc up (issue 17): the same nodes, the MPC in command."""
@@ -84,6 +88,8 @@ def test_up_runs_each_andes_case(tmp_path, case):
     assert m["rotor_speed_distortion_from_s"] == pytest.approx({"kundur_andes": 0.9, "ieee14_andes": 0.4}[case])
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     from wfc_ros.ros.bag import read_bag
     out = tmp_path / "run"
@@ -111,6 +117,8 @@ def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     assert sum(m.topic == "/farm/group_2/p_ref" for m in b.messages) == n_status >= n_grid - 1
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
@@ -132,12 +140,14 @@ def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
     assert (out / "bag" / "metadata.yaml").exists()
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_a_node_that_fails_to_start_is_reported_with_its_reason(tmp_path):
     out = tmp_path / "run"
-    # a grid longer than the node's restarts (about 12 s to fail four times here, more on a
-    # loaded machine), so that the run ends at the node's last failure, not at the grid's end
+    # a grid that runs until stopped: the run ends at the node's last failure (about 12 s to fail
+    # four times here), however long a loaded machine takes to start it, not at the grid's end
     sc = scenario(tmp_path, identification={"initial_model_files": ["/nonexistent/g1.json", "/x/g2.json",
-                                                                    "/x/g3.json"]}, grid={"duration_s": 60.0})
+                                                                    "/x/g3.json"]}, grid={"duration_s": 0.0})
     r = wfc("up", str(sc), "--out", str(out), timeout=120)
     assert "no restarts left" in r.stderr
     assert r.returncode == 1
@@ -164,6 +174,8 @@ def test_malformed_scenario_is_refused_before_anything_starts(tmp_path, text, ex
     assert not (out / "logs").exists()
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path):
     """The managed MPC node: `wfc lifecycle mpc deactivate` stops its P_ref, and the groups
     fall back to local droop after command_timeout_s; activate brings central control back.
@@ -206,18 +218,28 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
             ex.spin_once(timeout_sec=0.05)
         assert pred(), what
 
+    def wfc_spinning(*args):
+        """wfc, the probe receiving meanwhile (so that each state's wall time is its arrival)."""
+        c = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", *args], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        spin_until(lambda: c.poll() is not None, 30, f"wfc {' '.join(args)}")
+        out, err = c.communicate()
+        return subprocess.CompletedProcess(c.args, c.returncode, out, err)
+
     try:
         spin_until(lambda: any(m == 2 for _, _, m in modes), 120, "central control")
         r = wfc("lifecycle", "mpc", "get", timeout=30)
         assert r.stdout.strip() == "active", r.stderr
-        r = wfc("lifecycle", "mpc", "deactivate", timeout=30)
+        r = wfc_spinning("lifecycle", "mpc", "deactivate")
         assert r.returncode == 0 and r.stdout.strip() == "inactive", r.stderr
         t_off = time.monotonic()
         spin_until(lambda: modes[-1][2] == 1 and modes[-1][0] > t_off, 30, "local droop after deactivate")
-        # the fallback comes after the timeout: some steps still used the last fresh command
-        after = [(k, m) for w, k, m in modes if w > t_off]
+        # the fallback comes within command_timeout_s (0.35 s: 3 steps) of the last fresh
+        # command, and then stays: once local, no step is central again
+        after = sorted((k, m) for w, k, m in modes if w > t_off)
         first_local = next(k for k, m in after if m == 1)
-        assert all(m == 2 for k, m in after if k < first_local)
+        assert not any(m == 2 for k, m in after if k > first_local), after
+        assert sum(m == 2 for k, m in after) <= 4, after   # at most the timeout's 3 steps and one in flight
         spin_for(2.5)   # two diagnostics periods: operators see why
         seen = [(n, lvl, msg) for w, n, lvl, msg in diag if w > t_off]
         assert any(n == "mpc: controller" and lvl == 1 and "inactive" in msg for n, lvl, msg in seen), seen
@@ -279,6 +301,7 @@ raise SystemExit(node_util.run_node(lambda argv: Hangs(), "hangs", {}))
 '''
 
 
+@pytest.mark.graph
 def test_a_hung_dds_teardown_is_bounded_and_not_a_failure_of_the_run(tmp_path):
     """run_node ends a node whose teardown hangs (SIGALRM, after its work was logged), and
     wfc up reads that exit as the bound, not as a node that failed."""
@@ -305,6 +328,8 @@ def test_supervisor_backs_off_caps_and_never_restarts_the_plant():
     assert Supervisor(max_restarts=10, backoff_s=1.0).died("recorder", 0.0) == 1.0
 
 
+@pytest.mark.graph
+@pytest.mark.realtime
 def test_a_warm_up_without_history_shows_no_error(tmp_path):
     """--no-history: no model for the first window; the MPC runs the droop allocation, and the
     designed warm-up is OK, not ERROR (issue 16's level rules)."""

@@ -20,15 +20,15 @@ fitted on the window's rows of the current pitch regime (pitch_regime) only.
 """
 from __future__ import annotations
 
-import json
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.linalg import LinAlgWarning, cho_factor, cho_solve
 
-from wfc_ros.core.sdmd import SdmdModel, SlidingGram
+from wfc_ros.core import models
+from wfc_ros.core.models import holdout_score
+from wfc_ros.core.sdmd import SlidingGram
 
 ARX_FORMAT = "wfc_ros.arx/1"
 
@@ -56,6 +56,8 @@ def regime_name(on: bool) -> str:
 
 @dataclass
 class ArxModel:
+    """A model kind of wfc_ros.core.models: its state is the unit's own delays,
+    z_k = [omega_k..omega_k-L+1, v_k-1..v_k-L+1, P_ref,k-1..P_ref,k-L+1, 1] (3 L - 1 states)."""
     lags: int
     a: np.ndarray        # (L,) on omega_k .. omega_k-L+1
     c: np.ndarray        # (L,) on v_k .. v_k-L+1 [m/s]
@@ -67,6 +69,18 @@ class ArxModel:
     method: str = "arx"
     window: int = 0      # samples of the latest history it was fitted on (select_arx), 0 if not chosen
     regime: str = ""     # the pitch regime of the rows it was fitted on (REGIMES; "" = all rows)
+    condition: float = float("nan")
+
+    FORMAT = ARX_FORMAT
+    ONLINE_METHOD = "arx"           # the identification node's method that refits it online
+
+    @property
+    def history_steps(self) -> int:
+        return self.lags
+
+    @property
+    def state_key(self):
+        return ("delays", self.lags)
 
     @property
     def spectral_radius(self) -> float:
@@ -74,17 +88,64 @@ class ArxModel:
         return float(np.max(np.abs(np.roots(np.concatenate([[1.0], -self.a]))))) if self.lags > 1 \
             else float(abs(self.a[0]))
 
+    def _state_space(self):
+        """(A, B) of z_k+1 = A z_k + B [P_ref,k, v_k]: the same predictor, in the form the MPC
+        condenses."""
+        L = self.lags
+        n = 3 * L - 1
+        A, B = np.zeros((n, n)), np.zeros((n, 2))
+        iv, ip = L, 2 * L - 1                       # first v delay, first P_ref delay
+        A[0, :L] = self.a
+        A[0, iv:iv + L - 1] = self.c[1:]
+        A[0, ip:ip + L - 1] = self.b[1:]
+        A[0, -1] = self.d
+        B[0] = self.b[0], self.c[0]
+        for first, size in ((0, L), (iv, L - 1), (ip, L - 1)):
+            if size > 1:   # delay lines
+                A[first + 1:first + size, first:first + size - 1] += np.eye(size - 1)
+        if L > 1:
+            B[iv, 1] = B[ip, 0] = 1.0               # the newest delay of each input
+        A[-1, -1] = 1.0                             # the constant
+        return A, B
+
+    @property
+    def A(self) -> np.ndarray:
+        return self._state_space()[0]
+
+    @property
+    def B(self) -> np.ndarray:
+        return self._state_space()[1]
+
+    @classmethod
+    def states(cls, units, omega, v, p_before) -> np.ndarray:
+        """z_k of units with the same number of delays, from their latest samples (newest first)."""
+        return delay_state(units[0].lags, omega, v, p_before)
+
     def predict(self, omega_past, u_past, u) -> np.ndarray:
         """omega_1..omega_T for inputs u (T, 2) = [P_ref, v] from step 0 on, given omega_-L+1..omega_0
         (omega_past, (L,) oldest first) and the inputs [P_ref, v] of steps -L+1..-1 (u_past,
         (L-1, 2) oldest first)."""
-        return self.predict_many(np.asarray(omega_past, float)[None],
-                                 np.asarray(u_past, float).reshape(1, self.lags - 1, 2),
-                                 np.asarray(u, float)[:, None, :])[:, 0]
+        return self._predict_delays(np.asarray(omega_past, float)[None],
+                                    np.asarray(u_past, float).reshape(1, self.lags - 1, 2),
+                                    np.asarray(u, float)[:, None, :])[:, 0]
 
-    def predict_many(self, omega_past, u_past, u) -> np.ndarray:
-        """predict() for S starts at once: omega_past (S, L), u_past (S, L-1, 2), u (T, S, 2);
-        returns (T, S)."""
+    def predict_at(self, omega, p_ref, v, k0: int, u, relift: bool = False) -> np.ndarray:
+        """predict() from step k0 of a recorded series, its delays before k0 included (linear in
+        them: there is nothing to re-lift)."""
+        a = k0 - self.lags + 1
+        return self.predict(omega[a:k0 + 1], np.column_stack([p_ref[a:k0], v[a:k0]]), u)
+
+    def predict_many(self, omega, p_ref, v, starts, u) -> np.ndarray:
+        """omega_k+1.. (T, S) from each start k of the recorded (omega, p_ref, v), its delays
+        before k included, under inputs u (T, S, 2)."""
+        L = self.lags
+        starts = np.asarray(starts)
+        past = starts[:, None] + np.arange(-L + 1, 0)[None, :]                    # (S, L-1)
+        return self._predict_delays(omega[starts[:, None] + np.arange(-L + 1, 1)],
+                                    np.stack([p_ref[past], v[past]], axis=-1), u)
+
+    def _predict_delays(self, omega_past, u_past, u) -> np.ndarray:
+        """For S starts at once: omega_past (S, L), u_past (S, L-1, 2), u (T, S, 2); returns (T, S)."""
         L = self.lags
         T, S, _ = u.shape
         w = np.empty((S, L + T))
@@ -107,33 +168,29 @@ class ArxModel:
             dw[L + k] = dw[k:L + k] @ self.a[::-1] + self.b[:min(k + 1, L)].sum()
         return dw[L:]
 
-    def state_space(self) -> "ArxStateSpace":
-        """The same predictor as z_k+1 = A z_k + B [P_ref,k, v_k] (what the MPC condenses), with
-        z_k = [omega_k..omega_k-L+1, v_k-1..v_k-L+1, P_ref,k-1..P_ref,k-L+1, 1]."""
+    @property
+    def step_response_10s(self) -> float:
+        """delta omega per pu of P_ref after 10 s."""
+        return float(self.step_response(int(round(10.0 / self.dt_s)))[-1])
+
+    def state_names(self) -> list:
+        """z[1:] as expressions of delayed samples (KoopmanModel's observable_exprs)."""
         L = self.lags
-        n = 3 * L - 1
-        A, B = np.zeros((n, n)), np.zeros((n, 2))
-        iv, ip = L, 2 * L - 1                       # first v delay, first P_ref delay
-        A[0, :L] = self.a
-        A[0, iv:iv + L - 1] = self.c[1:]
-        A[0, ip:ip + L - 1] = self.b[1:]
-        A[0, -1] = self.d
-        B[0] = self.b[0], self.c[0]
-        for first, size in ((0, L), (iv, L - 1), (ip, L - 1)):
-            if size > 1:   # delay lines
-                A[first + 1:first + size, first:first + size - 1] += np.eye(size - 1)
-        if L > 1:
-            B[iv, 1] = B[ip, 0] = 1.0               # the newest delay of each input
-        A[-1, -1] = 1.0                             # the constant
-        return ArxStateSpace(A, B, L, self.dt_s, n_samples=self.n_samples, window=self.window,
-                             step_response_10s=float(self.step_response(int(round(10.0 / self.dt_s)))[-1]),
-                             residual_rms=self.residual_rms, arx=self)
+        return ([f"w[k-{i}]" for i in range(1, L)] + [f"v[k-{i}]" for i in range(1, L)]
+                + [f"P_ref[k-{i}]" for i in range(1, L)] + ["1"])
+
+    def header(self) -> dict:
+        """KoopmanModel's fields for an ARX (msg_schemas/README.md): no lift, so no alpha; the
+        observable set is named "arx" and its expressions are the delays."""
+        return {"observables": "arx", "observable_exprs": self.state_names(), "alpha": float("nan"),
+                "delays": self.lags}
 
     @classmethod
-    def from_state_space(cls, A, B, lags: int, dt_s: float = 0.1, where: str = "<model>") -> "ArxModel":
-        """The ArxModel whose state_space() is (A, B); ValueError if (A, B) is not that form."""
+    def from_state_space(cls, A, B, header: dict, dt_s: float = 0.1, where: str = "<model>",
+                         **info) -> "ArxModel":
+        """The ArxModel whose (A, B) these are; ValueError if (A, B) is not that form."""
         A, B = np.asarray(A, float), np.asarray(B, float)
-        L = int(lags)
+        L = int(header["delays"])
         n = 3 * L - 1
         if L < 1 or A.shape != (n, n) or B.shape != (n, 2):
             raise ValueError(f"{where}: an ARX with {L} delays has A {n}x{n} and B {n}x2, got {A.shape} and {B.shape}")
@@ -142,16 +199,23 @@ class ArxModel:
         iv, ip = L, 2 * L - 1
         m = cls(L, A[0, :L].copy(), np.concatenate([[B[0, 1]], A[0, iv:iv + L - 1]]),
                 np.concatenate([[B[0, 0]], A[0, ip:ip + L - 1]]), float(A[0, -1]), dt_s)
-        ss = m.state_space()
-        if not (np.array_equal(ss.A[1:], A[1:]) and np.array_equal(ss.B[1:], B[1:])):
+        if not (np.array_equal(m.A[1:], A[1:]) and np.array_equal(m.B[1:], B[1:])):
             raise ValueError(f"{where}: A and B are not the delay-state form of an ARX with {L} delays")
+        for k, x in info.items():
+            setattr(m, k, x)
         return m
+
+    def describe(self) -> str:
+        return f"{self.lags} delays"
 
     def to_dict(self) -> dict:
         return {"format": ARX_FORMAT, "method": self.method, "lags": self.lags, "a": self.a.tolist(),
                 "c": self.c.tolist(), "b": self.b.tolist(), "d": self.d, "dt_s": self.dt_s,
                 "residual_rms": self.residual_rms, "n_samples": self.n_samples, "window": self.window,
                 "regime": self.regime}
+
+    def save(self, path) -> None:
+        models.save_model(self, path)
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "<model>") -> "ArxModel":
@@ -173,60 +237,16 @@ class ArxModel:
         return m
 
 
-@dataclass
-class ArxStateSpace:
-    """An ArxModel in the MPC's form (ArxModel.state_space). Its state comes from the unit's
-    own delays (state()), not from a lift of the latest sample."""
-    A: np.ndarray
-    B: np.ndarray
-    lags: int
-    dt_s: float = 0.1
-    method: str = "arx"
-    alpha: float = float("nan")     # no lift: reported as such where an SDMD model has its alpha
-    n_samples: int = 0
-    window: int = 0
-    step_response_10s: float = float("nan")   # delta omega per pu of P_ref after 10 s
-    residual_rms: float = float("nan")
-    arx: "ArxModel | None" = None   # the predictor itself (holdout scores, files)
-    observables: str = "arx"        # the state's name in KoopmanModel (no lift of eq. 16)
-    condition: float = float("nan")
-
-    @property
-    def spectral_radius(self) -> float:
-        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
-
-    def state_names(self) -> list:
-        """z[1:] as expressions of delayed samples (KoopmanModel's observable_exprs)."""
-        L = self.lags
-        return ([f"w[k-{i}]" for i in range(1, L)] + [f"v[k-{i}]" for i in range(1, L)]
-                + [f"P_ref[k-{i}]" for i in range(1, L)] + ["1"])
-
-    def to_dict(self) -> dict:
-        return self.arx.to_dict()
-
-    def save(self, path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
-
-    def state(self, omega, v, p_ref_before) -> np.ndarray:
-        """z_k from the unit's delays, newest first: omega_k.. and v_k.. (at least L each) and
-        P_ref,k-1.. (at least L - 1)."""
-        return delay_state(self.lags, omega, v, p_ref_before)
+models.register_kind(ArxModel)
 
 
 def delay_state(lags: int, omega, v, p_ref_before) -> np.ndarray:
-    """ArxStateSpace's z_k from delays, newest first along the last axis (one unit, or units
+    """ArxModel's z_k from delays, newest first along the last axis (one unit, or units
     stacked along the first): [omega_k..omega_k-L+1, v_k-1..v_k-L+1, P_ref,k-1..P_ref,k-L+1, 1]."""
     L = lags
     omega, v, p = (np.asarray(x, float) for x in (omega, v, p_ref_before))
     one = np.ones(omega.shape[:-1] + (1,))
     return np.concatenate([omega[..., :L], v[..., 1:L], p[..., :L - 1], one], axis=-1)
-
-
-def unfit_for_control(model: "ArxStateSpace") -> str:
-    """Why the MPC should not optimise through an ARX, '' if nothing: more P_ref must slow the
-    rotor (its 10 s step response below zero), the sign sdmd.unfit_for_control asks of B[0, 0]."""
-    r = model.step_response_10s
-    return "" if r < 0.0 else f"10 s response to more P_ref is {r:+.3g} pu/pu (it does not slow the rotor)"
 
 
 def design(omega, p_ref, v, lags: int, segments=None, keep=None):
@@ -343,24 +363,6 @@ class RecursiveArx:
                         window=self._gram.n_places + L, regime=self.regime)
 
 
-def holdout_score(model: ArxModel, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
-    """Mean eq.-(30) RMSE of horizon-step predictions started every `stride` samples of the
-    data (after the model's L - 1 delays), as sdmd.holdout_score scores an SDMD model."""
-    omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
-    L = model.lags
-    starts = np.arange(L - 1, len(omega) - horizon, stride)
-    if not starts.size:
-        raise ValueError(f"holdout needs more than {horizon + L - 1} samples, got {len(omega)}")
-    past = starts[:, None] + np.arange(-L + 1, 0)[None, :]                    # (S, L-1)
-    u_past = np.stack([p_ref[past], v[past]], axis=-1)
-    fut = starts[None, :] + np.arange(horizon)[:, None]                       # (T, S)
-    with np.errstate(all="ignore"):
-        pred = model.predict_many(omega[starts[:, None] + np.arange(-L + 1, 1)], u_past,
-                                  np.stack([p_ref[fut], v[fut]], axis=-1))
-        errs = np.sqrt(np.sum((pred - omega[fut + 1]) ** 2, axis=0))   # eq. (30) per start
-    return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
-
-
 def _regime_keep(on, sl: slice, lags: int, now):
     """fit_arx's keep for the samples sl: their rows of the regime `now`, or None (all rows)
     without a pitch or with fewer than REGIME_MIN_ROWS such rows."""
@@ -379,7 +381,7 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
     (holdout_score). The best is refitted on the latest `window` samples, holdout included.
     With the blade pitch (deg, per sample), every fit takes only the rows of the latest
     sample's pitch regime (_regime_keep). for_control: the best-scoring candidate whose refitted
-    model slows the rotor on more P_ref (unfit_for_control's sign; ValueError if none does).
+    model is fit for control (models.unfit_for_control; ValueError if none is).
     Returns the model and {(window, delays): score}."""
     omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
     on = None if pitch_deg is None else pitch_regime(pitch_deg)
@@ -411,18 +413,18 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
         model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s, keep=keep)
         model.window = wn
         model.regime = regime_name(now) if keep is not None else ""
-        if not for_control or model.step_response(int(round(10.0 / dt_s)))[-1] < 0.0:
+        if not for_control or not models.unfit_for_control(model):
             return model, scores
-    raise ValueError(f"none of the {len(ranked)} ARX candidates slows the rotor on more P_ref "
-                     "(10 s step response >= 0)")
+    raise ValueError(f"none of the {len(ranked)} ARX candidates is fit for control "
+                     "(stable, and slowing the rotor on more P_ref over 10 s)")
 
 
-def load_model(path):
-    """A model file of either kind: an SDMD model (SdmdModel) or an ARX (its ArxStateSpace)."""
-    try:
-        d = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read model: {exc}") from None
-    if isinstance(d, dict) and d.get("format") == ARX_FORMAT:
-        return ArxModel.from_dict(d, str(path)).state_space()
-    return SdmdModel.from_dict(d, str(path))
+def _fit_arx_by_holdout(omega, p_ref, v, dt_s: float = 0.1, pitch_deg=None, for_control: bool = False,
+                        observables: str = "paper") -> ArxModel:
+    """The registry's "arx": select_arx on the history (its window and delays by holdout, the
+    rows of the latest sample's pitch regime given the pitch)."""
+    return select_arx(omega, p_ref, v, dt_s=dt_s, pitch_deg=pitch_deg, for_control=for_control)[0]
+
+
+models.register_fitter("arx", ArxModel, _fit_arx_by_holdout, "ARX",
+                       doc="ARX on delays of omega, v and P_ref, window and delays by holdout")

@@ -17,9 +17,9 @@ from typing import Callable, Iterator
 import numpy as np
 
 from wfc_ros.core import diagnostics as dg
+from wfc_ros.core import models as model_kinds
 from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
-from wfc_ros.core.sdmd import SdmdModel
 
 # States and ticks kept behind the newest: a replayed bag arrives in bursts in which ticks
 # run ahead of states by tens of steps (a window of 8 lost the first steps of a replay).
@@ -34,7 +34,7 @@ CONTROLLER_PARAMS = spec((
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
-    Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (its converter limit only: shows what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md", choices=("p_avail", "p_max", "p_avail_then_p_max")),
+    Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (research, experiments/headroom_bound: its converter limit only, to show what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md; experiments/headroom_bound", choices=("p_avail", "p_max", "p_avail_then_p_max")),
     Param("model_max_spectral_radius", 1.05, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP (1.05 grows 63 % in 10 steps; the identification's own limit is 1.005)", "our choice; issue 16", lo=1.0),
 ), MPC_PARAMS)
 
@@ -95,7 +95,7 @@ def model_problem(models, dt_s: float, max_spectral_radius: float) -> str:
             return f"model step {m.dt_s:g} s is not the controller's {dt_s:g} s"
         if not (np.isfinite(m.A).all() and np.isfinite(m.B).all()):
             return "A or B is not finite"
-        rho = float(np.max(np.abs(np.linalg.eigvals(m.A))))
+        rho = model_kinds.spectral_radius(m)
         if not rho <= max_spectral_radius:
             return f"unstable A: spectral radius {rho:.4g} > model_max_spectral_radius {max_spectral_radius:g}"
     return ""
@@ -139,7 +139,7 @@ class FarmController:
         self.v = dict(values)
         self.gids = list(values["group_ids"])
         self.log = log
-        self.models: dict[int, list[SdmdModel]] = {}   # group -> one model, or one per unit
+        self.models: dict[int, list] = {}   # group -> one model, or one per unit
         self.pending: set = set()     # groups whose model the QP has not been given yet
         self.states: dict[int, dict[int, GroupState]] = {g: {} for g in self.gids}
         self.ticks: dict[int, float] = {}              # step -> delta_f [Hz]
@@ -268,17 +268,16 @@ class FarmController:
         df, stamp = tick
         self._ensure_mpc(states)
         v = self.v
-        omega, wind, pm, pref, p_hi = self._inputs(states)
+        omega, wind, pm, pref, bounds = self._inputs(states)
         kdf, policy, mpc = v["kdf_pu_per_hz"], v["policy"], self.mpc
-        beyond = self._beyond_reserve
         if policy == "mppt":
-            mpc.observe(omega, wind, pref)     # an ARX unit's delays stay those of consecutive steps
-            res = mpc.allocate_baseline("mppt", pm, df, kdf, p_hi_pu=p_hi)
+            mpc.observe(omega, wind, pref)     # a model whose state is its delays keeps consecutive ones
+            res = mpc.allocate_baseline("mppt", pm, df, kdf, p_max_pu=bounds.p_hi_pu)
         elif policy == "droop" or stale:   # local droop's rule: beyond the reserve, kinetic energy
             mpc.observe(omega, wind, pref)
-            res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_hi_pu=None if beyond else p_hi)
+            res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_max_pu=bounds.p_short_pu)
         else:
-            res = mpc.step(omega, wind, pm, pref, df, kdf, p_hi_pu=p_hi, beyond_p_hi=beyond)
+            res = mpc.step(omega, wind, pm, pref, df, kdf, bounds)
         res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
@@ -314,7 +313,7 @@ class FarmController:
             if ms and self.last_k is not None:
                 age_s = self.last_k * v["dt_s"] - self.model_stamp_s.get(g, 0.0)
             st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason, waited,
-                                 v["model_warmup_s"], alpha=f"{ms[0].alpha:.4g}" if ms else "-")
+                                 v["model_warmup_s"], alpha=f"{ms[0].header()['alpha']:.4g}" if ms else "-")
             rs = self.rejected_states[g]
             n_bad = rs.take()
             if n_bad and st.level < dg.WARN:
@@ -343,7 +342,9 @@ class FarmController:
             omin += [s.omega_min_pu] * n
             omax += [s.omega_max_pu] * n
         v = self.v
-        self.mpc = FarmMpc(w, pmin, pmax, omin, omax, v["p_rate_pu_per_s"] * v["dt_s"], v, v["dt_s"])
+        held = self._reserve(states)[2]   # a unit that holds a reserve has its own rho_dev
+        self.mpc = FarmMpc(w, pmin, pmax, omin, omax, v["p_rate_pu_per_s"] * v["dt_s"], v, v["dt_s"],
+                           rho_dev_pu=np.where(held, v["rho_dev_reserve"], v["rho_dev"]))
         self.layout = layout
         for g in self.models:
             self._set_group_model(g)
@@ -367,24 +368,27 @@ class FarmController:
                      for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu"))
 
     def _inputs(self, states: dict):
-        """omega, wind, baseline, applied P_ref and the upper bounds (or None) of every unit."""
+        """omega, wind, baseline and applied P_ref of every unit, and the step's bounds (the
+        modes p_ref_upper_bound and omega_upper_bound resolved for FarmMpc.step)."""
         omega, wind, pm, pref = self._stacked(states)
         base, p_hi = self._headroom(states, pm)
-        return omega, wind, base, pref, p_hi
+        v = self.v
+        return omega, wind, base, pref, self.mpc.bounds(p_hi, v["p_ref_upper_bound"] == "p_avail_then_p_max",
+                                                        v["omega_upper_bound"])
 
-    @property
-    def _beyond_reserve(self) -> bool:
-        """p_ref_upper_bound p_avail_then_p_max: kinetic energy beyond the reserve."""
-        return self.v["p_ref_upper_bound"] == "p_avail_then_p_max"
+    def _reserve(self, states: dict):
+        """Per unit: the available power and the deloaded order (NaN where not published), and
+        whether it holds a reserve (its deloaded order below its available power)."""
+        pa, pd = ([np.asarray(getattr(states[g], f), float) if getattr(states[g], f) is not None
+                   else np.full(states[g].n_units, np.nan) for g in self.gids] for f in ("p_avail_pu", "p_deload_pu"))
+        pa, pd = np.concatenate(pa), np.concatenate(pd)
+        return pa, pd, np.isfinite(pa) & np.isfinite(pd) & (pd < pa - 1e-9)
 
     def _headroom(self, states: dict, pm: np.ndarray):
         """(baseline, upper bound) per unit. A unit that holds a reserve (p_deload < p_avail)
         has the droop requirement taken on its deloaded order, and P_ref at most its available
         power; any other unit keeps P_MPPT and no bound beyond p_max (None if no unit holds one)."""
-        pa, pd = ([np.asarray(getattr(states[g], f), float) if getattr(states[g], f) is not None
-                   else np.full(states[g].n_units, np.nan) for g in self.gids] for f in ("p_avail_pu", "p_deload_pu"))
-        pa, pd = np.concatenate(pa), np.concatenate(pd)
-        held = np.isfinite(pa) & np.isfinite(pd) & (pd < pa - 1e-9)
+        pa, pd, held = self._reserve(states)
         if not held.any():
             return pm, None
         if self.v["p_ref_upper_bound"] == "p_max":
@@ -397,7 +401,6 @@ class FarmController:
         if self.mpc is None or not self.mpc.ready or self.v["policy"] != "mpc":
             return
         self.warmed = True
-        omega, wind, pm, pref, p_hi = self._inputs(states)
-        r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], p_hi_pu=p_hi,
-                          beyond_p_hi=self._beyond_reserve)
+        omega, wind, pm, pref, bounds = self._inputs(states)
+        r = self.mpc.step(omega, wind, pm, pref, 0.0, self.v["kdf_pu_per_hz"], bounds)
         self.log(f"warm-up solve: {r.status}, {r.iterations} iterations, {r.solve_s * 1e3:.1f} ms")

@@ -41,6 +41,14 @@ class EdmdModel:
     def dim(self) -> int:
         return self.A.shape[0]
 
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def predict_at(self, omega, p_ref, v, k0: int, u, relift: bool = False) -> np.ndarray:
+        """predict() from step k0 of a recorded series (as SdmdModel.predict_at)."""
+        return self.predict(omega[k0], v[k0], u, relift)
+
     def lift(self, omega, v) -> np.ndarray:
         return lift_rbf(omega, v, self.centers, self.scale, self.shape)
 

@@ -15,8 +15,8 @@ A spectral radius of A above RHO_MAX does not block a model that passes the resi
 
 Otherwise the current model is kept and the reason is returned. alpha is selected once, by
 holdout on the first full window (select_alpha), unless given. With ``method`` arx the
-candidate is instead the ARX on delays (wfc_ros.core.arx), in its state-space form, under the
-same residual test: every ``arx_reselect_s`` its window and delays are chosen again on the
+candidate is instead the ARX on delays (wfc_ros.core.arx), under the same residual test, and
+only if it is fit for control (wfc_ros.core.models.unfit_for_control): every ``arx_reselect_s`` its window and delays are chosen again on the
 window's latest contiguous samples (select_arx), and between, it is solved from the recursive
 sums of that window (RecursiveArx). Given the blade pitch, it is fitted on the rows of the
 latest sample's pitch regime, and chosen again as soon as the latest sample is in the other
@@ -30,18 +30,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wfc_ros.core.arx import ArxStateSpace, RecursiveArx, pitch_regime, regime_name, select_arx
-from wfc_ros.core.arx import holdout_score as arx_holdout_score
-from wfc_ros.core.arx import unfit_for_control as arx_unfit_for_control
+from wfc_ros.core.arx import RecursiveArx, pitch_regime, regime_name, select_arx
+from wfc_ros.core.models import RHO_MAX, holdout_score, persistence_score, spectral_radius, unfit_for_control
 from wfc_ros.core.params import DT_S, Param, group_ids_param, spec
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
-from wfc_ros.core.sdmd import RHO_MAX, RecursiveSdmd, SdmdModel, holdout_score, lift, persistence_score, select_alpha
+from wfc_ros.core.sdmd import RecursiveSdmd, SdmdModel, choose_alpha, lift
 
 IDENT_PARAMS = (
     Param("observables", "paper", "", "observable set: 'paper' (eq. 16 as printed) or 'inverse' (exp(-alpha v/omega))", "paper eq. 16; model-data.md", choices=("paper", "inverse")),
     Param("alpha", 0.0, "", "exponent of the exp observable; 0 = select by holdout on the first window", "issue 3", lo=0.0),
     Param("window_samples", 6000, "samples", "sliding window of the recursive fit (10 min at 0.1 s)", "paper section IV.A", lo=200),
-    Param("forgetting", 1.0, "", "exponential forgetting factor; 1 = plain sliding window", "issue 3", lo=0.5, hi=1.0),
+    Param("forgetting", 1.0, "", "exponential forgetting factor; 1 = plain sliding window", "issue 3", lo=0.5, hi=1.0, research="experiments/README.md"),
     Param("min_samples", 1200, "samples", "good samples needed before a first model is published (2 min)", "our choice", lo=150),
     Param("update_period_s", 1.0, "s", "how often a new model is solved and tested", "our choice", lo=0.1),
     Param("test_samples", 600, "samples", "recent samples of the residual test (1 min)", "our choice", lo=150),
@@ -93,7 +92,7 @@ class GroupIdentifier:
         n = int(v["window_samples"])
         self.buf = deque(maxlen=n)        # (t, omega, p_ref, v, pitch) of the window, for alpha and tests
         self.last_t = None
-        self.model: SdmdModel | None = None
+        self.model = None            # the model in use (a kind of wfc_ros.core.models)
         self.model_score = math.inf
         self.model_skill = None      # 1 - model_score / holding omega's, on the same recent samples
         self.next_update_t = -math.inf
@@ -101,6 +100,13 @@ class GroupIdentifier:
         self.last_quiet = False
         self.arx_rec: RecursiveArx | None = None    # method arx: the chosen ARX's recursive sums
         self.next_select_t = -math.inf
+
+    def start_from(self, model) -> None:
+        """Use ``model`` until a candidate beats it (an initial model file). A model on this
+        identifier's lift gives the recursive fit its alpha."""
+        self.model = model
+        if model.state_key == ("lift", self.values["observables"]):
+            self.alpha = model.alpha
 
     def _new_recursive(self):
         v = self.values
@@ -138,7 +144,7 @@ class GroupIdentifier:
         a = np.array(list(self.buf)[-n:])
         return a[:, 1], a[:, 2], a[:, 3]
 
-    def update(self, t_s: float) -> tuple[SdmdModel | None, str]:
+    def update(self, t_s: float) -> tuple:
         """Solve and test a candidate if due; (model to publish or None, reason)."""
         v = self.values
         if t_s < self.next_update_t:
@@ -153,13 +159,10 @@ class GroupIdentifier:
             if self.alpha is None:
                 w, p, vv = self._recent(len(self.buf))
                 try:
-                    self.alpha, _ = select_alpha(w, p, vv, v["observables"])
-                except ValueError:  # no strictly stable candidate: best holdout score among all
-                    try:
-                        self.alpha, _ = select_alpha(w, p, vv, v["observables"], rho_max=math.inf)
-                    except ValueError as exc:
-                        self.last_reason = f"no usable alpha yet: {exc}"
-                        return None, self.last_reason
+                    self.alpha, _ = choose_alpha(w, p, vv, v["observables"])
+                except ValueError as exc:
+                    self.last_reason = f"no usable alpha yet: {exc}"
+                    return None, self.last_reason
             self._new_recursive()
         cand = self.rec.model()
         if not (cand.condition <= v["max_condition"]) or not np.isfinite(cand.A).all():
@@ -197,18 +200,17 @@ class GroupIdentifier:
                 fitted = self.arx_rec.model()
             except (ValueError, np.linalg.LinAlgError) as exc:
                 return self._keep(f"no ARX candidate from the recursive sums: {exc}; previous model kept")
-        cand = fitted.state_space()
-        why = arx_unfit_for_control(cand)
+        why = unfit_for_control(fitted)
         if why:
             return self._keep(f"ARX candidate's {why}, previous model kept")
-        return self._test(cand, lambda m, w, p, vv: m.residual_rms)
+        return self._test(fitted, lambda m, w, p, vv: m.residual_rms)
 
     def _test(self, cand, residual):
         """The residual test (3.) against the current model on the recent samples; publish or keep."""
         v = self.values
         w, p, vv = self._recent(min(v["test_samples"], len(self.buf)))
-        score = model_holdout_score(cand, w, p, vv)
-        old = model_holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
+        score = holdout_score(cand, w, p, vv)
+        old = holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
         if not score <= old:
             close = score <= old * (1.0 + v["candidate_tolerance"])
             self.counts.models_kept_close += close
@@ -219,7 +221,7 @@ class GroupIdentifier:
         hold = persistence_score(w)
         self.model_skill = 1.0 - score / hold if hold > 0 else -math.inf   # against holding omega
         self.counts.models_published += 1
-        rho = cand.spectral_radius
+        rho = spectral_radius(cand)
         note = f"; A not strictly stable (spectral radius {rho:.4f})" if rho > RHO_MAX else ""
         self.last_reason = f"updated (recent 100-step RMSE {score:.4f} p.u.{note})"
         self.last_quiet = False
@@ -231,13 +233,6 @@ class GroupIdentifier:
         self.last_quiet = quiet
         self.last_reason = reason
         return None, reason
-
-
-def model_holdout_score(model, omega, p_ref, v) -> float:
-    """holdout_score of an SDMD model, or of an ARX (its ArxStateSpace) with arx.holdout_score."""
-    if isinstance(model, ArxStateSpace):
-        return arx_holdout_score(model.arx, omega, p_ref, v)
-    return holdout_score(model, omega, p_ref, v)
 
 
 def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:

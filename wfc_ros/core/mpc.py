@@ -1,7 +1,7 @@
 """Central wind farm MPC (section III.C): allocate the droop response among units, QP by OSQP.
 
-Units i = 1..N (a DFIG group modelled as one unit, or single DFIGs), each with its SDMD model
-(eq. 26) and rating w_i [MW]; W = sum w_i. Every step, from the measurement (eq. 29):
+Units i = 1..N (a DFIG group modelled as one unit, or single DFIGs), each with its model (eq. 26;
+any kind of wfc_ros.core.models) and rating w_i [MW]; W = sum w_i. Every step, from the measurement (eq. 29):
 
   min   sum_i sum_t  w_omega (omega_i,t+1 - omega_i,t)^2                     (22)
         + rho_move sum_i sum_j (P_i,j - P_i,j-1)^2                            regularisation
@@ -42,6 +42,10 @@ OSQP slow. A deloaded unit instead runs up to
 omega_max and pitches there, and the bound tells the QP that its rotor cannot store more.
 So the upper side of (27) is taken on units that hold a reserve (omega_upper_bound).
 
+The cost is one object (Objective): the Hessian's values, each step's linear term and the split
+reported at the solution come from it. The controller resolves its bound modes into a
+StepBounds (FarmMpc.bounds) before each step; step() takes the arrays.
+
 Step cost: the omega rows hold only the blocks that act before their check point (causal), and
 the step's vectors come from per-model maps (E^T D F_z, E^T D f_v, ...) computed in set_model, so
 a step never forms the (N, T) free response.
@@ -62,10 +66,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from wfc_ros.core.arx import delay_state
+from wfc_ros.core.models import MeasurementHistory
 from wfc_ros.core.params import Param
-from wfc_ros.core.observables import N_LIFT, lift_grouped, unit_groups
-from wfc_ros.core.sdmd import SdmdModel
 
 MPC_PARAMS = (
     Param("horizon_steps", 100, "steps", "prediction horizon T (10 s at 0.1 s)", "paper IV.A", lo=2, hi=1000),
@@ -74,9 +76,10 @@ MPC_PARAMS = (
     Param("weight_omega", 1e4, "1/pu^2", "weight of squared rotor-speed increments (22)", "our scaling", lo=0.0, lo_open=True),
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
     Param("rho_dev", 3.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "development seeds 2-6 (bench/select_rho_dev.py, docs/results.md): 3 ties with 1 on gamma and polishes every 150-turbine step (bench/qp_conditioning.py)", lo=0.0),
+    Param("rho_dev_reserve", 30.0, "1/(pu^2 step)", "rho_dev of a unit that holds a reserve (its P_ref - deloaded order)", "development seeds 2-6 of the damped grid with a 10 % reserve (bench/select_rho_dev.py, docs/results.md): the lowest mean gamma of 1, 3, 10, 30, 100; 3 gives 25 % more", lo=0.0),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
-    Param("omega_upper_bound", "deloaded_units", "", "where the QP bounds over-speed (the upper side of eq. 27): deloaded_units (units that hold a reserve, whose speed controller runs them up to omega_max and pitches there), all_units (eq. 27 as printed), none. A unit at MPPT is held at rated speed by its own speed controller and pitch, below omega_max", "paper eq. 27; GE 2003 (sim_nodes/dfig.py). The models have no pitch: above rated wind they predict over-speeds the plant does not reach, and bounding those made OSQP slow (150 turbines); with a reserve the bound lowered gamma on development seeds 2-6 (docs/mpc.md)", choices=("deloaded_units", "all_units", "none")),
+    Param("omega_upper_bound", "deloaded_units", "", "where the QP bounds over-speed (the upper side of eq. 27): deloaded_units (units that hold a reserve, whose speed controller runs them up to omega_max and pitches there), all_units (eq. 27 as printed), none. A unit at MPPT is held at rated speed by its own speed controller and pitch, below omega_max", "paper eq. 27; GE 2003 (sim_nodes/dfig.py). The models have no pitch: above rated wind they predict over-speeds the plant does not reach, and bounding those made OSQP slow (150 turbines); with a reserve the bound lowered gamma on development seeds 2-6 (docs/mpc.md)", choices=("deloaded_units", "all_units", "none"), research="experiments/omega_upper_bound"),
     Param("solver_eps", 1e-3, "", "OSQP eps_abs and eps_rel; solutions are then polished (exact active set)", "our choice: on the 30 s load step the polished solutions equal an eps 1e-9 solve within 1e-8 pu, with 3 groups and 150 turbines (docs/mpc.md)", lo=1e-12, hi=1e-2),
     Param("solver_max_iter", 4000, "", "OSQP iteration limit", "our choice", lo=10),
     Param("time_budget_s", 0.05, "s", "solver time limit; beyond it the step falls back to droop", "half the 0.1 s control period", lo=0.001, hi=1.0),
@@ -105,7 +108,7 @@ class MpcResult:
     saturated: bool
     polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
     _prediction: tuple | None = field(default=None, repr=False)  # (Fz, fv, GM, z0, v, P) when solved
-    _costs: tuple | None = field(default=None, repr=False)       # (omega0, p_prev, p_mppt, slack, values, block_len)
+    _costs: tuple | None = field(default=None, repr=False)       # (objective, omega0, p_prev, p_mppt, slack)
 
     @property
     def predicted_omega_pu(self) -> np.ndarray | None:
@@ -120,15 +123,63 @@ class MpcResult:
         """The objective's parts at the solution: eq. (22) (rotor-speed increments), rho_move,
         rho_dev and the slack penalties; NaN when not solved. Computed on demand, off the step."""
         if self._prediction is None or self._costs is None:
-            return {k: float("nan") for k in ("omega", "move", "dev", "slack")}
-        omega0, pp, pm, slack, v, blen = self._costs
-        P = self._prediction[5]
-        inc = np.diff(np.column_stack([omega0, self.predicted_omega_pu]), axis=1)
-        moves = np.diff(np.column_stack([pp, P]), axis=1)
-        return {"omega": float(v["weight_omega"] * np.sum(inc * inc)),
-                "move": float(v["rho_move"] * np.sum(moves * moves)),
-                "dev": float(v["rho_dev"] * np.sum(blen[None, :] * (P - pm[:, None]) ** 2)),
-                "slack": float(v["slack_quadratic"] * np.sum(slack * slack) + v["slack_linear"] * np.sum(slack))}
+            return {k: float("nan") for k in Objective.TERMS}
+        objective, omega0, pp, pm, slack = self._costs
+        return objective.split(omega0, self.predicted_omega_pu, pp, self._prediction[5], pm, slack)
+
+
+class Objective:
+    """The QP's cost, written once: eq. (22) (squared rotor-speed increments, weight_omega), the
+    regularisation (rho_move on P_ref moves, rho_dev per unit on P_ref - P_MPPT per step) and
+    the slack penalties. The Hessian values (set_model), each step's linear term (step) and the
+    split reported at the solution (MpcResult.cost_terms) all come from here. P is the
+    move-blocked input (n_blocks values per unit, block j held block_len[j] steps)."""
+    TERMS = ("omega", "move", "dev", "slack")
+
+    def __init__(self, values: dict, block_len: np.ndarray, rho_dev_pu: np.ndarray):
+        self.w_omega, self.rho_move = float(values["weight_omega"]), float(values["rho_move"])
+        self.slack_q, self.slack_l = float(values["slack_quadratic"]), float(values["slack_linear"])
+        self.block_len, self.rho_dev = block_len, np.asarray(rho_dev_pu, float)
+        nb = len(block_len)
+        Db = np.eye(nb) - np.eye(nb, k=-1)
+        self._moves = Db.T @ Db
+        self._reg = {}      # rho_dev -> the regularisation's Hessian block
+
+    def hessian(self, E: np.ndarray, unit: int) -> np.ndarray:
+        """A unit's (n_blocks x n_blocks) Hessian block; E maps its P to its omega increments."""
+        rho = float(self.rho_dev[unit])
+        if rho not in self._reg:
+            self._reg[rho] = self.rho_move * self._moves + rho * np.diag(self.block_len)
+        return 2.0 * (self.w_omega * (E.T @ E) + self._reg[rho])
+
+    def slack_hessian(self, n: int) -> np.ndarray:
+        return np.full(n, 2.0 * self.slack_q)
+
+    def linear(self, Etd: np.ndarray, p_prev: np.ndarray, p_mppt: np.ndarray) -> np.ndarray:
+        """The step's linear term q: E^T d (Etd, (units, blocks)) of eq. (22)'s increments from
+        the free response, the first move from the last P_ref, the deviation from P_MPPT; then
+        the slacks' linear penalty."""
+        qP = 2.0 * self.w_omega * Etd
+        qP[:, 0] -= 2.0 * self.rho_move * p_prev
+        qP -= 2.0 * self.rho_dev[:, None] * self.block_len[None, :] * p_mppt[:, None]
+        return np.concatenate([qP.ravel(), np.full(len(p_prev), self.slack_l)])
+
+    def split(self, omega0, omega_pred, p_prev, P, p_mppt, slack) -> dict:
+        """Each term's value at a solution (omega_pred (units, T), P (units, blocks))."""
+        inc = np.diff(np.column_stack([omega0, omega_pred]), axis=1)
+        moves = np.diff(np.column_stack([p_prev, P]), axis=1)
+        return {"omega": float(self.w_omega * np.sum(inc * inc)),
+                "move": float(self.rho_move * np.sum(moves * moves)),
+                "dev": float(np.sum(self.rho_dev[:, None] * self.block_len[None, :] * (P - p_mppt[:, None]) ** 2)),
+                "slack": float(self.slack_q * np.sum(slack * slack) + self.slack_l * np.sum(slack))}
+
+
+class StepBounds(NamedTuple):
+    """One step's bounds per unit (FarmMpc.bounds resolves the controller's modes into them)."""
+    p_hi_pu: np.ndarray      # upper P_ref bound: p_max, or lower where a unit's headroom ends
+    p_short_pu: np.ndarray   # the upper bound of a block whose requirement p_hi_pu cannot deliver
+                             # (p_hi_pu itself, or p_max: the kinetic energy beyond the reserve)
+    omega_hi: np.ndarray     # bool: units whose predicted speed is kept below omega_max (eq. 27)
 
 
 class _UnitMaps(NamedTuple):
@@ -145,6 +196,21 @@ class _UnitMaps(NamedTuple):
 
 
 STEP_MAPS = ("Fz", "fv", "GM", "Kz", "kv", "k0", "Fc", "fvc")  # stacked over units for the step
+
+
+class _Stacks(NamedTuple):
+    """The _UnitMaps of every unit stacked (padded to the largest state nz), and the units
+    grouped by how their state is computed: [(model class, models, unit indices)]."""
+    Fz: np.ndarray
+    fv: np.ndarray
+    GM: np.ndarray
+    Kz: np.ndarray
+    kv: np.ndarray
+    k0: np.ndarray
+    Fc: np.ndarray
+    fvc: np.ndarray
+    state_groups: list
+    nz: int
 
 
 class _Pattern:
@@ -166,7 +232,8 @@ class _Pattern:
 
 class FarmMpc:
     def __init__(self, weights_mw, p_min_pu, p_max_pu, omega_min_pu, omega_max_pu, rate_pu_per_step,
-                 values: dict, dt_s: float = 0.1):
+                 values: dict, dt_s: float = 0.1, rho_dev_pu=None):
+        """rho_dev_pu: each unit's rho_dev (default values['rho_dev'] for all)."""
         self.w = np.asarray(weights_mw, float)
         self.n = n = len(self.w)
         self.wn = self.w / self.w.sum()
@@ -189,17 +256,20 @@ class FarmMpc:
         self.M[np.arange(T), self.block_of] = 1.0
         D = np.eye(T) - np.eye(T, k=-1)                              # increments of omega_1..T
         self.D = D
-        self.models: list[SdmdModel | None] = [None] * n
+        self.objective = Objective(values, self.block_len,
+                                   bc(values["rho_dev"] if rho_dev_pu is None else rho_dev_pu))
+        self.models: list = [None] * n     # each unit's model (a kind of wfc_ros.core.models)
         self._unit_mats: list[_UnitMaps | None] = [None] * n
         self._prob = None
         self._dirty = True
         self._stacks = None
-        self._delays = None      # (omega, v, P_ref before) per unit, newest first: ARX units' state
-        self._delay_layout = None  # {L: units} of the ARX units (_delay_units)
+        self.history = MeasurementHistory()   # the units' latest samples, which their states come from
+        self._depth = 0                       # samples of it the models' states need
+        self._polished = False
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
-    def set_model(self, units, model: SdmdModel) -> None:
+    def set_model(self, units, model) -> None:
         """Unit ``units`` (an index, or a sequence of indices sharing the model) now follows ``model``."""
         A, B = model.A, model.B
         T = self.T
@@ -226,9 +296,9 @@ class FarmMpc:
         for i in np.atleast_1d(units):
             self._unit_mats[int(i)] = mats
             self.models[int(i)] = model
+        self._depth = max(m.history_steps for m in self.models if m is not None)
         self._dirty = True
         self._stacks = None
-        self._delay_layout = None
 
     def set_time_budget(self, time_budget_s: float) -> None:
         """Solver time limit (and fallback threshold) from the next step."""
@@ -294,15 +364,8 @@ class FarmMpc:
 
     def _matrix_values(self):
         n, nb, nc = self.n, self.nb, len(self.check)
-        v = self.v
-        Db = np.eye(nb) - np.eye(nb, k=-1)
-        R = v["rho_move"] * (Db.T @ Db) + v["rho_dev"] * np.diag(self.block_len)
-        pv = []
-        for i in range(n):
-            E = self._unit_mats[i].E
-            Hq = 2.0 * (v["weight_omega"] * (E.T @ E) + R)
-            pv.append(Hq[self._iu])
-        pv.append(np.full(n, 2.0 * v["slack_quadratic"]))
+        pv = [self.objective.hessian(self._unit_mats[i].E, i)[self._iu] for i in range(n)]
+        pv.append(self.objective.slack_hessian(n))
         av = [np.tile(self.wn * self.eq_scale, nb), np.ones(n * nb)]
         rate_vals = np.concatenate([[1.0]] + [[1.0, -1.0]] * (nb - 1))
         av.append(np.tile(rate_vals, n))
@@ -340,58 +403,86 @@ class FarmMpc:
             self._stacked()
 
     # -- one control step ----------------------------------------------------------------
-    def _p_max(self, p_hi_pu):
-        """This step's upper P_ref bound: p_max, or lower where a unit's headroom ends."""
+    def bounds(self, p_hi_pu=None, beyond_reserve: bool = False,
+               omega_upper_bound: str = "deloaded_units") -> StepBounds:
+        """A step's bounds from the controller's modes. p_hi_pu: per-unit upper bounds (the
+        available power of units that hold a reserve; inf or None: p_max), kept within [p_min,
+        p_max]. beyond_reserve: a block whose requirement p_hi_pu cannot deliver is bounded by
+        p_max instead (the rotors' kinetic energy beyond the reserve, as local droop draws it;
+        eq. (27) guards omega_min). omega_upper_bound: where the upper side of eq. (27) holds:
+        deloaded_units (a finite p_hi_pu), all_units, none."""
         if p_hi_pu is None:
-            return self.p_max
-        hi = np.asarray(p_hi_pu, float)
-        return np.maximum(np.minimum(self.p_max, np.where(np.isfinite(hi), hi, self.p_max)), self.p_min)
+            p_hi, held = self.p_max, np.zeros(self.n, bool)
+        else:
+            hi = np.asarray(p_hi_pu, float)
+            held = np.isfinite(hi)
+            p_hi = np.maximum(np.minimum(self.p_max, np.where(held, hi, self.p_max)), self.p_min)
+        omega_hi = {"all_units": np.ones(self.n, bool), "none": np.zeros(self.n, bool)}.get(omega_upper_bound, held)
+        return StepBounds(p_hi, self.p_max if beyond_reserve else p_hi, omega_hi)
 
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz,
-             p_hi_pu=None, beyond_p_hi: bool = False) -> MpcResult:
+             bounds: StepBounds | None = None) -> MpcResult:
         """One QP step. p_mppt_pu: each unit's baseline (P_MPPT, or its deloaded order); the
-        droop requirement is taken on it. p_hi_pu: per-unit upper bounds for this step (the
-        available power of units that hold a reserve), within [p_min, p_max]. beyond_p_hi: a
-        block whose requirement p_hi_pu cannot deliver is bounded by p_max instead (the rotors'
-        kinetic energy beyond the reserve, as local droop draws it; eq. (27) guards omega_min),
-        and ``saturated`` says that p_hi_pu with the rate limits could not deliver the first
-        block's requirement (the reserve ran out)."""
+        droop requirement is taken on it. bounds: this step's (FarmMpc.bounds; default p_max and
+        no over-speed bound). ``saturated`` says that the bounds with the rate limits could not
+        deliver the first block's requirement (with p_short_pu above p_hi_pu: the reserve ran out)."""
         omega, vv, pm, pp = (np.asarray(a, float) for a in (omega_pu, v_mps, p_mppt_pu, p_prev_pu))
         t0 = time.perf_counter()
-        p_max = self._p_max(p_hi_pu)
-        p_fb = self.p_max if beyond_p_hi else p_max    # the fallback: local droop's bounds
+        bounds = bounds or self.bounds()
+        fb = (pm, delta_f_hz, kdf_pu_per_hz, t0, bounds.p_short_pu)   # the fallback: local droop's bounds
         if not self.ready:
             missing = [i for i, m in enumerate(self.models) if m is None]
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"no model for unit(s) {missing}", t0, p_max=p_fb)
+            return self._fallback(*fb, f"no model for unit(s) {missing}")
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, "non-finite or invalid measurement", t0, p_max=p_fb)
-        n, nb, v = self.n, self.nb, self.v
+            return self._fallback(*fb, "non-finite or invalid measurement")
         pp = np.clip(pp, self.p_min, self.p_max)
+        st = self._stacked()
+        self.observe(omega, vv, pp)
+        z0 = self._initial_state(st)
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
-        Fz, fv, GM, Kz, kv, k0, Fc, fvc, alpha, groups, lifted, nz = self._stacked()
-        self.observe(omega, vv, pp)
-        z0 = self._initial_state(omega, vv, alpha, groups, lifted, nz)
-        Etd = np.einsum("nbk,nk->nb", Kz, z0) + kv * vv[:, None] - k0 * omega[:, None]
-        qP = 2.0 * v["weight_omega"] * Etd
-        qP[:, 0] -= 2.0 * v["rho_move"] * pp
-        qP -= 2.0 * v["rho_dev"] * self.block_len[None, :] * pm[:, None]
-        q = np.concatenate([qP.ravel(), np.full(n, v["slack_linear"])])
-        # droop requirement per block, saturated at what bounds and rate limits allow
-        req = float(self.wn @ pm) - kdf_pu_per_hz * delta_f_hz
+        Etd = np.einsum("nbk,nk->nb", st.Kz, z0) + st.kv * vv[:, None] - st.k0 * omega[:, None]
+        q = self.objective.linear(Etd, pp, pm)
+        lo, hi, req_b, hi_b0, saturated = self._constraint_bounds(st, z0, vv, pm, pp, delta_f_hz,
+                                                                 kdf_pu_per_hz, bounds)
+        self.refresh()  # set up, or new model matrices, if needed
+        self._prob.update(q=q, l=lo, u=hi)
+        status, x, iters, obj = self._solve()
+        if status not in OK_STATUSES or x is None or not np.all(np.isfinite(x)):
+            return self._fallback(*fb, f"solver: {status}", status, iters)
+        n, nb = self.n, self.nb
+        P = x[:n * nb].reshape(n, nb)
+        p0 = self._enforce_first_step(P[:, 0].copy(), req_b, pp, hi_b0)
+        elapsed = time.perf_counter() - t0
+        if elapsed > self.v["time_budget_s"]:
+            return self._fallback(*fb, f"time budget exceeded ({elapsed * 1e3:.1f} ms)", status, iters)
+        err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
+        return MpcResult(p0, status, iters, elapsed, obj, err, "", saturated, polished=self._polished,
+                         _prediction=(st.Fz, st.fv, st.GM, z0, vv, P.copy()),
+                         _costs=(self.objective, omega, pp, pm, x[n * nb:].copy()))
+
+    def _constraint_bounds(self, st, z0, vv, pm, pp, delta_f_hz, kdf, bounds: StepBounds):
+        """The step's l and u: the droop requirement per block, saturated at what the bounds and
+        rate limits allow (a saturated block pinned through its bounds), the P bounds, the rate
+        limits and the rotor-speed rows; also the first block's requirement and upper bound, and
+        ``saturated``."""
+        nb = self.nb
+        req = float(self.wn @ pm) - kdf * delta_f_hz
         steps = np.arange(1, nb + 1)[:, None]
         lo_b = np.maximum(self.p_min, pp - self.rate * steps)       # (nb, N)
+
         # (nb, N) under a cap: the most each block reaches at its rate limit, and its P bound; a
         # unit above a fallen cap comes down as fast as its rate limit allows
         def capped(top):
             return np.maximum(np.minimum(top, pp + self.rate * steps), lo_b), np.maximum(top, lo_b)
-        hi_b, bhi = capped(p_max)
-        short = req > hi_b @ self.wn + 1e-12               # blocks the reserve cannot deliver
-        if beyond_p_hi and short.any():
-            hi_b[short], bhi[short] = (c[short] for c in capped(self.p_max))
+        hi_b, bhi = capped(bounds.p_hi_pu)
+        beyond = bool(np.any(bounds.p_short_pu > bounds.p_hi_pu))
+        short = req > hi_b @ self.wn + 1e-12               # blocks the headroom cannot deliver
+        if beyond and short.any():
+            hi_b[short], bhi[short] = (c[short] for c in capped(bounds.p_short_pu))
         req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
-        saturated = bool(abs(req_b[0] - req) > 1e-12) or (beyond_p_hi and bool(short[0]))
+        saturated = bool(abs(req_b[0] - req) > 1e-12) or (beyond and bool(short[0]))
         lo = np.empty(self.m)
         hi = np.empty(self.m)
         lo[:nb] = hi[:nb] = req_b * self.eq_scale
@@ -408,118 +499,72 @@ class FarmMpc:
         lo[a:b] = blo.T.ravel()
         hi[a:b] = bhi.T.ravel()
         a, b = self.row_rate
-        ref = np.zeros(n * nb)       # block 0 moves from the last P_ref, later blocks from the previous block
+        ref = np.zeros(self.n * nb)  # block 0 moves from the last P_ref, later blocks from the previous block
         ref[::nb] = pp
         r = np.repeat(self.rate, nb)
         lo[a:b] = ref - r
         hi[a:b] = ref + r
         a, b = self.row_omega
         nc = len(self.check)
-        fc = np.einsum("nck,nk->nc", Fc, z0) + fvc * vv[:, None]     # free response at the checks (N, nc)
-        om = np.empty((n, 2, nc, 2))
+        fc = np.einsum("nck,nk->nc", st.Fc, z0) + st.fvc * vv[:, None]     # free response at the checks (N, nc)
+        om = np.empty((self.n, 2, nc, 2))
         om[:, 0, :, 0] = (self.om_min[:, None] - fc)
         om[:, 0, :, 1] = np.inf
         om[:, 1, :, 0] = -np.inf
-        om[:, 1, :, 1] = np.where(self._bounds_overspeed(p_hi_pu)[:, None], self.om_max[:, None] - fc, np.inf)
+        om[:, 1, :, 1] = np.where(bounds.omega_hi[:, None], self.om_max[:, None] - fc, np.inf)
         lo[a:b] = om[..., 0].ravel()
         hi[a:b] = om[..., 1].ravel()
         lo[b:] = 0.0
         hi[b:] = np.inf
-        self.refresh()  # set up, or new model matrices, if needed
-        self._prob.update(q=q, l=lo, u=hi)
+        return lo, hi, req_b[0], hi_b[0], saturated
+
+    def _solve(self):
+        """OSQP from the warm start; a solution whose polishing missed the active set goes on
+        from its iterate at a tighter eps and is polished again, so that the answer is exact,
+        not one that depends on the warm start. (status, x, iterations, objective)."""
         res = self._prob.solve(raise_error=False)
         info = res.info
         iters = int(info.iter)
         if str(info.status) in OK_STATUSES and int(info.status_polish) != 1:
-            # polishing missed the active set: go on from this iterate at a tighter eps and
-            # polish again, so that the answer is exact, not one that depends on the warm start
-            eps = v["solver_eps"] * REFINE_EPS_FACTOR
+            eps = self.v["solver_eps"] * REFINE_EPS_FACTOR
             self._prob.update_settings(eps_abs=eps, eps_rel=eps)
             res = self._prob.solve(raise_error=False)
-            self._prob.update_settings(eps_abs=v["solver_eps"], eps_rel=v["solver_eps"])
+            self._prob.update_settings(eps_abs=self.v["solver_eps"], eps_rel=self.v["solver_eps"])
             info = res.info
             iters += int(info.iter)
-        status = str(info.status)
-        if status not in OK_STATUSES or res.x is None or not np.all(np.isfinite(res.x)):
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz, f"solver: {status}", t0, status, iters, p_fb)
-        x = res.x
-        P = x[:n * nb].reshape(n, nb)
-        p0 = self._enforce_first_step(P[:, 0].copy(), req_b[0], pp, hi_b[0])
-        elapsed = time.perf_counter() - t0
-        if elapsed > v["time_budget_s"]:
-            return self._fallback(pm, delta_f_hz, kdf_pu_per_hz,
-                                  f"time budget exceeded ({elapsed * 1e3:.1f} ms)", t0, status, iters, p_fb)
-        err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
-        return MpcResult(p0, status, iters, elapsed, float(info.obj_val), err, "", saturated,
-                         polished=int(info.status_polish) == 1,
-                         _prediction=(Fz, fv, GM, z0, vv, P.copy()),
-                         _costs=(omega, pp, pm, x[n * nb:].copy(), v, self.block_len))
+        self._polished = int(info.status_polish) == 1
+        return str(info.status), res.x, iters, float(info.obj_val)
 
-    def _bounds_overspeed(self, p_hi_pu) -> np.ndarray:
-        """Units whose predicted speed the QP keeps below omega_max (omega_upper_bound): a unit
-        holds a reserve when it has a finite upper bound p_hi_pu."""
-        mode = self.v["omega_upper_bound"]
-        if mode == "all_units":
-            return np.ones(self.n, bool)
-        if mode == "none" or p_hi_pu is None:
-            return np.zeros(self.n, bool)
-        return np.isfinite(np.asarray(p_hi_pu, float))
-
-    def _stacked(self):
+    def _stacked(self) -> _Stacks:
         """Per-unit matrices stacked over units (rebuilt when a model changes). Models of other
         state sizes (an ARX's delay state) are padded with zero columns to the largest."""
         if self._stacks is None:
             um = self._unit_mats
             nz = max(u.Fz.shape[1] for u in um)
             pad = lambda x: np.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, nz - x.shape[-1])])  # noqa: E731
-            lifted = [i for i, m in enumerate(self.models) if not hasattr(m, "lags")]
-            self._stacks = (*(np.stack([pad(getattr(u, f)) if f in ("Fz", "Kz", "Fc") else getattr(u, f)
-                                        for u in um]) for f in STEP_MAPS),
-                            np.array([self.models[i].alpha for i in lifted]),
-                            unit_groups([self.models[i].observables for i in lifted]) if lifted else [],
-                            np.array(lifted, int), nz)
+            groups: dict = {}
+            for i, m in enumerate(self.models):
+                groups.setdefault((type(m), m.state_key), []).append(i)
+            state_groups = [(cls, [self.models[i] for i in ix], np.array(ix, int)) for (cls, _), ix in groups.items()]
+            self._stacks = _Stacks(*(np.stack([pad(getattr(u, f)) if f in ("Fz", "Kz", "Fc") else getattr(u, f)
+                                               for u in um]) for f in STEP_MAPS),
+                                   state_groups, nz)
         return self._stacks
 
-    def _delay_units(self) -> dict:
-        """{L: unit indices} of the units whose model works on L delays (an ARX), computed once
-        per model change."""
-        if self._delay_layout is None:
-            by_lags: dict = {}
-            for i, m in enumerate(self.models):
-                if m is not None and hasattr(m, "lags"):
-                    by_lags.setdefault(int(m.lags), []).append(i)
-            self._delay_layout = {L: np.array(ix, int) for L, ix in by_lags.items()}
-        return self._delay_layout
-
     def observe(self, omega_pu, v_mps, p_prev_pu) -> None:
-        """One step's measurement into the delay line of the units whose model works on delays
-        (an ARX): omega, wind and the P_ref applied before this step, newest first. step() calls
-        it; a step that allocates without the QP (policy droop or mppt, a stale group) should
-        too, so that the delays stay those of consecutive steps. The line starts held at its
-        first sample."""
-        depth = max(self._delay_units(), default=0)
-        if not depth:
-            return
-        new = [np.asarray(x, float) for x in (omega_pu, v_mps, p_prev_pu)]
-        if not all(np.isfinite(x).all() for x in new):
-            return
-        if self._delays is None or self._delays[0].shape[1] != depth:
-            self._delays = tuple(np.repeat(x[:, None], depth, axis=1) for x in new)
-            return
-        for x, n in zip(self._delays, new):
-            x[:, 1:] = x[:, :-1].copy()
-            x[:, 0] = n
+        """One step's measurement into the units' history: omega, wind and the P_ref applied
+        before this step. step() calls it; a step that allocates without the QP (policy droop or
+        mppt, a stale group) should too, so that a model whose state is its delays (an ARX)
+        has those of consecutive steps."""
+        self.history.push(omega_pu, v_mps, p_prev_pu, self._depth)
 
-    def _initial_state(self, omega, vv, alpha, groups, lifted, nz) -> np.ndarray:
-        """z0 of every unit (N, nz): the lift of the latest sample (eq. 29) for SDMD units; for
-        units whose model works on delays (an ARX), its state from the delay line (observe)."""
-        z0 = np.zeros((self.n, nz))
-        if lifted.size:
-            z0[lifted, :N_LIFT] = lift_grouped(omega[lifted], vv[lifted], alpha, groups)
-        if self._delays is not None:
-            W, V, Pp = self._delays
-            for L, ix in self._delay_units().items():
-                z0[ix, :3 * L - 1] = delay_state(L, W[ix], V[ix], Pp[ix])
+    def _initial_state(self, st: _Stacks) -> np.ndarray:
+        """z0 of every unit (N, nz), each group of units by its models' states() from the history."""
+        z0 = np.zeros((self.n, st.nz))
+        h = self.history
+        for cls, ms, ix in st.state_groups:
+            z = cls.states(ms, h.omega[ix], h.v[ix], h.p_before[ix])
+            z0[ix, :z.shape[1]] = z
         return z0
 
     def _enforce_first_step(self, p0, target, pp, hi):
@@ -539,19 +584,19 @@ class FarmMpc:
             p0 = np.clip(p0, lo, hi)
         return p0
 
-    def _fallback(self, pm, df, kdf, reason, t0, status="not solved", iters=0, p_max=None):
-        p = droop_allocation(pm, df, kdf, self.p_min, self.p_max if p_max is None else p_max)
+    def _fallback(self, pm, df, kdf, t0, p_max, reason, status="not solved", iters=0):
+        p = droop_allocation(pm, df, kdf, self.p_min, p_max)
         err = float(self.wn @ (p - pm) + kdf * df)
         return MpcResult(p, status, int(iters), time.perf_counter() - t0, float("nan"), err, reason,
                          bool(abs(err) > 1e-12))
 
     # -- the operator's non-QP policies and the last safety net ---------------------------
     def allocate_baseline(self, policy: str, p_mppt_pu, delta_f_hz, kdf_pu_per_hz, reason: str = "",
-                          p_hi_pu=None) -> MpcResult:
+                          p_max_pu=None) -> MpcResult:
         """'mppt': P_ref = the baseline (clipped); 'droop': droop_allocation. Same status fields
-        as step(); p_hi_pu as there."""
+        as step(); p_max_pu: the upper bounds (a StepBounds field; default p_max)."""
         pm = np.asarray(p_mppt_pu, float)
-        p_max = self._p_max(p_hi_pu)
+        p_max = self.p_max if p_max_pu is None else p_max_pu
         if policy == "mppt":
             p = np.clip(pm, self.p_min, p_max)
         elif policy == "droop":

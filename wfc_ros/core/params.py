@@ -27,6 +27,7 @@ class Param:
     hi: float | None = None
     lo_open: bool = False  # True: value must be strictly greater than lo
     choices: tuple | None = None
+    research: str = ""     # a research setting, not for operation: the experiments/ folder that uses it
 
     @property
     def kind(self) -> type:

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg.blas import dger
 
+from wfc_ros.core import models
+from wfc_ros.core.models import RHO_MAX, holdout_score
 from wfc_ros.core.observables import N_LIFT, OBSERVABLE_SETS, observable_set
 from wfc_ros.core.samples import OMEGA_RANGE_PU, P_RANGE_PU, sample_problem
 
@@ -41,6 +43,7 @@ def regressors(omega, p_ref, v, observables, alpha):
 
 @dataclass
 class SdmdModel:
+    """A model kind of wfc_ros.core.models: its state is the lift of the latest sample (eq. 29)."""
     A: np.ndarray                 # (5, 5)
     B: np.ndarray                 # (5, 2), inputs [P_ref pu, v m/s]
     observables: str = "paper"
@@ -51,10 +54,52 @@ class SdmdModel:
     condition: float = float("nan")     # condition number of the regressor Gram matrix
     method: str = "paper"               # how A, B were fitted: "paper" (eq. 20) or "multistep"
 
+    FORMAT = "wfc_ros.sdmd/1"
+    ONLINE_METHOD = "paper"           # the identification node's method that refits it online
+    history_steps = 1                   # the lift of the latest sample
+
     @property
     def spectral_radius(self) -> float:
         """Largest |eigenvalue| of A; > 1 means predictions grow without bound."""
-        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+        return models.spectral_radius(self)
+
+    @property
+    def state_key(self):
+        return ("lift", self.observables)
+
+    @classmethod
+    def states(cls, units, omega, v, p_before) -> np.ndarray:
+        """z_k of units sharing one observable set (their models; arrays newest first): the
+        lift of each unit's latest sample with its own alpha."""
+        return observable_set(units[0].observables).lift(omega[:, 0], v[:, 0], np.array([m.alpha for m in units]))
+
+    def predict_many(self, omega, p_ref, v, starts, u) -> np.ndarray:
+        """omega_k+1.. (T, S) from each start k: lift omega_k, v_k once (eq. 29), iterate eq. (21)
+        under u (T, S, 2)."""
+        z = lift(omega[starts], v[starts], self.observables, self.alpha)
+        out = np.empty(u.shape[:2])
+        A, B = self.A, self.B
+        for k in range(u.shape[0]):
+            z = z @ A.T + u[k] @ B.T
+            out[k] = z[:, 0]
+        return out
+
+    def predict_at(self, omega, p_ref, v, k0: int, u, relift: bool = False) -> np.ndarray:
+        """predict() from step k0 of a recorded series (omega_k0, v_k0)."""
+        return self.predict(omega[k0], v[k0], u, relift)
+
+    def header(self) -> dict:
+        return {"observables": self.observables, "observable_exprs": list(OBSERVABLE_SETS[self.observables].exprs),
+                "alpha": float(self.alpha), "delays": 0}
+
+    @classmethod
+    def from_state_space(cls, A, B, header: dict, dt_s: float, where: str = "<model>", **info) -> "SdmdModel":
+        return cls.from_dict({"format": cls.FORMAT, "observables": header["observables"],
+                              "observable_exprs": list(header["observable_exprs"]), "alpha": header["alpha"],
+                              "dt_s": dt_s, "A": np.asarray(A).tolist(), "B": np.asarray(B).tolist(), **info}, where)
+
+    def describe(self) -> str:
+        return f"alpha {self.alpha:.4g}"
 
     def predict(self, omega0: float, v0: float, u: np.ndarray, relift: bool = False) -> np.ndarray:
         """Rotor speed omega_1..omega_T for inputs u (T, 2) = [P_ref, v], from omega_0, v_0.
@@ -75,18 +120,18 @@ class SdmdModel:
 
     # -- persistence ----------------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"format": "wfc_ros.sdmd/1", "observables": self.observables,
+        return {"format": self.FORMAT, "observables": self.observables,
                 "observable_exprs": list(OBSERVABLE_SETS[self.observables].exprs), "alpha": self.alpha,
                 "dt_s": self.dt_s, "A": self.A.tolist(), "B": self.B.tolist(),
                 "residual_rms": self.residual_rms, "n_samples": self.n_samples,
                 "condition": self.condition, "method": self.method}
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+        models.save_model(self, path)
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "<model>") -> "SdmdModel":
-        if not isinstance(d, dict) or d.get("format") != "wfc_ros.sdmd/1":
+        if not isinstance(d, dict) or d.get("format") != cls.FORMAT:
             raise ValueError(f"{where}: not a wfc_ros SDMD model (format 'wfc_ros.sdmd/1' expected)")
         obs = d.get("observables")
         if obs not in OBSERVABLE_SETS:
@@ -117,6 +162,9 @@ class SdmdModel:
         except (OSError, json.JSONDecodeError) as exc:
             raise ValueError(f"{path}: cannot read model: {exc}") from None
         return cls.from_dict(d, str(path))
+
+
+models.register_kind(SdmdModel)
 
 
 # Truncated least squares (as in DMD's truncated SVD): directions of the column-scaled
@@ -153,37 +201,6 @@ def eq30_rmse(pred, true) -> float:
     return float(np.sqrt(np.sum((np.asarray(pred) - np.asarray(true)) ** 2)))
 
 
-def holdout_score(model, omega, p_ref, v, horizon: int = 100, stride: int = 25) -> float:
-    """Mean eq.-(30) RMSE of horizon-step predictions started every ``stride`` samples
-    (model.predict for every start at once: lift each start once, iterate eq. (21)).
-
-    Predictions that diverge (non-finite) score inf."""
-    omega, p_ref, v = (np.asarray(a, float) for a in (omega, p_ref, v))
-    starts = np.arange(0, len(omega) - horizon, stride)
-    if not starts.size:
-        raise ValueError(f"holdout needs more than {horizon} samples, got {len(omega)}")
-    A, B = model.A, model.B
-    z = lift(omega[starts], v[starts], model.observables, model.alpha)       # (starts, n)
-    sq = np.zeros(starts.size)
-    with np.errstate(all="ignore"):
-        for k in range(horizon):
-            z = z @ A.T + np.column_stack([p_ref[starts + k], v[starts + k]]) @ B.T
-            sq += (z[:, 0] - omega[starts + k + 1]) ** 2
-    errs = np.sqrt(sq)
-    return float(np.mean(np.where(np.isfinite(errs), errs, np.inf)))
-
-
-def persistence_score(omega, horizon: int = 100, stride: int = 25) -> float:
-    """holdout_score of holding the last omega, over the same starts: the reference a model's
-    skill is measured against (skill = 1 - holdout_score / persistence_score)."""
-    omega = np.asarray(omega, float)
-    starts = np.arange(0, len(omega) - horizon, stride)
-    if not starts.size:
-        raise ValueError(f"persistence needs more than {horizon} samples, got {len(omega)}")
-    steps = omega[starts[:, None] + np.arange(1, horizon + 1)] - omega[starts][:, None]
-    return float(np.mean(np.sqrt(np.sum(steps ** 2, axis=1))))
-
-
 # Candidate exponents, relative to the data: alpha = c / median(omega v) for "paper" (so the
 # exponent alpha omega v spans 0.03..3 over the window) and c / median(v / omega) for "inverse".
 ALPHA_GRID_RELATIVE = tuple(np.logspace(-1.5, 0.5, 9))
@@ -191,11 +208,6 @@ ALPHA_GRID_RELATIVE = tuple(np.logspace(-1.5, 0.5, 9))
 
 def alpha_candidates(omega, v, observables="paper") -> np.ndarray:
     return np.asarray(ALPHA_GRID_RELATIVE) / observable_set(observables).typical_argument(omega, v)
-
-
-# The plant is stable, so a candidate model whose 100-step growth rho^100 exceeds ~1.6 is
-# noise-fitted and is skipped.
-RHO_MAX = 1.005
 
 
 def select_alpha(omega, p_ref, v, observables="paper", candidates=None, holdout: float = 0.2,
@@ -230,6 +242,16 @@ def select_alpha(omega, p_ref, v, observables="paper", candidates=None, holdout:
     return best, scores
 
 
+def choose_alpha(omega, p_ref, v, observables: str = "paper", rcond: float = None) -> tuple[float, bool]:
+    """alpha by select_alpha among the candidates whose model is strictly stable, else the best
+    holdout score among all (ValueError if none predicts the holdout); and whether it was the
+    stable choice."""
+    try:
+        return select_alpha(omega, p_ref, v, observables, rcond=rcond)[0], True
+    except ValueError:
+        return select_alpha(omega, p_ref, v, observables, rcond=rcond, rho_max=math.inf)[0], False
+
+
 def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None, dt_s: float = 0.1,
         segments=None, rcond: float = RCOND, method: str = "paper") -> SdmdModel:
     """Batch fit on samples at a fixed step: least squares of eq. (20) (method "paper"),
@@ -243,10 +265,7 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
     if alpha is None:
         if segments:
             raise ValueError("alpha=None (holdout selection) needs one contiguous segment")
-        try:
-            alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond)
-        except ValueError:  # no strictly stable candidate: the best holdout score among all
-            alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rcond, rho_max=math.inf)
+        alpha, _ = choose_alpha(omega, p_ref, v, observables, rcond)
     segs = segments or [(0, len(omega))]
     xs, ys = [], []
     for a, b in segs:
@@ -274,24 +293,18 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
 # [omega, omega^2]) a strong truncation drops that direction, and a weak one can give an
 # unstable A. fit_for_control keeps as much of the input direction as it can: the weakest
 # truncation in RCOND_CONTROL whose model (alpha by holdout) has a strictly stable A
-# (spectral radius <= RHO_MAX) and the sign every DFIG has (more electrical power slows the
-# rotor: B[0, 0] < 0). Selecting the level by the holdout score instead was tried: it favours
-# strong truncation, and the closed loop was worse (gamma 8.5e-3 against 4.8e-3, seed 1).
+# (spectral radius <= RHO_MAX) and the sign every DFIG has one step after a P_ref step (more
+# electrical power slows the rotor: B[0, 0] < 0). Selecting the level by the holdout score
+# instead was tried: it favours strong truncation, and the closed loop was worse (gamma 8.5e-3
+# against 4.8e-3, seed 1). This is how the paper's case's pre-run models are chosen; whether a
+# model is fit for the MPC is models.unfit_for_control.
 RCOND_CONTROL = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
-def unfit_for_control(model: SdmdModel) -> str:
-    """Why the MPC should not optimise through model, '' if nothing: an A that is not strictly
-    stable (spectral radius > RHO_MAX), or the wrong input sign (more electrical power slows
-    the rotor: B[0, 0] < 0)."""
-    if not (np.all(np.isfinite(model.A)) and np.all(np.isfinite(model.B))):
-        return "non-finite A or B"
-    why = []
-    if not model.spectral_radius <= RHO_MAX:
-        why.append(f"spectral radius {model.spectral_radius:.4g} > {RHO_MAX}")
-    if not model.B[0, 0] < 0:
-        why.append(f"B[0, 0] = {model.B[0, 0]:.3g}: more P_ref does not slow the rotor")
-    return "; ".join(why)
+def _truncation_accepted(model: SdmdModel) -> bool:
+    """fit_for_control's rule for a truncation level: finite, strictly stable, B[0, 0] < 0."""
+    return (bool(np.isfinite(model.A).all() and np.isfinite(model.B).all())
+            and model.spectral_radius <= RHO_MAX and model.B[0, 0] < 0)
 
 
 def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0.1) -> SdmdModel:
@@ -305,7 +318,7 @@ def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0
         except ValueError:
             continue
         m = fit(omega, p_ref, v, observables, alpha, dt_s, rcond=rc)
-        if not unfit_for_control(m):
+        if _truncation_accepted(m):
             return m
     return fit(omega, p_ref, v, observables, None, dt_s)
 
@@ -442,6 +455,28 @@ def refine_multistep(model: SdmdModel, omega, p_ref, v, horizon: int = MULTISTEP
                      model.residual_rms, model.n_samples, model.condition, method="multistep")
 
 
+def _fit_paper(omega, p_ref, v, dt_s: float = 0.1, pitch_deg=None, for_control: bool = False,
+               observables: str = "paper") -> SdmdModel:
+    """The paper's eq. (20) (the registry's "paper"): for control, fit_for_control's truncation;
+    otherwise the plain least squares, alpha by holdout. The pitch is not an SDMD input."""
+    if for_control:
+        return fit_for_control(omega, p_ref, v, observables, dt_s)
+    return fit(omega, p_ref, v, observables, None, dt_s)
+
+
+def _fit_multistep(omega, p_ref, v, dt_s: float = 0.1, pitch_deg=None, for_control: bool = False,
+                   observables: str = "paper") -> SdmdModel:
+    """The paper's fit refined by the multi-step prediction-error fit (the registry's "multistep")."""
+    m = _fit_paper(omega, p_ref, v, dt_s, for_control=for_control, observables=observables)
+    return refine_multistep(m, omega, p_ref, v)
+
+
+models.register_fitter("paper", SdmdModel, _fit_paper, "SDMD", when_unfit="use",
+                       doc="eq. (20) least squares of the lifted state (fit_for_control for the MPC)")
+models.register_fitter("multistep", SdmdModel, _fit_multistep, "multi-step", when_unfit="warn",
+                       doc="eq. (20)'s model refined by the multi-step prediction-error fit")
+
+
 def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
                   methods=METHODS, holdout: float = 0.2, horizon: int = MULTISTEP_HORIZON) -> tuple[str, dict]:
     """The fit method by validation on the window's own data: each method fitted on the first
@@ -454,10 +489,7 @@ def select_method(omega, p_ref, v, observables: str = "paper", alpha: float | No
         raise ValueError(f"window of {len(omega)} samples too short to validate methods over a "
                          f"{horizon}-step horizon with a {holdout:.0%} holdout")
     if alpha is None:
-        try:
-            alpha, _ = select_alpha(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables)
-        except ValueError:
-            alpha, _ = select_alpha(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables, rho_max=math.inf)
+        alpha, _ = choose_alpha(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables)
     base = fit(omega[:n_fit], p_ref[:n_fit], v[:n_fit], observables, alpha)
     scores = {}
     for name in methods:

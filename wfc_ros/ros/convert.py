@@ -4,11 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
-from wfc_ros.core.arx import ArxModel, ArxStateSpace
+from wfc_ros.core import models
 from wfc_ros.core.controller import GroupState, Step
-from wfc_ros.core.observables import OBSERVABLE_SETS
 from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
-from wfc_ros.core.sdmd import SdmdModel
 
 
 def to_time_msg(ns: int):
@@ -27,16 +25,16 @@ def step_of(stamp, dt_s: float) -> int:
 
 # -- models ------------------------------------------------------------------------------
 def model_msg(gid: int, m, ident, stamp_ns: int) -> KoopmanModel:
-    """A KoopmanModel from a model (an SdmdModel, or an ARX's ArxStateSpace) and its
-    identifier (wfc_ros.core.identification)."""
+    """A KoopmanModel from a model (any kind of wfc_ros.core.models) and its identifier
+    (wfc_ros.core.identification)."""
     msg = KoopmanModel()
     msg.header.stamp = to_time_msg(stamp_ns)
     msg.group_id = gid
-    msg.observables = m.observables
-    arx = isinstance(m, ArxStateSpace)
-    msg.observable_exprs = m.state_names() if arx else list(OBSERVABLE_SETS[m.observables].exprs)
-    msg.delays = m.lags if arx else 0
-    msg.alpha = float(m.alpha)
+    h = m.header()
+    msg.observables = h["observables"]
+    msg.observable_exprs = list(h["observable_exprs"])
+    msg.delays = int(h["delays"])
+    msg.alpha = float(h["alpha"])
     msg.n_lift, msg.n_input = m.B.shape
     msg.a_matrix = m.A.ravel().tolist()
     msg.b_matrix = m.B.ravel().tolist()
@@ -45,7 +43,7 @@ def model_msg(gid: int, m, ident, stamp_ns: int) -> KoopmanModel:
     msg.recent_rmse_pu = float(ident.model_score)
     msg.window_samples = int(m.n_samples)
     msg.condition = float(m.condition)
-    msg.spectral_radius = m.spectral_radius
+    msg.spectral_radius = models.spectral_radius(m)
     c = ident.counts
     msg.samples_rejected = c.rejected
     msg.gaps = c.gaps
@@ -54,24 +52,19 @@ def model_msg(gid: int, m, ident, stamp_ns: int) -> KoopmanModel:
 
 
 def model_from_msg(msg: KoopmanModel):
-    """The model a KoopmanModel message carries: an SdmdModel, or an ArxStateSpace when its
-    method is "arx" (ValueError if inconsistent)."""
+    """The model a KoopmanModel message carries, of the kind its ``method`` makes
+    (ValueError if inconsistent)."""
     n, m = msg.n_lift, msg.n_input
     if len(msg.a_matrix) != n * n or len(msg.b_matrix) != n * m:
         raise ValueError(f"group {msg.group_id}: A/B sizes {len(msg.a_matrix)}/{len(msg.b_matrix)} "
                          f"do not match n_lift {n}, n_input {m}")
-    if msg.method == "arx":
-        where = f"group {msg.group_id} model"
-        arx = ArxModel.from_state_space(np.reshape(msg.a_matrix, (n, n)), np.reshape(msg.b_matrix, (n, m)),
-                                        msg.delays, msg.dt_s, where)
-        arx.residual_rms, arx.n_samples = msg.residual_rms_pu, msg.window_samples
-        return arx.state_space()
-    return SdmdModel.from_dict({
-        "format": "wfc_ros.sdmd/1", "observables": msg.observables,
-        "observable_exprs": list(msg.observable_exprs), "alpha": msg.alpha, "dt_s": msg.dt_s,
-        "A": np.reshape(msg.a_matrix, (n, n)).tolist(), "B": np.reshape(msg.b_matrix, (n, m)).tolist(),
-        "residual_rms": msg.residual_rms_pu, "n_samples": msg.window_samples,
-        "condition": msg.condition, "method": msg.method or "paper"}, f"group {msg.group_id} model")
+    kind = models.kind_of_method(msg.method)
+    header = {"observables": msg.observables, "observable_exprs": list(msg.observable_exprs),
+              "alpha": msg.alpha, "delays": msg.delays}
+    return kind.from_state_space(np.reshape(msg.a_matrix, (n, n)), np.reshape(msg.b_matrix, (n, m)), header,
+                                 msg.dt_s, f"group {msg.group_id} model", residual_rms=msg.residual_rms_pu,
+                                 n_samples=msg.window_samples, condition=msg.condition,
+                                 method=msg.method or "paper")
 
 
 # -- group states ------------------------------------------------------------------------

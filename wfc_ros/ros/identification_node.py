@@ -1,4 +1,4 @@
-"""Identification node: an SDMD model of every turbine group, fitted online.
+"""Identification node: a model of every turbine group (SDMD, or an ARX on delays), fitted online.
 
 Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
 group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
@@ -22,8 +22,7 @@ from wfc_ros.core.identification import IDENT_NODE_PARAMS, GroupIdentifier
 from wfc_ros.ros.convert import from_time_msg, model_msg
 from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, counted, declare_params, run_node
 from wfc_ros.core.params import ParamError
-from wfc_ros.core.arx import load_model
-from wfc_ros.core.sdmd import SdmdModel
+from wfc_ros.core.models import load_model
 
 SAMPLE_TIMEOUT_S = 2.0  # wall time without a group's state before its input is reported STALE
 
@@ -56,12 +55,9 @@ class IdentificationNode(Node):
             except ValueError as exc:
                 raise ParamError(f"node '{self.get_name()}': initial_model_files: {exc}") from None
             ident = self.idents[g]
-            ident.model = m
-            if isinstance(m, SdmdModel):
-                ident.alpha = m.alpha
+            ident.start_from(m)
             self.publish(g, model_msg(g, m, ident, 0))
-            self.get_logger().info(f"group {g}: initial {m.method} model from {f}"
-                                   + (f" (alpha {m.alpha:.4g})" if isinstance(m, SdmdModel) else f" ({m.lags} delays)"))
+            self.get_logger().info(f"group {g}: initial {m.method} model from {f} ({m.describe()})")
 
     def publish(self, gid: int, msg: KoopmanModel):
         self.pubs[gid].publish(msg)

@@ -49,7 +49,7 @@ def load_spec(path) -> dict:
     first, then the working directory, then the source tree."""
     import yaml
 
-    from wfc_ros.tools.history import FIT_METHODS
+    from wfc_ros.core.models import fitter_names
     path = Path(path)
     try:
         spec = yaml.safe_load(path.read_text())
@@ -73,8 +73,8 @@ def load_spec(path) -> dict:
         else:
             raise SpecError(f"{path}: scenario {name!r}: no file {s['file']}")
         fit_method = s.get("fit_method", "paper")
-        if fit_method not in FIT_METHODS:
-            raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(FIT_METHODS)}")
+        if fit_method not in fitter_names():
+            raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(fitter_names())}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
                       "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {}),
                       "fit_method": fit_method}
@@ -125,7 +125,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
     from sim_nodes.farm import FarmSim
     from wfc_ros.tools.closed_loop import InProcessMpc
     from wfc_ros.tools.history import history_models
-    from wfc_ros.tools.scenarios import load_scenario, mpc_scenario
+    from wfc_ros.tools.scenarios import mpc_scenario
 
     kdf, rows, models = spec["kdf_pu_per_hz"], [], {}
     for name, scen in spec["scenarios"].items():
@@ -157,7 +157,6 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
     """The same runs through the ROS graph (the nodes as processes), one at a time."""
     from wfc_ros.tools.closed_loop import run_mpc_graph
     from wfc_ros.tools.graph import collect_run
-    from wfc_ros.tools.scenarios import load_scenario
 
     kdf, rows = spec["kdf_pu_per_hz"], []
     for name, scen in spec["scenarios"].items():

@@ -286,7 +286,8 @@ def read_identify_bag(path: Path, group: int) -> dict:
 
 def cmd_identify(args) -> int:
     """Fit an SDMD model (or an ARX) from recorded history (CSV or bag) and save it as JSON."""
-    from wfc_ros.core.sdmd import clean_samples, fit, select_method, unfit_for_control
+    from wfc_ros.core.models import unfit_for_control
+    from wfc_ros.core.sdmd import clean_samples, fit, select_method
 
     src = Path(args.source)
     if src.is_dir() or src.suffix == ".mcap":
@@ -333,20 +334,20 @@ def _identify_arx(args, w, p, v, segments: int, rejected: dict, pitch=None) -> i
     """wfc identify --method arx: the ARX on delays of the longest segment (window and delays
     by holdout on its latest 30 s; with a finite recorded pitch, on the rows of its latest
     pitch regime), saved in its own format (wfc_ros.arx/1)."""
-    from wfc_ros.core.arx import select_arx, unfit_for_control
+    from wfc_ros.core.arx import select_arx
+    from wfc_ros.core.models import unfit_for_control
     try:
         m, _ = select_arx(w, p, v, dt_s=args.dt, pitch_deg=pitch)
     except ValueError as exc:
         raise ParamError(f"{args.source}: cannot fit: {exc}") from None
     out = Path(args.out)
-    ss = m.state_space()
-    ss.save(out)
-    unfit = unfit_for_control(ss)
+    m.save(out)
+    unfit = unfit_for_control(m)
     if unfit:
         print(f"wfc identify: warning: {out} is unfit for the MPC: {unfit}", file=sys.stderr)
     print(json.dumps({"model": str(out), "method": "arx", "lags": m.lags, "window_samples": m.window,
                       "pitch_regime": m.regime or "all",
-                      "unfit_for_control": unfit, "step_response_10s_pu_per_pu": ss.step_response_10s,
+                      "unfit_for_control": unfit, "step_response_10s_pu_per_pu": m.step_response_10s,
                       "n_samples": m.n_samples, "residual_rms": m.residual_rms,
                       "spectral_radius": m.spectral_radius, "segments": segments, **rejected}, indent=1))
     return 0
@@ -455,11 +456,20 @@ def cmd_param(args) -> int:
 
 
 def cmd_params(args) -> int:
+    """Every node's parameters; the research settings (not for operation) apart, each with the
+    experiment that uses it."""
     from wfc_ros.tools.graph import node_schemas
     for title, schema in node_schemas().items():
         print(f"## {title}\n\n| parameter | default | unit | meaning | source |\n|---|---|---|---|---|")
         for p in schema.values():
-            print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
+            if not p.research:
+                print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.source} |")
+        research = [p for p in schema.values() if p.research]
+        if research:
+            print("\nResearch settings (for the investigations in experiments/, not for operation):\n\n"
+                  "| parameter | default | unit | meaning | experiment |\n|---|---|---|---|---|")
+            for p in research:
+                print(f"| `{p.name}` | {p.default} | {p.unit} | {p.doc} | {p.research} |")
         print()
     return 0
 

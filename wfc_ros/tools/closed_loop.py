@@ -10,12 +10,22 @@ from pathlib import Path
 
 from sim_nodes.farm import FarmSim
 from sim_nodes.scenario import Scenario
+from wfc_ros.core import models
 from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState
 from wfc_ros.core.params import validate
 from wfc_ros.core.runlog import RunLog
 from wfc_ros.tools.history import history_models, save_models
 from wfc_ros.ros.params_file import write_params_file
 from wfc_ros.tools.scenarios import mpc_scenario
+
+
+def online_method(fit_method: str) -> str:
+    """The identification node's method that refits the models of this fitter online."""
+    kind = models.fitter(fit_method).kind
+    if not kind.ONLINE_METHOD:
+        raise ValueError(f"fit method {fit_method!r}: the identification node has no online fit of "
+                         f"{kind.__name__} models (run it in-process)")
+    return kind.ONLINE_METHOD
 
 
 def pre_run_models(sc: Scenario, graph: bool, history_s: float = 600.0, fit_method: str = "paper") -> dict:
@@ -39,8 +49,9 @@ def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, 
     gids = [g["group_id"] for g in sc.groups]
     shared = {"dt_s": sc.dt_s, "group_ids": gids}
     sections = {
+        # the node refits each model online by its kind's method
         "identification": {**shared, "initial_model_files": [paths[g][0] for g in gids],
-                           **({"method": "arx"} if fit_method == "arx" else {})},   # the node refits the ARX online
+                           "method": online_method(fit_method)},
         "mpc": {**shared, "autostart": True, "policy": "mpc", "kdf_pu_per_hz": kdf_pu_per_hz,
                 **(mpc_overrides or {})},
     }

@@ -14,9 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_nodes.scenario import GroupPlant, Scenario
-from wfc_ros.core.arx import select_arx
-from wfc_ros.core.arx import unfit_for_control as arx_unfit_for_control
-from wfc_ros.core.sdmd import fit_for_control, refine_multistep, unfit_for_control
+from wfc_ros.core import models
 from wfc_ros.tools.table1 import dispatch_profile, simulate_dispatch
 
 
@@ -51,19 +49,14 @@ def simulate_history(scenario: Scenario, history_s: float = 600.0, record=()):
     return {g["group_id"]: out[g["group_id"]] for g in scenario.groups}
 
 
-# Fit methods of the MPC's pre-run models: fit_for_control's least squares of eq. (20), refined
-# by the multi-step fit, or the ARX on delays (wfc_ros.core.arx, in its state-space form).
-FIT_METHODS = ("paper", "multistep", "arx")
-
-
 def history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
                    per_unit: bool = True, method: str = "paper"):
-    """{group_id: [model per unit]} fitted on simulate_history (fit_for_control; with
-    method "multistep", refined by the multi-step fit; with "arx", the ARX on delays, fitted on
-    the rows of the latest sample's pitch regime, in its state-space form); per_unit=False fits one model per group on the unit means (what the
-    identification node does)."""
-    if method not in FIT_METHODS:
-        raise ValueError(f"unknown fit method {method!r}; known: {list(FIT_METHODS)}")
+    """{group_id: [model per unit]} fitted on simulate_history by the fitter ``method`` of the
+    registry (wfc_ros.core.models: paper, multistep, arx, ...), for control; per_unit=False fits
+    one model per group on the unit means (what the identification node does). A model unfit
+    for control (models.unfit_for_control) is handled as its fitter says (Fitter.when_unfit):
+    replaced by the paper fitter's model with a warning, used with a warning, or used."""
+    fitter = models.fitter(method)
     hist = simulate_history(scenario, history_s, record=("theta",))
     out = {}
     for gid, (w, p, v, rec) in hist.items():
@@ -72,26 +65,21 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
             w, p, v, pitch = (a.mean(axis=1, keepdims=True) for a in (w, p, v, pitch))
         out[gid] = []
         for j in range(w.shape[1]):
-            if method == "arx":   # on delays: the best candidate by holdout that slows the rotor on more P_ref
-                try:
-                    m = select_arx(w[:, j], p[:, j], v[:, j], dt_s=scenario.dt_s, pitch_deg=pitch[:, j],
-                                   for_control=True)[0].state_space()
-                    why = arx_unfit_for_control(m)
-                except ValueError as exc:
-                    why = str(exc)
-                if not why:
-                    out[gid].append(m)
-                    continue
-                # the MPC would optimise through the wrong sign: the least-squares SDMD model instead
-                warnings.warn(f"seed {scenario.grid['seed']}, group {gid} unit {j}: the ARX: {why}: fit_for_control's SDMD model instead",
-                              stacklevel=2)
-            m = fit_for_control(w[:, j], p[:, j], v[:, j], observables, scenario.dt_s)
-            if method == "multistep":
-                m = refine_multistep(m, w[:, j], p[:, j], v[:, j])
-                why = unfit_for_control(m)
-                if why:   # used as asked: what the multi-step fit gives the MPC is the question
-                    warnings.warn(f"seed {scenario.grid['seed']}, group {gid} unit {j}: the multi-step model is unfit for control: {why}",
-                                  stacklevel=2)
+            where = f"seed {scenario.grid['seed']}, group {gid} unit {j}"
+            fit = lambda f: f.fit(w[:, j], p[:, j], v[:, j], scenario.dt_s, pitch_deg=pitch[:, j],  # noqa: E731
+                                  for_control=True, observables=observables)
+            try:
+                m = fit(fitter)
+                why = models.unfit_for_control(m) if fitter.when_unfit != "use" else ""
+            except ValueError as exc:
+                if fitter.when_unfit != "fallback":
+                    raise
+                m, why = None, str(exc)
+            if why and fitter.when_unfit == "fallback":   # the MPC would optimise through it
+                warnings.warn(f"{where}: the {fitter.title}: {why}: fit_for_control's SDMD model instead", stacklevel=2)
+                m = fit(models.fitter("paper"))
+            elif why:   # used as asked: what this fit gives the MPC is the question
+                warnings.warn(f"{where}: the {fitter.title} model is unfit for control: {why}", stacklevel=2)
             out[gid].append(m)
     return out
 

@@ -25,9 +25,9 @@ from threadpoolctl import threadpool_limits
 
 from sim_nodes.dfig import MODE_CENTRAL, DfigParams, TurbineArray
 from sim_nodes.wind import kaimal_series, turbulence_sigma_mps
-from wfc_ros.core.arx import PITCH_ACTIVE_DEG, ArxModel, fit_arx, pitch_regime, select_arx
+from wfc_ros.core.arx import PITCH_ACTIVE_DEG, fit_arx, pitch_regime, select_arx
 from wfc_ros.core.edmd import N_CENTERS, fit_edmd
-from wfc_ros.core.sdmd import MULTISTEP_STRIDE, N_LIFT, eq30_rmse, fit, refine_multistep, select_alpha
+from wfc_ros.core.sdmd import MULTISTEP_STRIDE, N_LIFT, choose_alpha, eq30_rmse, fit, refine_multistep
 
 PAPER_TABLE1 = {"sdmd": {"dim": 5, "rmse_pu": 0.082}, "edmd": {"dim": 101, "rmse_pu": 0.819}}
 
@@ -268,12 +268,9 @@ def summarise_window_gain(rows: list, minutes=GAIN_WINDOW_MINUTES, dt_s: float =
 
 
 def predict_from(model, w, p, v, k0, u, relift: bool = False) -> np.ndarray:
-    """model's omega_k0+1.. for inputs u (T, 2) from step k0 of the recorded (w, p, v): an SDMD or
-    EDMD model lifts omega_k0 and v_k0; an ARX model also takes its delays before k0."""
-    if isinstance(model, ArxModel):
-        a = k0 - model.lags + 1
-        return model.predict(w[a:k0 + 1], np.column_stack([p[a:k0], v[a:k0]]), u)
-    return model.predict(w[k0], v[k0], u, relift=relift)
+    """model's omega_k0+1.. for inputs u (T, 2) from step k0 of the recorded (w, p, v), from the
+    state the model reads there (a lift of omega_k0 and v_k0; an ARX's delays before k0)."""
+    return model.predict_at(w, p, v, k0, u, relift)
 
 
 def model_step_response(model, w, p, v, k0, u, dp) -> np.ndarray:
@@ -300,26 +297,21 @@ def gain_errors(model_dw, plant_dw, dt_s: float = 0.1) -> dict:
 METHODS = ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx")
 
 
-def _fit_methods(w, p, v, pitch_deg=None) -> dict:
+def _fit_methods(w, p, v, pitch_deg=None) -> tuple[dict, dict]:
     """Every method fitted on one window (SDMD's alpha by holdout on it; the ARX on the rows of
-    the latest sample's pitch regime, given the pitch)."""
-    models = {}
+    the latest sample's pitch regime, given the pitch); and, for the SDMD sets, whether alpha
+    had a strictly stable candidate."""
+    models, stable = {}, {}
     for name, obs in (("sdmd", "paper"), ("sdmd_inverse", "inverse")):
-        try:
-            alpha, _ = select_alpha(w, p, v, obs)
-            stable = True
-        except ValueError:  # no stable candidate: take the best unstable one, and count it
-            alpha, _ = select_alpha(w, p, v, obs, rho_max=np.inf)
-            stable = False
+        alpha, stable[name] = choose_alpha(w, p, v, obs)   # no stable candidate: the best unstable one, counted
         models[name] = fit(w, p, v, obs, alpha)
-        models[name].stable_by_holdout = stable
     models["edmd"] = fit_edmd(w, p, v)
     try:  # eq. (16)'s lift and alpha, A and B by the multi-step fit from eq. (20)'s solution
         models["sdmd_multistep"] = refine_multistep(models["sdmd"], w, p, v)
     except ValueError:  # too short, or eq. (20) diverges: the least-squares model stands
         models["sdmd_multistep"] = models["sdmd"]
     models["arx"] = select_arx(w, p, v, pitch_deg=pitch_deg)[0]   # window and delays by holdout on the latest 30 s
-    return models
+    return models, stable
 
 
 def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw=None, dp_pu=None,
@@ -331,9 +323,10 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
     u = np.column_stack([p[k0:k0 + horizon], v[k0:k0 + horizon]])
     true = w[history:history + horizon]
     out = {}
-    models = _fit_methods(w[:history], p[:history], v[:history],
-                          None if pitch_deg is None else pitch_deg[:history])
-    for name, m in models.items():
+    models, stable = _fit_methods(w[:history], p[:history], v[:history],
+                                  None if pitch_deg is None else pitch_deg[:history])
+    for name in METHODS:
+        m = models[name]
         res = {}
         for mode, relift in (("lift_once", False), ("relift", True)):
             with np.errstate(all="ignore"):
@@ -342,13 +335,12 @@ def evaluate_one(w, p, v, history=HISTORY_STEPS, horizon=HORIZON_STEPS, plant_dw
             res[mode] = e if np.isfinite(e) else float("inf")
         if plant_dw is not None:
             res["gain_error"] = gain_errors(model_step_response(m, w, p, v, k0, u, dp_pu), plant_dw)
-        res["alpha"] = getattr(m, "alpha", None)
-        res["spectral_radius"] = (m.spectral_radius if isinstance(m, ArxModel)
-                                  else float(np.max(np.abs(np.linalg.eigvals(m.A)))))
-        if isinstance(m, ArxModel):
+        res["alpha"] = m.alpha if name in ("sdmd", "sdmd_inverse", "sdmd_multistep") else None
+        res["spectral_radius"] = m.spectral_radius
+        if name == "arx":
             res["lags"], res["window_steps"], res["regime"] = m.lags, m.window, m.regime
-        if hasattr(m, "stable_by_holdout"):
-            res["stable_candidate"] = m.stable_by_holdout
+        if name in stable:
+            res["stable_candidate"] = stable[name]
         out[name] = res
     out["persistence"] = {"lift_once": eq30_rmse(np.full(horizon, w[k0]), true)}
     if pitch_deg is not None:   # the pitch loop at the gain test's step: holding the speed or not
@@ -390,8 +382,8 @@ def _shorter_history_errors(args) -> dict:
         n = int(minutes * 600)
         if n < HISTORY_STEPS:
             a, b = HISTORY_STEPS - n, HISTORY_STEPS
-            models = _fit_methods(w[a:b], p[a:b], v[a:b], None if pitch is None else pitch[a:b])
-            out[minutes] = {name: _predict_rmse(model, w, p, v, k0, horizon) for name, model in models.items()}
+            models, _ = _fit_methods(w[a:b], p[a:b], v[a:b], None if pitch is None else pitch[a:b])
+            out[minutes] = {name: _predict_rmse(models[name], w, p, v, k0, horizon) for name in METHODS}
     return out
 
 

@@ -17,34 +17,28 @@ scenarios:
   underfrequency_120s:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
   underfrequency_120s_arx:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
     fit_method: arx
   overfrequency_120s:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: -0.05}
   overfrequency_120s_arx:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: -0.05}
     fit_method: arx
   large_event_120s:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1}
   large_event_120s_arx:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1}
     fit_method: arx
 compare:

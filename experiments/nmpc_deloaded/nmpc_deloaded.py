@@ -3,7 +3,7 @@ IPOPT) on a physical model with an ideal pitch speed limiter, from the same 10 %
 underfrequency_120s (config/damped_grid.yaml, 5 % step), per seed. Its gamma is the reference
 for what an allocation could reach there.
 
-    python bench/nmpc_deloaded.py [--seeds 7 8 9] [--jobs 2]     (needs requirements-bench.txt)
+    python experiments/nmpc_deloaded/nmpc_deloaded.py [--seeds 7 8 9] [--jobs 2]     (needs requirements-bench.txt)
 """
 import argparse
 import sys
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 

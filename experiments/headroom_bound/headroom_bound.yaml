@@ -10,27 +10,25 @@ scenarios:
   under_p_avail:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
   under_p_max:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, p_ref_upper_bound: p_max}
+    mpc: {p_ref_upper_bound: p_max}
     set: {load_step_pu: 0.05}
   under_p_avail_then_p_max:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, p_ref_upper_bound: p_avail_then_p_max}
+    mpc: {p_ref_upper_bound: p_avail_then_p_max}
     set: {load_step_pu: 0.05}
   large_p_avail:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1}
   large_p_avail_then_p_max:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, p_ref_upper_bound: p_avail_then_p_max}
+    mpc: {p_ref_upper_bound: p_avail_then_p_max}
     set: {load_step_pu: 0.1}
 compare:
   - [under_p_max, under_p_avail]

@@ -2,25 +2,22 @@
 # fit_method arx, the ARX on delays of omega, v and P_ref, in its state-space form; in-process
 # only), against local droop with the same reserve, paired by seed.
 #   wfc campaign config/campaigns/sustained_arx.yaml --seeds 20 --first-seed 7 --jobs 2 --out DIR
-# rho_dev stays the 30 chosen for the paper's models on development seeds 2-6 (sustained.yaml).
+# A unit that holds a reserve has the MPC's rho_dev_reserve (30, chosen for the paper's models).
 kdf_pu_per_hz: 0.2
 policies: [droop, mpc]
 scenarios:
   underfrequency_120s:            # 5 % load step, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
     fit_method: arx
   overfrequency_120s:             # 5 % load drop, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: -0.05}
     fit_method: arx
   large_event_120s:               # a 10 % step against the 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1}
     fit_method: arx

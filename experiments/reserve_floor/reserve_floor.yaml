@@ -8,10 +8,8 @@ scenarios:
   underfrequency_120s:            # 5 % load step, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
   overfrequency_120s:             # 5 % load drop, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: -0.05}

@@ -8,22 +8,22 @@ scenarios:
   under_all_units:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, omega_upper_bound: all_units}
+    mpc: {omega_upper_bound: all_units}
     set: {load_step_pu: 0.05}
   under_none:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, omega_upper_bound: none}
+    mpc: {omega_upper_bound: none}
     set: {load_step_pu: 0.05}
   over_all_units:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, omega_upper_bound: all_units}
+    mpc: {omega_upper_bound: all_units}
     set: {load_step_pu: -0.05}
   over_none:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0, omega_upper_bound: none}
+    mpc: {omega_upper_bound: none}
     set: {load_step_pu: -0.05}
 compare:
   - [under_all_units, under_none]

@@ -10,22 +10,18 @@ scenarios:
   under_power_curve:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05}
   under_cp_max:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.05, p_avail_estimate: cp_max}
   large_power_curve:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1}
   large_cp_max:
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.1, p_avail_estimate: cp_max}
 compare:
   - [under_cp_max, under_power_curve]

@@ -10,7 +10,7 @@ against holding omega:
   held    wind, pitch and deloaded order held at their values at the start, P_ref known (what
           the MPC knows when it plans: it holds the wind and has no forecast of the pitch).
 
-    python bench/model_inputs.py [--seeds 2 3 4 5 6]
+    python experiments/model_inputs/model_inputs.py [--seeds 2 3 4 5 6]
 """
 import argparse
 import sys
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from wfc_ros.core.sdmd import lift, select_alpha, truncated_least_squares  # noqa: E402

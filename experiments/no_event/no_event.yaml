@@ -9,5 +9,4 @@ scenarios:
   no_event_120s:                  # no load event, 10 % reserve
     file: config/damped_grid.yaml
     reserve_pu: 0.1
-    mpc: {rho_dev: 30.0}
     set: {load_step_pu: 0.0}

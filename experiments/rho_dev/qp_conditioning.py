@@ -2,10 +2,10 @@
 models, the paper's load step, 30 s in-process, for each rho_dev given (seed 1), or over
 several winds, or with other MPC values.
 
-    python bench/qp_conditioning.py 1 3 10                 # rho_dev values, seed 1
-    python bench/qp_conditioning.py --seeds 1-16           # the default rho_dev, each seed
-    python bench/qp_conditioning.py --set slack_linear=1e5 --set slack_linear=1e6
-    python bench/qp_conditioning.py --seeds 1,19 --set omega_upper_bound=all_units   # eq. 27 as printed
+    python experiments/rho_dev/qp_conditioning.py 1 3 10                 # rho_dev values, seed 1
+    python experiments/rho_dev/qp_conditioning.py --seeds 1-16           # the default rho_dev, each seed
+    python experiments/rho_dev/qp_conditioning.py --set slack_linear=1e5 --set slack_linear=1e6
+    python experiments/rho_dev/qp_conditioning.py --seeds 1,19 --set omega_upper_bound=all_units   # eq. 27 as printed
 """
 import argparse
 import sys
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
@@ -32,8 +32,8 @@ def seed_list(text: str) -> list[int]:
 
 
 def row(label: str, seed: int, values: dict) -> str:
-    sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml",
-                                    {"per_turbine": True, "seed": seed, "duration_s": 30.0}), 0.2)
+    sc = mpc_scenario(load_scenario(ROOT / "config" / "paper_case.yaml",   # on GE's speed controller, as measured
+                                    {"speed_control": "ge", "per_turbine": True, "seed": seed, "duration_s": 30.0}), 0.2)
     models = history_models(sc, per_unit=False)
     sim = FarmSim(sc)
     ctrl = InProcessMpc(sim, models, 0.2, {"time_budget_s": 1.0, **values})

@@ -9,7 +9,7 @@ runs on the plant itself, and the lowest gamma is kept. It is a bound for this c
 allocations found by search, not a policy (the choice sees the evaluation run). Equal shares
 are local droop's split, commanded centrally.
 
-    python bench/allocation_oracle.py [--seeds 20] [--first-seed 7] [--jobs 2]
+    python experiments/reserve_floor/allocation_oracle.py [--seeds 20] [--first-seed 7] [--jobs 2]
 """
 import argparse
 import itertools
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 

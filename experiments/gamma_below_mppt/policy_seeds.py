@@ -2,7 +2,7 @@
 its detrended form, with paired differences against MPPT, in-process on the paper's scenario
 (the paper's plant; --set speed_control=ge: GE's speed controller).
 
-    python bench/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc] [--fit-method multistep]
+    python experiments/gamma_below_mppt/policy_seeds.py [--seeds 1 2 ... 10] [--kdf 0.2] [--nmpc] [--fit-method multistep]
         [--set NAME=VALUE ...]
 
 --nmpc adds the CasADi/IPOPT peer (bench/nmpc_casadi.py, needs requirements-bench.txt) on the
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 

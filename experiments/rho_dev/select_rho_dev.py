@@ -1,8 +1,9 @@
 """rho_dev on development seeds: the MPC's gamma (eq. 31 from the event on), its detrended
 form and its nadir for each candidate, in-process, on the paper's scenario with seeds other
-than the evaluation seed 1. Models are fitted once per seed and shared by the candidates.
+than the evaluation seed 1. Models are fitted once per seed and shared by the candidates. Each
+candidate is every unit's rho_dev, with a reserve or without (rho_dev and rho_dev_reserve).
 
-    python bench/select_rho_dev.py [--seeds 2 3 4 5 6] [--rho 0.1 0.3 1 3 10] [--set speed_control=static]
+    python experiments/rho_dev/select_rho_dev.py [--seeds 2 3 4 5 6] [--rho 0.1 0.3 1 3 10] [--set speed_control=static]
         [--scenario config/damped_grid.yaml]
 """
 import argparse
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
@@ -48,7 +49,7 @@ def main():
         models = history_models(sc)
         for r in a.rho:
             sim = FarmSim(mpc_scenario(sc, a.kdf))
-            ctrl = InProcessMpc(sim, models, a.kdf, {"rho_dev": r})
+            ctrl = InProcessMpc(sim, models, a.kdf, {"rho_dev": r, "rho_dev_reserve": r})   # every unit at r
             m = run_metrics(sim.run(sc.grid["duration_s"], ctrl))
             s = mpc_summary(ctrl.results)
             rows[r].append((m["rotor_speed_distortion_pu_per_s"], m["rotor_speed_distortion_detrended_pu_per_s"],
