@@ -3,6 +3,8 @@ import sys
 
 import pytest
 
+from conftest import ROOT
+
 from sim_nodes.scenario import GROUP_NODE_PARAMS
 from wfc_ros.tools.scenarios import load_scenario
 from wfc_ros.core.params import ParamError
@@ -96,3 +98,11 @@ def test_wfc_run_refuses_bad_mpc_settings_before_it_starts(tmp_path, args, messa
                         "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and message in r.stderr, r.stderr[-500:]
     assert not (tmp_path / "o").exists()          # refused before anything ran or was written
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "config").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_scenario_loads(path):
+    """Every scenario in config/ (the template a new one starts from included) is valid."""
+    from wfc_ros.tools.scenarios import load_scenario
+    sc = load_scenario(path)
+    assert sc.groups and sc.grid["dt_s"] > 0
