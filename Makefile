@@ -49,7 +49,7 @@ run: setup
 # two workers for all but the real-time graphs, which then run alone (a loaded CPU stalls them);
 # both parts always run, and the target fails if either did
 test: setup $(ANDES_STAMP)
-	@$(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15 test; a=$$?; \
+	@export WFC_MODEL_CACHE=$(CURDIR)/build/model_cache; $(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15 test; a=$$?; \
 	  $(PY) -m pytest -q -m realtime --durations=10 test; b=$$?; \
 	  echo "make test: not realtime exit $$a, realtime exit $$b"; [ $$a -eq 0 ] && [ $$b -eq 0 ]
 

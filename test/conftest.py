@@ -13,6 +13,11 @@ sys.path.insert(0, str(ROOT))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 os.environ["ROS_DOMAIN_ID"] = str(100 + (os.getpid() + int(_worker[2:] or 0)) % 100)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+# the pre-run models the tests fit are cached for this session only (make test shares one cache
+# between its two parts), never in the user's own cache
+if "WFC_MODEL_CACHE" not in os.environ:
+    import tempfile
+    os.environ["WFC_MODEL_CACHE"] = tempfile.mkdtemp(prefix="wfc_model_cache_")
 # the DDS profile `wfc` and every node use (config/fastdds.xml), for the tests' own participants too
 from wfc_ros.ros.dds_env import use_dds_profile  # noqa: E402
 use_dds_profile()
@@ -39,3 +44,14 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "graph: starts ROS nodes or a whole run in other processes (multi-process DDS)")
     config.addinivalue_line("markers", "slow: a long in-process reproduction (tens of seconds)")
     config.addinivalue_line("markers", "realtime: a graph paced by the wall clock (run alone: CPU load stalls it)")
+
+
+# The longest modules first: pytest-xdist hands out whole files (--dist loadfile) in this order,
+# so that no long file starts last and runs alone at the end.
+LONGEST_FIRST = ("test_table1", "test_grid_andes", "test_graph", "test_paper", "test_campaign", "test_table1_ge",
+                 "test_identification", "test_identify_cli", "test_replay", "test_mpc")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.module.__name__.rsplit(".", 1)[-1], len(rank)))

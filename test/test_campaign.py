@@ -107,6 +107,7 @@ def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
     spec.write_text(f"history_s: 120\npolicies: [mpc]\nscenarios:\n  ls: {{{body}}}\n"
                     f"  ms: {{{body}, fit_method: multistep}}\n  ls_again: {{{body}}}\n")
     calls, fit = [], history.history_models
+    monkeypatch.setenv("WFC_MODEL_CACHE", "off")    # every fit counted, none read from the cache
     monkeypatch.setattr(history, "history_models", lambda *a, **k: calls.append(k["method"]) or fit(*a, **k))
     rows = {r["scenario"]: r for r in run_seed(load_spec(spec), 1)}
     assert calls == ["paper", "multistep"]                   # ls_again reuses ls's models

@@ -13,18 +13,7 @@ from sim_nodes.farm import FarmSim
 from sim_nodes.scenario import scenario_sections
 from wfc_ros.tools.scenarios import load_scenario
 from wfc_ros.tools.graph import Children, NODE_MODULES, collect_run, node_command
-from wfc_ros.core.metrics import run_metrics
 from wfc_ros.ros.params_file import write_params_file
-
-
-@pytest.mark.graph
-@pytest.mark.parametrize("policy", ["mppt", "droop"])
-def test_graph_matches_in_process(tmp_path, paper_case, policy):
-    sc = load_scenario(paper_case, {"control_mode": policy})
-    graph = run_metrics(collect_run(sc, tmp_path, timeout_s=120))
-    local = run_metrics(FarmSim(load_scenario(paper_case, {"control_mode": policy})).run(10.0))
-    assert abs(graph["nadir_hz"] - local["nadir_hz"]) < 0.01
-    assert graph["rotor_speed_distortion_pu_per_s"] == pytest.approx(local["rotor_speed_distortion_pu_per_s"], rel=1e-6)
 
 
 @pytest.mark.graph

@@ -100,7 +100,7 @@ def test_the_frequency_must_be_the_cases():
 
 
 @pytest.mark.graph
-@pytest.mark.parametrize("case, duration, nadir_range", [("ieee14_andes", [], (59.5, 60.0)),
+@pytest.mark.parametrize("case, duration, nadir_range", [("ieee14_andes", ["--duration", "12"], (59.5, 60.0)),
                                                         ("kundur_andes", ["--duration", "6"], (58.9, 59.4))])
 def test_each_andes_case_through_the_graph_equals_in_process(tmp_path, case, duration, nadir_range):
     """The two paths, not the latency (bench/ measures it): with the default 50 ms budget a

@@ -269,7 +269,6 @@ def test_the_arx_method_fits_the_current_pitch_regime_and_chooses_again_when_it_
 
 def test_an_arx_model_message_round_trips_and_a_malformed_one_is_refused(plant):
     from wfc_ros.core.arx import ArxModel, fit_arx
-    from wfc_ros.core.models import load_model
     from wfc_ros.ros.convert import model_from_msg, model_msg
     w, p, v = plant
     ss = fit_arx(w, p, v, 5)

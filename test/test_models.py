@@ -134,7 +134,9 @@ def test_a_new_kind_in_the_mpc_beside_sdmd_and_arx_units(toy):
     toy_m = fit_toy(w, p, v)
     sd = fit(w, p, v, "paper", 0.05)
     ax = fit_arx(w, p, v, 3)
-    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, spec(MPC_PARAMS), "test"))
+    # a generous time budget: a cold first solve on a loaded machine would fall back (the path is tested)
+    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045,
+                  validate({"time_budget_s": 1.0}, spec(MPC_PARAMS), "test"))
     for i, m in enumerate((toy_m, sd, ax)):
         mpc.set_model(i, m)
     for k in range(2990, 3000):

@@ -1,5 +1,6 @@
-"""`wfc paper` (= make run) through the ROS graph: Tables II and III on the paper's plant against
-the paper's numbers, GE's speed controller beside them, the figures; and the same rows in-process."""
+"""`wfc paper` (= make run): Tables II and III on the paper's plant against the paper's numbers,
+through the ROS graph and equal to the same cores in-process; GE's speed controller beside them
+in the same report, and the figures (in-process: the graph path is the same for both plants)."""
 import json
 import subprocess
 import sys
@@ -17,7 +18,13 @@ def wfc_paper(out, *extra):
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper_graph")
-    return out, wfc_paper(out)
+    return out, wfc_paper(out, "--plant", "paper")
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper_in_process")
+    return out, wfc_paper(out, "--in-process")
 
 
 def row(rows, plant, policy, kdf):
@@ -40,11 +47,10 @@ def test_the_papers_nadirs_on_the_papers_plant_through_the_graph(graph):
 
 @pytest.mark.graph
 @pytest.mark.parametrize("kdf", [0.2, 0.3])
-def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph, kdf):
+def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph, both, kdf):
     """On both plants: the MPC's gamma is at most local droop's, it delivers the droop
     requirement at every step with no fallback, and its nadir is droop's within 0.05 Hz."""
-    _, rows = graph
-    for plant in ("paper", "ge"):
+    for plant, rows in (("paper", graph[1]), ("ge", both[1])):
         mpc, droop = row(rows, plant, "mpc", kdf), row(rows, plant, "droop", kdf)
         g = "rotor_speed_distortion_pu_per_s"
         assert mpc[g] <= droop[g]
@@ -54,8 +60,8 @@ def test_the_mpc_at_most_local_droops_gamma_and_the_requirement_every_step(graph
 
 
 @pytest.mark.graph
-def test_the_report_gives_both_plants_every_target_and_the_figures(graph):
-    out, rows = graph
+def test_the_report_gives_both_plants_every_target_and_the_figures(graph, both):
+    out, rows = both
     md = (out / "results.md").read_text()
     assert {(x["plant"], x["policy"], x["kdf_pu_per_hz"]) for x in rows} == {
         (pl, p, k) for pl in ("paper", "ge") for p in ("mppt", "mpc", "droop") for k in (0.2, 0.3)}
@@ -78,16 +84,17 @@ def test_the_report_gives_both_plants_every_target_and_the_figures(graph):
     assert len(pngs) == 12 and all((out / x).stat().st_size > 5000 for x in pngs)
     assert {"fig_response_kdf0.2.png", "fig_response_kdf0.3.png"} <= set(pngs)
     assert all(f"![{x}]({x})" in md for x in pngs)  # one report, figures embedded
-    assert (out / "mpc_kdf0.2" / "bag").is_dir() and (out / "ge" / "mpc_kdf0.2" / "bag").is_dir()
+    gout, _ = graph   # through the graph: the paper's plant, each run recorded
+    assert "## On the paper's plant" in (gout / "results.md").read_text()
+    assert all((gout / f"{pol}_kdf{k}" / "bag").is_dir() for pol in ("mpc", "droop") for k in (0.2, 0.3))
 
 
 @pytest.mark.graph
-def test_the_graph_equals_in_process(graph, tmp_path):
+def test_the_graph_equals_in_process(graph, both):
     """Every row of the report through the graph equals the in-process run of the same cores."""
     _, rows = graph
-    inproc = wfc_paper(tmp_path, "--in-process")
     for x in rows:
-        y = row(inproc, x["plant"], x["policy"], x["kdf_pu_per_hz"])
-        assert y["path"] == "in-process"
+        y = row(both[1], x["plant"], x["policy"], x["kdf_pu_per_hz"])
+        assert x["path"] == "ros-graph" and y["path"] == "in-process"
         assert abs(x["nadir_hz"] - y["nadir_hz"]) < 1e-6
         assert x["rotor_speed_distortion_pu_per_s"] == pytest.approx(y["rotor_speed_distortion_pu_per_s"], rel=1e-6)

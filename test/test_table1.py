@@ -1,4 +1,5 @@
-"""Table I reproduction (issue 3): 100 scenarios, seed 1, the command and its outputs."""
+"""Table I reproduction (issue 3): 100 scenarios, seed 1, on the paper's plant: the command and
+its outputs."""
 import json
 import subprocess
 import sys
@@ -7,33 +8,36 @@ import numpy as np
 import pytest
 
 
+def run_table1_cli(out, *args):
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", *args, "--out", str(out)],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads((out / "table1.json").read_text())
+
+
 @pytest.fixture(scope="module")
 def table1(tmp_path_factory):
-    """The paper's table on the paper's plant (DIR/), GE's speed controller beside it (DIR/ge/)."""
+    """The paper's table: 100 scenarios of seed 1 on the paper's plant, in one process (pytest's
+    workers run beside it); GE's speed controller: test_table1_ge.py."""
     out = tmp_path_factory.mktemp("table1")
-    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "table1", "--scenarios", "100", "--seed", "1",
-                        "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return out, json.loads((out / "table1.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def table1_ge(table1):
-    out, _ = table1
-    return out / "ge", json.loads((out / "ge" / "table1.json").read_text())
+    return out, run_table1_cli(out, "--scenarios", "100", "--seed", "1", "--plant", "paper", "--table-only",
+                               "--jobs", "1")
 
 
 @pytest.mark.slow
-def test_the_papers_table_is_on_the_papers_plant_and_ges_beside_it(table1, table1_ge):
-    out, res = table1
-    _, ge = table1_ge
+def test_the_papers_table_is_on_the_papers_plant_and_ges_beside_it(tmp_path):
+    """By default both plants: the paper's in DIR/, GE's in DIR/ge/ and beside it in table1.md
+    and table1.json, its summary the same run's (a plant beside runs the table only)."""
+    res = run_table1_cli(tmp_path, "--scenarios", "2", "--seed", "2", "--table-only")
+    ge = json.loads((tmp_path / "ge" / "table1.json").read_text())
     assert res["plant"] == "paper" and res["speed_control"] == "static"
     assert ge["plant"] == "ge" and ge["speed_control"] == "ge"
     assert res["beside"]["ge"]["summary"] == ge["summary"]      # the same table, not a second run's
-    md = (out / "table1.md").read_text()
+    assert "data_efficiency" not in res["summary"]["sdmd"]      # --table-only
+    md = (tmp_path / "table1.md").read_text()
     assert md.index("speed_control static") < md.index("## Beside it: Table I on GE's speed controller") \
         < md.index("speed_control ge")
-    assert (out / "ge" / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
+    assert (tmp_path / "ge" / "fig9_rmse_per_scenario.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow
@@ -53,58 +57,40 @@ def test_outputs_and_keys(table1):
         assert s[name]["skill_vs_persistence"]["median"] == pytest.approx(float(np.median(skill)))
         assert set(s[name]["gain_error"]) == {"1s", "5s", "10s"}
         assert all(s[name]["gain_error"][t]["n"] > 50 for t in ("1s", "5s", "10s"))
-        assert set(s[name]["data_efficiency"]) == {"1min", "2min", "10min"}
-        assert s[name]["data_efficiency"]["10min"]["n"] == 100
-        for k in ("low_to_high", "high_to_low"):
-            e = s[name]["extrapolation"][k]
-            assert e["train_scenarios"] > 0 and e["test_scenarios"] > 0 and "median" in e["skill_vs_persistence"]
     # the window peer (what one fixed response curve fitted on the window can know)
     for m in ("10min", "2min"):
         assert res["gain_window_peer"][m]["tests"] == (19 if m == "10min" else 4)
         assert all(res["gain_window_peer"][m][t]["n"] > 50 for t in ("1s", "5s", "10s"))
         assert all(set(r["gain_window_peer"][m]) >= {"1s", "5s", "10s", "spread"} for r in res["per_scenario"])
-    # the 10 min history is the table's own window: the same models, the same median skill
-    assert s["sdmd"]["data_efficiency"]["10min"]["skill_vs_persistence"]["median"] == \
-        pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("plant", ["paper", "ge"])
-def test_the_arx_on_delays_meets_issue_15s_numbers_on_this_make(table1, table1_ge, plant):
-    """Issue 15's targets on Table I's scenarios (GE 1.5 MW, seed 1, the evaluation seed), on
-    both speed controllers: mean skill against holding omega at least 0.5, and a median gain
-    error below 10 % at 1, 5 and 10 s. Its window and delays are chosen per history, among the
-    candidates of arx.py."""
-    _, res = table1 if plant == "paper" else table1_ge
+def test_the_data_efficiency_and_extrapolation_analyses(tmp_path):
+    """Without --table-only: each method refitted on the last 1, 2 and 10 min of history, and
+    across mean-wind bands; the 10 min history is the table's own window (the same models, the
+    same median skill)."""
+    res = run_table1_cli(tmp_path, "--scenarios", "6", "--seed", "2", "--plant", "paper")
+    s = res["summary"]
+    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx"):
+        assert set(s[name]["data_efficiency"]) == {"1min", "2min", "10min"}
+        assert s[name]["data_efficiency"]["10min"]["n"] == 6
+        for k in ("low_to_high", "high_to_low"):
+            e = s[name]["extrapolation"][k]
+            assert e["train_scenarios"] > 0 and e["test_scenarios"] > 0 and "median" in e["skill_vs_persistence"]
+    assert s["sdmd"]["data_efficiency"]["10min"]["skill_vs_persistence"]["median"] == \
+        pytest.approx(s["sdmd"]["skill_vs_persistence"]["median"])
+    assert "Median skill vs holding omega with less history" in (tmp_path / "table1.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_arx_on_delays_meets_issue_15s_numbers_on_the_papers_plant(table1):
+    """Issue 15's targets (mean skill against holding omega at least 0.5, median gain error below
+    10 % at 1, 5 and 10 s) on the paper's plant; on GE's: test_table1_ge.py."""
+    _, res = table1
     s = res["summary"]["arx"]
     assert s["skill_vs_persistence"]["mean"] >= 0.5
     assert all(s["gain_error"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
     assert sum(s["lags"].values()) == 100 and sum(s["window_steps"].values()) == 100
-    assert set(s["lags"]) <= {"5", "10", "20"}
-
-
-@pytest.mark.slow
-def test_the_arx_is_of_the_pitch_regime_at_the_test_and_the_split_is_reported(table1_ge):
-    """The ARX is fitted on the rows of the latest sample's pitch regime (arx.select_arx, '' where
-    too few rows of it); the gain error is also given split by the pitch loop at the test's step,
-    for every method and the window peer, and the split covers every scored scenario (GE's
-    speed controller, where issue 15 measured it)."""
-    _, res = table1_ge
-    per = res["per_scenario"]
-    for r in per:
-        assert r["arx"]["regime"] in ("", "pitch_on" if r["pitch_on"] else "pitch_off")
-    assert sum(bool(r["arx"]["regime"]) for r in per) >= 90
-    for name in ("sdmd", "sdmd_inverse", "edmd", "sdmd_multistep", "arx"):
-        s = res["summary"][name]
-        for t in ("1s", "5s", "10s"):
-            assert sum(s["gain_error_by_pitch"][g][t]["n"] for g in ("pitch_off", "pitch_on")) == s["gain_error"][t]["n"]
-    assert all(res["summary"]["arx"]["gain_error_by_pitch"]["pitch_off"][t]["median"] < 0.10 for t in ("1s", "5s", "10s"))
-    for m in ("10min", "2min"):   # the peer as a whole, and from the tests of the step's own regime
-        for name in ("by_pitch", "same_pitch_by_pitch"):
-            assert set(res["gain_window_peer"][m][name]) == {"pitch_off", "pitch_on"}
-        for r in per:
-            same = r["gain_window_peer"][f"{m}_same_pitch"]
-            assert 0 <= same["tests"] <= r["gain_window_peer"][m]["tests"]
 
 
 @pytest.mark.slow

@@ -94,7 +94,7 @@ def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     from wfc_ros.ros.bag import read_bag
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
-    p = start_up(str(sc), "--out", str(out))
+    p = start_up(str(sc), "--out", str(out), "--no-history")
     try:
         wait_for(lambda: (out / "logs" / "grid.log").exists() and "start:" in (out / "logs" / "grid.log").read_text(),
                  120, "the grid to start")

@@ -124,7 +124,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
     """Every (scenario, policy) run of one seed, in-process; models fitted once per plant."""
     from sim_nodes.farm import FarmSim
     from wfc_ros.tools.closed_loop import InProcessMpc
-    from wfc_ros.tools.history import history_models
+    from wfc_ros.tools.history import cached_history_models
     from wfc_ros.tools.scenarios import mpc_scenario
 
     kdf, rows, models = spec["kdf_pu_per_hz"], [], {}
@@ -138,7 +138,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
                 key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
                 if key not in models:
                     tf = time.perf_counter()
-                    models[key] = history_models(sc, spec["history_s"], method=scen["fit_method"])
+                    models[key] = cached_history_models(sc, spec["history_s"], method=scen["fit_method"])
                     fit_s = time.perf_counter() - tf
                 sim = FarmSim(sc)
                 ctrl = InProcessMpc(sim, models[key], kdf, scen["mpc"])

@@ -214,7 +214,8 @@ def cmd_table1(args) -> int:
             print(f"[table1] on {PLANTS[plant]['title']}", file=sys.stderr, flush=True)
         res = run_table1(args.scenarios, args.seed, (lo, hi), progress, args.jobs, args.turbine_model,
                          dither_pu=args.dither_pu,
-                         speed_control=PLANTS[plant]["set"]["speed_control"] if plant else None)
+                         speed_control=PLANTS[plant]["set"]["speed_control"] if plant else None,
+                         analyses=not args.table_only and not results)   # a plant beside: its table only
         res["plant"] = plant
         results.append(res)
     main, beside = results[0], results[1:]
@@ -521,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the GE 1.5 MW's speed controllers to run on: paper (the paper's Section II MPPT law; "
                          "DIR/) and ge (GE's speed controller; DIR/ge/, and its table beside in DIR/table1.md); "
                          "default both")
+    t1.add_argument("--table-only", action="store_true",
+                    help="the table and the control questions, without the data-efficiency and extrapolation "
+                         "analyses (about half the time; a plant beside the first always runs so)")
     t1.add_argument("--dither-pu", type=float, default=0.0,
                     help="add a +/- this P_ref square wave (held 0.5-3 s at random) to the history: an "
                          "identification experiment's excitation; the predicted 10 s stay as they are (0)")

@@ -14,7 +14,7 @@ from wfc_ros.core import models
 from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState
 from wfc_ros.core.params import validate
 from wfc_ros.core.runlog import RunLog
-from wfc_ros.tools.history import history_models, save_models
+from wfc_ros.tools.history import cached_history_models, save_models
 from wfc_ros.ros.params_file import write_params_file
 from wfc_ros.tools.scenarios import mpc_scenario
 
@@ -31,7 +31,7 @@ def online_method(fit_method: str) -> str:
 def pre_run_models(sc: Scenario, graph: bool, history_s: float = 600.0, fit_method: str = "paper") -> dict:
     """The MPC's models from the pre-run history: through the graph one per group (the
     identification node models each group on its unit means), in-process one per unit."""
-    return history_models(sc, history_s, per_unit=not graph, method=fit_method)
+    return cached_history_models(sc, history_s, per_unit=not graph, method=fit_method)
 
 
 def run_mpc_graph(sc: Scenario, out: Path, kdf_pu_per_hz: float, progress=None, mpc_overrides=None,

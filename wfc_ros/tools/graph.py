@@ -378,9 +378,9 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
     out.mkdir(parents=True, exist_ok=True)
     ident = ctrl["identification"]
     if history and not [f for f in ident["initial_model_files"] if f]:
-        from wfc_ros.tools.history import history_models, save_models
+        from wfc_ros.tools.history import cached_history_models, save_models
         log("fitting the initial SDMD models on 10 min of pre-run history per group ...")
-        paths = save_models(history_models(sc, per_unit=False), out / "models")
+        paths = save_models(cached_history_models(sc, per_unit=False), out / "models")
         ident["initial_model_files"] = [paths[g][0] for g in gids]
     if not [f for f in mpc["initial_model_files"] if f]:
         mpc["initial_model_files"] = list(ident["initial_model_files"])  # a restarted MPC needs no wait

@@ -84,6 +84,67 @@ def history_models(scenario: Scenario, history_s: float = 600.0, observables: st
     return out
 
 
+# Pre-run models are a pure function of the scenario's plant, the history's length, the fit and
+# the code that simulates and fits: cached_history_models keeps them on disk under a key of all
+# of those, so that a second run of the same scenario (wfc up, wfc paper, a campaign again) starts
+# without refitting. WFC_MODEL_CACHE moves the folder; "off" turns the cache off.
+CACHE_ENV = "WFC_MODEL_CACHE"
+_CODE = ("sim_nodes/dfig.py", "sim_nodes/wind.py", "sim_nodes/scenario.py", "sim_nodes/local_control.py",
+         "wfc_ros/core/models.py", "wfc_ros/core/sdmd.py", "wfc_ros/core/arx.py", "wfc_ros/core/observables.py",
+         "wfc_ros/core/samples.py", "wfc_ros/tools/history.py", "wfc_ros/tools/table1.py")
+_code_digest = None
+
+
+def _cache_dir() -> Path | None:
+    import os
+    where = os.environ.get(CACHE_ENV, "")
+    if where == "off":
+        return None
+    return Path(where) if where else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "wfc_ros" / "models"
+
+
+def _cache_key(scenario: Scenario, history_s, observables, per_unit, method) -> str:
+    import hashlib
+    import json
+    global _code_digest
+    if _code_digest is None:
+        root = Path(__file__).resolve().parents[2]
+        h = hashlib.sha256()
+        for f in _CODE:
+            h.update((root / f).read_bytes())
+        _code_digest = h.hexdigest()
+    what = {"groups": scenario.groups, "seed": scenario.grid["seed"], "dt_s": scenario.dt_s,
+            "history_s": float(history_s), "observables": observables, "per_unit": bool(per_unit),
+            "method": method, "code": _code_digest}
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+def cached_history_models(scenario: Scenario, history_s: float = 600.0, observables: str = "paper",
+                          per_unit: bool = True, method: str = "paper"):
+    """history_models, read from the cache when the same plant, history, fit and code made them
+    before (written there otherwise)."""
+    import json
+    import os
+    d = _cache_dir()
+    if d is None:
+        return history_models(scenario, history_s, observables=observables, per_unit=per_unit, method=method)
+    f = d / f"{_cache_key(scenario, history_s, observables, per_unit, method)}.json"
+    try:
+        doc = json.loads(f.read_text())
+        return {int(g): [models.model_from_dict(m, str(f)) for m in ms] for g, ms in doc.items()}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass   # not there yet, or unreadable: fit
+    out = history_models(scenario, history_s, observables=observables, per_unit=per_unit, method=method)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({str(g): [m.to_dict() for m in ms] for g, ms in out.items()}))
+        tmp.replace(f)   # atomic: a concurrent reader sees the whole file or none
+    except OSError:
+        pass   # a cache that cannot be written costs only the next fit
+    return out
+
+
 def save_models(models: dict, out_dir) -> dict:
     """Write group_<id>[_unit<j>].json; returns {group_id: [paths]}."""
     out_dir = Path(out_dir)

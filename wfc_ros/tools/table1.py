@@ -492,18 +492,20 @@ def _one_blas_thread():
 
 
 def run_table1(n: int = 100, seed: int = 1, turbulence=TURBULENCE_RANGE, progress=None, jobs: int = 1,
-               turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0, speed_control: str | None = None) -> dict:
+               turbine_model: str = "ge_1.5mw", dither_pu: float = 0.0, speed_control: str | None = None,
+               analyses: bool = True) -> dict:
     """Table I on n scenarios of one unit of the make; speed_control: its MPPT speed controller
-    (None: the make's default; for the GE 1.5 MW static is the paper's Section II law)."""
+    (None: the make's default; for the GE 1.5 MW static is the paper's Section II law).
+    analyses: also the data-efficiency and extrapolation analyses (about half the time)."""
     # BLAS on one thread, here and in every worker: the multi-step fit's Levenberg-Marquardt
     # path follows the last bits of its products, which a threaded BLAS splits by core count.
     # So the table is the same whatever --jobs and the machine (and the workers do not
     # oversubscribe the cores).
     with threadpool_limits(1):
-        return _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control)
+        return _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control, analyses)
 
 
-def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control) -> dict:
+def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, speed_control, analyses) -> dict:
     t0 = time.perf_counter()
     sc = draw_scenarios(n, seed, turbulence=turbulence, dither_pu=dither_pu)
     params = DfigParams.for_make(turbine_model, **({"speed_control": speed_control} if speed_control else {}))
@@ -535,12 +537,13 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, s
             rows.append(r)  # in scenario order, whatever the number of processes
             if progress:
                 progress(len(rows), n, r)
-        eff = data_efficiency(w, p, sc.v_mps, rows, pool=pool, pitch=pitch)
+        eff = data_efficiency(w, p, sc.v_mps, rows, pool=pool, pitch=pitch) if analyses else None
     summary = summarise(rows)
-    ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
-    for name in METHODS:
-        summary[name]["data_efficiency"] = eff[name]
-        summary[name]["extrapolation"] = ext[name]
+    if analyses:
+        ext = extrapolation(w, p, sc.v_mps, rows, sc.wind_mean_mps)
+        for name in METHODS:
+            summary[name]["data_efficiency"] = eff[name]
+            summary[name]["extrapolation"] = ext[name]
     return {"scenarios": n, "seed": seed, "turbine_model": turbine_model, "speed_control": params.speed_control,
             "dither_pu": dither_pu,
             "turbulence_ref_range": list(turbulence),
@@ -625,6 +628,8 @@ def markdown(res: dict) -> str:
             lines.append(f"| {label} | " + " | ".join(
                 " / ".join(pct(bp[r][f"{t:g}s"]) for t in GAIN_CHECK_S) + f" ({bp[r]['10s']['n']})"
                 for r in ("pitch_off", "pitch_on")) + " |")
+    if not any(s[name].get("data_efficiency") for name in METHODS):   # the table only
+        return "\n".join(lines) + "\n"
     lines += ["", "Median skill vs holding omega with less history (data_efficiency) and across mean-wind "
               "bands (extrapolation: fitted on 6-10 m/s, tested on 10-14 m/s, and the reverse):", "",
               "| method | 1 min | 2 min | 10 min | low to high | high to low |", "|---|---|---|---|---|---|"]
