@@ -45,3 +45,9 @@ turbine_group_3:
   ros__parameters:
     group_id: 3
     wind_mean_mps: 8.0
+
+# The controller's nodes: the paper's SDMD (eq. 20) identifies each group (the default is the
+# ARX: docs/results.md). With pre-run models (`wfc run`'s default) their kind sets the method.
+identification:
+  ros__parameters:
+    method: paper

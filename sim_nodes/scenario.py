@@ -5,7 +5,7 @@ the in-process simulation alike.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sim_nodes.dfig import DFIG_PARAMS, DfigParams, make_values
 from sim_nodes.grid import GRID_PARAMS
@@ -94,11 +94,15 @@ class GroupPlant:
         return cls(values, dfig, control, wind, n_units, tpu, values["turbine_rating_mw"] * tpu)
 
 
+CONTROL_SECTIONS = ("identification", "mpc")   # a scenario file may set them: read by wfc_ros.tools
+
+
 @dataclass
 class Scenario:
     path: str
     grid: dict
     groups: list  # validated value dicts, one per group id
+    nodes: dict = field(default_factory=dict)   # the controller nodes' sections as given (CONTROL_SECTIONS)
 
     @property
     def dt_s(self) -> float:
@@ -129,7 +133,7 @@ def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenari
             raise ParamError(f"{where}: {name}: dt_s and seed must equal the grid's (set them under /**)")
         groups.append(g)
     # sections of other nodes (identification, MPC, recorder) are validated by those nodes
-    return Scenario(where, grid, groups)
+    return Scenario(where, grid, groups, {n: dict(sections[n]) for n in CONTROL_SECTIONS if sections.get(n)})
 
 
 def scenario_sections(sc: Scenario) -> dict:

@@ -400,3 +400,30 @@ def test_the_event_is_found_in_the_recorded_grid_states():
     assert event_time_s(step, 0.1) == pytest.approx(0.5)
     trip = [S(p_load_mw=1000.0, rocof_hz_per_s=0.003 if k <= 10 else -0.7) for k in range(30)]
     assert event_time_s(trip, 0.1) == pytest.approx(1.0)
+
+
+def test_a_record_from_before_fields_were_appended_reads_them_as_zero():
+    """Messages grow by appending fields (msg_schemas/README.md): a bag recorded before
+    TurbineGroupState.inertia_s or MpcStatus's model counts existed is still read."""
+    import struct
+    from rclpy.serialization import serialize_message
+    from msg_schemas.msg import MpcStatus, TurbineGroupState
+    from wfc_ros.ros.bag import BagMessage
+
+    def before(data: bytes, last_field: bytes) -> bytes:   # the record as it ended at last_field
+        return data[:data.index(last_field) + len(last_field)]
+
+    m = TurbineGroupState(group_id=2, omega_r_pu=[1.1], commands_stale=123457, inertia_s=4.3)
+    old = before(serialize_message(m), struct.pack("<I", 123457))
+    back = deserialize(BagMessage("/farm/group_2/state", "msg_schemas/msg/TurbineGroupState", 0, old))
+    assert (back.group_id, list(back.omega_r_pu), back.commands_stale, back.inertia_s) == (2, [1.1], 123457, 0.0)
+    s = MpcStatus(step=5, fallback_reason="x", cost_slack=1.2345, groups_on_droop_share=[1], models_accepted=3,
+                  last_model_rejection="group 1: y")
+    data = serialize_message(s)
+    back = deserialize(BagMessage("/mpc/status", "msg_schemas/msg/MpcStatus", 0, before(data, struct.pack("<d", 1.2345))))
+    assert (back.step, back.fallback_reason, back.cost_slack, list(back.groups_on_droop_share), back.models_accepted,
+            back.last_model_rejection) == (5, "x", 1.2345, [], 0, "")
+    now = deserialize(BagMessage("/mpc/status", "msg_schemas/msg/MpcStatus", 0, data))
+    assert (list(now.groups_on_droop_share), now.models_accepted, now.last_model_rejection) == ([1], 3, "group 1: y")
+    with pytest.raises(Exception):
+        deserialize(BagMessage("/mpc/status", "msg_schemas/msg/MpcStatus", 0, b"\x00\x01\x00\x00\x05"))

@@ -117,8 +117,8 @@ def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
 
 
 def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
-    """fit_method arx gives each group its ARX; an ARX whose 10 s response to
-    more P_ref does not slow the rotor is replaced by fit_for_control's SDMD model, with a
+    """fit_method arx gives each group its ARX; an ARX unfit for control (here more P_ref
+    speeds the rotor up) is replaced by fit_for_control's SDMD model, with a
     warning (the MPC takes mixed models: test_mpc.py)."""
     import wfc_ros.core.arx as arx
     import wfc_ros.tools.history as history
@@ -137,7 +137,7 @@ def test_arx_pre_run_models_and_their_sign_rule(monkeypatch):
     monkeypatch.setattr(arx, "select_arx", flip_group_1)
     from wfc_ros.tools.scenarios import load_scenario
     sc = load_scenario("config/damped_grid.yaml", {"seed": 3, "reserve_pu": 0.1})
-    with pytest.warns(UserWarning, match="group 1 unit 0: the ARX: 10 s response .* SDMD model instead"):
+    with pytest.warns(UserWarning, match="group 1 unit 0: the ARX: 0.5 s response .* SDMD model instead"):
         models = history.history_models(sc, 120.0, method="arx")
     assert isinstance(models[1][0], SdmdModel)
     assert all(isinstance(models[g][0], ArxModel) and models[g][0].step_response_10s < 0 for g in (2, 3))

@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from wfc_ros.core.identification import IDENT_PARAMS, GroupIdentifier
+from wfc_ros.core import models
+
+from wfc_ros.core.identification import IDENT_PARAMS, FarmIdentifier, GroupIdentifier
 from wfc_ros.core.params import validate, spec
 from wfc_ros.tools.table1 import draw_scenarios, simulate
 
@@ -12,7 +14,8 @@ SCHEMA = spec(IDENT_PARAMS)
 
 
 def values(**kw):
-    return validate(kw, SCHEMA, "test")
+    """The identifier's values; these tests are of the paper's SDMD unless they say method arx."""
+    return validate({"method": "paper", **kw}, SCHEMA, "test")
 
 
 @pytest.fixture(scope="module")
@@ -22,11 +25,16 @@ def plant():
     return w[:, 0], p[:, 0], sc.v_mps[:, 0]
 
 
+def before(p, k):
+    """The order a group reports at sample k: the one applied over [t_k-1, t_k]."""
+    return p[max(k - 1, 0)]
+
+
 def feed(ident, w, p, v, k0=0, t0=0.0):
     published = []
     for k in range(len(w)):
         t = t0 + (k0 + k) * 0.1
-        ident.add(t, w[k], p[k], v[k])
+        ident.add(t, w[k], before(p, k), v[k])
         m, reason = ident.update(t)
         if m is not None:
             published.append((t, m))
@@ -55,7 +63,7 @@ def test_the_live_skill_is_the_published_models_score_against_holding_omega(plan
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0))
     assert ident.model_skill is None
     for k in range(len(w)):
-        ident.add(k * 0.1, w[k], p[k], v[k])
+        ident.add(k * 0.1, w[k], before(p, k), v[k])
         m, _ = ident.update(k * 0.1)
         if m is not None:
             break
@@ -121,9 +129,9 @@ def test_a_worse_candidate_is_not_published(plant, monkeypatch):
         return m
     monkeypatch.setattr(ident.rec, "model", spoiled)
     t = 130.0
-    ident.add(t, w[1300], p[1300], v[1300])
+    ident.add(t, w[1300], before(p, 1300), v[1300])
     m, reason = ident.update(t + 1.0)
-    assert m is None and "worse" in reason and ident.model is good
+    assert m is None and "no better" in reason and ident.model is good
 
 
 @pytest.mark.graph
@@ -141,8 +149,7 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     from wfc_ros.ros.params_file import write_params_file
 
     pf = tmp_path / "ident.yaml"
-    write_params_file(pf, {"identification": {"group_ids": [1, 2, 3], "min_samples": 1000,
-                                              "update_period_s": 5.0, "test_samples": 200}})
+    write_params_file(pf, {"identification": {"group_ids": [1, 2, 3], "update_period_s": 5.0}})
     sc = load_scenario(paper_case, {"duration_s": 200.0, "control_mode": "droop"})
     with Children(tmp_path / "logs") as ch:
         ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
@@ -168,13 +175,13 @@ def test_identification_node_publishes_transient_local_models(tmp_path, paper_ca
     assert sorted(got) == [1, 2, 3]
     for g, msg in got.items():
         m = model_from_msg(msg)
-        assert m.A.shape == (5, 5) and msg.observables == "paper" and msg.alpha > 0
-        assert msg.method == "paper" == m.method  # the node's recursive fit is eq. (20)
-        # every step 0..k of the run is in the window (nothing lost); the initial state is
-        # re-announced until subscribers connect, and those exact repeats are ignored
+        assert msg.method == "arx" == m.method and msg.delays == m.lags > 0   # the node's default
+        assert models.unfit_for_control(m) == ""
+        # nothing lost, no gap; the initial state is re-announced until subscribers connect,
+        # and those exact repeats are ignored (not refused as non-increasing stamps)
         k = round(msg.header.stamp.sec / 0.1 + msg.header.stamp.nanosec * 1e-8)
-        assert k >= 1000 and msg.window_samples == k and msg.gaps == 0
-        assert np.isfinite(msg.condition) and msg.recent_rmse_pu < 1.0
+        assert k >= 450 and msg.window_samples <= k and msg.gaps == 0 and msg.samples_rejected == 0
+        assert msg.recent_rmse_pu < 1.0
 
 
 @pytest.mark.slow
@@ -203,7 +210,7 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0, method="arx"))
     first = None
     for k in range(2500):
-        ident.add(k * 0.1, w[k], p[k], v[k])
+        ident.add(k * 0.1, w[k], before(p, k), v[k])
         m, _ = ident.update(k * 0.1)
         if m is not None and first is None:   # at publication: its recent score and holding omega's
             first, first_select = m, k * 0.1
@@ -225,11 +232,13 @@ def test_the_arx_method_publishes_arx_models_under_the_same_residual_test(plant)
     L, W = rec.lags, rec.window + rec.lags
     assert rec.n_pairs == rec.window                          # chosen again every 60 s since the first
     assert first_select + 60.0 <= ident.next_select_t <= 249.9 + 60.0
+    # (samples 0-2499 fed: the rows end at 2498, whose order came with sample 2499)
     np.testing.assert_allclose(rec.model().step_response(100),
-                               fit_arx(w[2500 - W:2500], p[2500 - W:2500], v[2500 - W:2500], L).step_response(100),
+                               fit_arx(w[2499 - W:2499], p[2499 - W:2499], v[2499 - W:2499], L).step_response(100),
                                rtol=1e-6, atol=1e-9)
     # a gap: at the next selection the window since it is too short, the model is kept and says why
-    ident.add(260.0, w[2500], p[2500], v[2500])
+    ident.add(260.0, w[2500], before(p, 2500), v[2500])
+    ident.add(260.1, w[2501], before(p, 2501), v[2501])     # its row: the first after the gap
     ident.next_update_t = ident.next_select_t = -math.inf
     assert ident.update(260.0)[0] is None and "since the last gap" in ident.last_reason
 
@@ -250,18 +259,20 @@ def test_the_arx_method_fits_the_current_pitch_regime_and_chooses_again_when_it_
     w += 1e-5 * rng.standard_normal(n)
     ident = GroupIdentifier(values(min_samples=1200, update_period_s=1.0, method="arx", arx_reselect_s=600.0))
     for k in range(2499):                       # ends 499 samples into an off block
-        ident.add(k * 0.1, w[k], p[k], v[k], pitch[k])
+        ident.add(k * 0.1, w[k], before(p, k), v[k], pitch[k])
         ident.update(k * 0.1)
     assert ident.arx_rec.regime == "pitch_off"
     chosen_until = ident.next_select_t
     for k in range(2499, 2900):                 # the pitch loop switches on at 2500
-        ident.add(k * 0.1, w[k], p[k], v[k], pitch[k])
+        ident.add(k * 0.1, w[k], before(p, k), v[k], pitch[k])
         ident.update(k * 0.1)
-        if k == 2510:   # chosen again at once, on the on-blocks the window still holds
-            assert ident.next_select_t == pytest.approx(2500 * 0.1 + 600.0) and ident.arx_rec.regime == "pitch_on"
+        if k == 2510:   # chosen again at the first update after the switch's row (sample 2500's, in with
+            # sample 2501), on the on-blocks the window still holds
+            assert 250.0 + 600.0 < ident.next_select_t <= 251.0 + 600.0 + 1e-9 and ident.arx_rec.regime == "pitch_on"
     assert chosen_until < 2500 * 0.1 + 600.0
     assert ident.arx_rec.model().step_response(100)[-1] == pytest.approx(-0.002 * (1 - 0.9 ** 100) / 0.1, rel=0.05)
-    ident.add(290.0, w[2900], p[2900], v[2900], float("nan"))
+    ident.add(290.0, w[2900], before(p, 2900), v[2900], float("nan"))
+    ident.add(290.1, w[2901], before(p, 2901), v[2901], float("nan"))   # the NaN sample's row in
     ident.next_update_t = ident.next_select_t = -math.inf
     ident.update(290.0)
     assert ident.arx_rec.regime == ""
@@ -288,12 +299,15 @@ def test_an_arx_model_message_round_trips_and_a_malformed_one_is_refused(plant):
         model_from_msg(msg)
 
 
-def test_a_candidate_within_tolerance_is_kept_quietly_and_a_clearly_worse_one_is_not(plant, monkeypatch):
-    """Diagnostics that mean something: a candidate that loses the residual test by less than
-    candidate_tolerance is no news (counted, quiet); one clearly worse is reported."""
+def test_a_candidate_no_better_is_kept_quietly_and_counted(plant, monkeypatch):
+    """Keeping a good model is normal operation: a candidate that loses the residual test is no
+    news (counted, quiet, no log line), by a little (within candidate_tolerance, counted apart)
+    or by a lot."""
     import wfc_ros.core.identification as idm
     w, p, v = plant
-    ident = GroupIdentifier(values(min_samples=1200, update_period_s=5.0, candidate_tolerance=0.05))
+    farm = FarmIdentifier({**values(min_samples=1200, update_period_s=5.0, candidate_tolerance=0.05),
+                           "group_ids": [1], "dt_s": 0.1})
+    ident = farm.idents[1]
     feed(ident, w[:1300], p[:1300], v[:1300])
     assert ident.model is not None
     scores = iter([1.01, 1.0, 1.2, 1.0])  # candidate, current; candidate, current
@@ -302,5 +316,68 @@ def test_a_candidate_within_tolerance_is_kept_quietly_and_a_clearly_worse_one_is
     m, reason = ident.update(t + 10.0)
     assert m is None and "previous model kept" in reason and ident.last_quiet
     m, reason = ident.update(t + 20.0)
-    assert m is None and not ident.last_quiet
+    assert m is None and ident.last_quiet
     assert ident.counts.models_kept >= 2 and ident.counts.models_kept_close == 1
+    monkeypatch.setattr(idm, "holdout_score", lambda m, *a, **k: 1.0 if m is ident.model else 2.0)   # candidates lose
+    logs = [farm.add_state(1, int(round((t + 30.0 + 0.1 * i) * 1e9)), [w[1300 + i]], [p[1300 + i]], [v[1300 + i]]).log
+            for i in range(100)]
+    assert logs == [""] * 100 and ident.counts.models_kept >= 4
+
+
+def test_an_unfit_candidate_is_refused_counted_and_warned_once(plant, monkeypatch):
+    """Whatever the method, a candidate unfit for control never leaves the identifier: the
+    model in use stays, the refusal is counted and logged as a warning once per kind of reason."""
+    import wfc_ros.core.identification as idm
+    w, p, v = plant
+    farm = FarmIdentifier({**values(min_samples=1200, update_period_s=1.0), "group_ids": [1], "dt_s": 0.1})
+    ident = farm.idents[1]
+    feed(ident, w[:1300], p[:1300], v[:1300])
+    good, before_unfit = ident.model, ident.counts.models_unfit
+    real = ident.rec.model
+
+    def wrong_sign():
+        m = real()
+        m.B = -m.B   # more P_ref speeds the rotor up
+        return m
+    monkeypatch.setattr(ident.rec, "model", wrong_sign)
+    ups = [farm.add_state(1, int(round((130.0 + 0.1 * i) * 1e9)), [w[1300 + i]], [p[1300 + i]], [v[1300 + i]])
+           for i in range(40)]
+    refused = [u for u in ups if "unfit for control" in u.reason]
+    assert len(refused) >= 3 and all(u.model is None for u in ups) and ident.model is good
+    assert ident.counts.models_unfit - before_unfit == len(refused)
+    assert [u.log for u in refused] == ["warning"] + [""] * (len(refused) - 1)   # the numbers vary, the news does not
+    assert "does not slow the rotor" in farm.last_reason(1)
+    # the unit's inertia, once a state gives it, bounds the gain: a tenfold one is refused
+    monkeypatch.setattr(ident.rec, "model", lambda: _scaled(real(), 30.0))
+    farm.add_state(1, int(136.0e9), [w[1360]], [p[1360]], [v[1360]], inertia_s=4.3, omega_min_pu=0.7)
+    up = farm.add_state(1, int(137.1e9), [w[1361]], [p[1361]], [v[1361]], inertia_s=4.3, omega_min_pu=0.7)
+    assert "beyond what the inertia allows" in up.reason and ident.model is good
+
+
+def _scaled(m, factor):
+    m.B = m.B * factor
+    return m
+
+
+def test_the_online_fit_pairs_each_omega_with_the_p_ref_applied_over_the_step_before_it():
+    """A known linear plant omega_k+1 = 0.98 omega_k - 0.01 P_k + 0.002 v_k + 0.02, reporting at
+    t_k+1 the order P_k it applied over [t_k, t_k+1] (as every turbine group does): the
+    identifier pairs omega_k+1 with that P_k, so its model answers a P_ref step at once, with
+    the plant's own gain (one step late, the first step's response would be zero)."""
+    rng = np.random.default_rng(11)
+    n = 1500
+    p = 0.6 + 0.05 * rng.standard_normal(n)
+    v = 9.0 + 0.5 * rng.standard_normal(n)
+    w = np.empty(n + 1)
+    w[0] = 1.0
+    for k in range(n):
+        w[k + 1] = 0.98 * w[k] - 0.01 * p[k] + 0.002 * v[k] + 0.02
+    ident = GroupIdentifier(values(min_samples=1200, update_period_s=10.0, method="arx"))
+    for k in range(1, n + 1):      # the sample at t_k: omega_k, the order applied before it, the wind
+        ident.add(k * 0.1, w[k], p[k - 1], v[min(k, n - 1)])
+        ident.update(k * 0.1)
+    m = ident.model
+    assert m is not None
+    want = -0.01 * (1 - 0.98 ** np.arange(1, 101)) / 0.02
+    np.testing.assert_allclose(m.step_response(100), want, rtol=1e-6, atol=1e-9)
+    assert m.step_response(1)[0] == pytest.approx(-0.01, rel=1e-6)

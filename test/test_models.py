@@ -93,11 +93,12 @@ def test_the_for_control_check_is_one_rule_for_every_kind():
     assert unfit_for_control(SdmdModel(A, B)) == ""
     B2 = B.copy()
     B2[0, 0] = 0.01
-    assert unfit_for_control(SdmdModel(A, B2)) == "10 s response to more P_ref is +0.1 pu/pu (it does not slow the rotor)"
+    assert unfit_for_control(SdmdModel(A, B2)) == ("0.5 s response to more P_ref is +0.041 pu/pu (it does not slow the "
+                                                   "rotor); 10 s response to more P_ref is +0.1 pu/pu (it does not slow the rotor)")
     A2 = A.copy()
     A2[1, 1] = 1.05
     assert unfit_for_control(SdmdModel(A2, B)) == f"spectral radius 1.05 > {RHO_MAX}"
-    assert unfit_for_control(SdmdModel(A2, B2)).count(";") == 1
+    assert unfit_for_control(SdmdModel(A2, B2)).count(";") == 2
     A2[1, 1] = np.nan
     assert unfit_for_control(SdmdModel(A2, B)) == "non-finite A or B"
     # the same rule on an ARX: its A holds the delay lines
@@ -106,6 +107,35 @@ def test_the_for_control_check_is_one_rule_for_every_kind():
     assert unfit_for_control(good) == ""
     bad = ArxModel(2, np.array([0.6, 0.3]), np.zeros(2), np.array([0.01, 0.0]), 0.0)
     assert "does not slow the rotor" in unfit_for_control(bad)
+
+
+def test_a_model_must_slow_the_rotor_at_once_and_over_the_horizon():
+    """A model that slows the rotor, then gives the step back (a pitch loop), is refused, as is
+    one that is slow at 10 s but speeds the rotor up at first."""
+    from wfc_ros.core.arx import ArxModel
+    # omega_k+1 = 1.6 omega_k - 0.64 omega_k-1 - 0.01 P_k + 0.0102 P_k-1: slows, then overshoots
+    back = ArxModel(2, np.array([1.6, -0.64]), np.zeros(2), np.array([-0.01, 0.0102]), 0.0)
+    r = models.step_response(back, 100)
+    assert r[4] < 0 < r[-1]
+    assert unfit_for_control(back).startswith("10 s response to more P_ref is +")
+    first_up = ArxModel(2, np.array([0.9, 0.0]), np.zeros(2), np.array([0.02, -0.021]), 0.0)
+    r = models.step_response(first_up, 100)
+    assert r[4] > 0 > r[-1]
+    assert unfit_for_control(first_up).startswith("0.5 s response to more P_ref is +")
+
+
+def test_the_inertia_bounds_a_models_gain():
+    """|response| <= e t / (2 H omega_min) at every step of the horizon (response_bound_pu)."""
+    from wfc_ros.core.arx import ArxModel
+    assert models.response_bound_pu(10.0, 5.0, 0.7) == pytest.approx(np.e * 10 / 7)
+    A, B = 0.9 * np.eye(5), np.zeros((5, 2))
+    B[0, 0] = -0.01               # 10 s response -0.1 pu/pu: far inside H = 5 s's bound
+    assert unfit_for_control(SdmdModel(A, B), inertia_s=5.0, omega_min_pu=0.7) == ""
+    # a tenfold gain at once: -0.2 pu/pu after 0.1 s against a bound of 0.039
+    fast = ArxModel(1, np.array([0.5]), np.zeros(1), np.array([-0.2]), 0.0)
+    why = unfit_for_control(fast, inertia_s=5.0, omega_min_pu=0.7)
+    assert why.startswith("response -0.2 pu/pu after 0.1 s is beyond what the inertia allows (0.0388 pu/pu, H 5 s)")
+    assert unfit_for_control(fast) == ""        # H not known: no bound
 
 
 def test_a_new_kind_is_one_class_and_one_registration(toy, tmp_path):

@@ -60,16 +60,30 @@ def test_requirement_beyond_the_bounds_is_saturated_and_reported(models):
     assert r.saturated and r.fallback == "" and -0.0151 < r.tracking_error_pu < -0.0149
 
 
-def test_missing_model_and_bad_measurement_fall_back_to_droop(models):
+def test_a_unit_without_a_model_gets_its_droop_share_while_the_others_are_optimised(models):
     ms, meas = models
     v = validate({}, SCHEMA, "test")
     mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
-    mpc.set_model(0, ms[0])
     w, vv, pm, pp = measurement(meas)
     r = mpc.step(w, vv, pm, pp, -0.2, 0.2)
-    assert "no model for unit(s) [1, 2]" in r.fallback
+    assert "no model for unit(s) [0, 1, 2]" in r.fallback   # no model at all: the droop allocation
     np.testing.assert_allclose(r.p_ref_pu, droop_allocation(pm, -0.2, 0.2, 0.1, 1.12))
-    assert abs(r.tracking_error_pu) < 1e-12  # the droop allocation gives the same total
+    mpc.set_model(0, ms[0])
+    r = mpc.step(w, vv, pm, pp, -0.2, 0.2)
+    assert r.fallback == "" and r.status == "solved" and r.unmodelled == (1, 2)
+    share = np.clip(droop_allocation(pm, -0.2, 0.2, 0.1, 1.12), pp - 0.045, pp + 0.045)
+    np.testing.assert_allclose(r.p_ref_pu[1:], share[1:], atol=1e-9)
+    assert abs(r.tracking_error_pu) < 1e-12   # unit 0 takes whatever the others' shares leave
+    mpc.set_model(1, ms[1])
+    mpc.set_model(2, ms[2])
+    assert mpc.step(w, vv, pm, pp, -0.2, 0.2).unmodelled == ()
+    mpc.clear_model([2])
+    assert mpc.step(w, vv, pm, pp, -0.2, 0.2).unmodelled == (2,)
+
+
+def test_bad_measurement_falls_back_to_droop(models):
+    ms, meas = models
+    w, vv, pm, pp = measurement(meas)
     mpc = make(ms)
     w2 = w.copy()
     w2[1] = np.nan

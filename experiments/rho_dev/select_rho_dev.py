@@ -51,7 +51,7 @@ def main():
             sim = FarmSim(mpc_scenario(sc, a.kdf))
             ctrl = InProcessMpc(sim, models, a.kdf, {"rho_dev": r, "rho_dev_reserve": r})   # every unit at r
             m = run_metrics(sim.run(sc.grid["duration_s"], ctrl))
-            s = mpc_summary(ctrl.results)
+            s = mpc_summary(ctrl.status)
             rows[r].append((m["rotor_speed_distortion_pu_per_s"], m["rotor_speed_distortion_detrended_pu_per_s"],
                             m["nadir_hz"], s["fallbacks"], s["cost_share_mean"]["dev"] if s["cost_share_mean"] else np.nan))
             print(f"seed {seed} rho_dev {r:g}: gamma {rows[r][-1][0]:.4e}", file=sys.stderr, flush=True)

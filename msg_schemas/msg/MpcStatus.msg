@@ -22,3 +22,10 @@ float64 cost_omega
 float64 cost_move
 float64 cost_dev
 float64 cost_slack
+# The models (added fields): the groups without a usable model this step, on their local droop
+# share while the rest is optimised; the models the QP took and refused since start; and the
+# latest refusal's reason ("" if none).
+uint16[] groups_on_droop_share
+uint32 models_accepted
+uint32 models_rejected
+string last_model_rejection

@@ -36,3 +36,5 @@ float64[] p_deload_pu         # deloaded order (1 - reserve) * p_avail_pu; = p_a
 uint32 commands_rejected      # P_ref values that were NaN or infinite (not applied), since start
 uint32 commands_clamped       # P_ref values outside [p_min_pu, p_max_pu] (clamped), since start
 uint32 commands_stale         # steps that fell back to the local mode for want of a fresh command
+
+float64 inertia_s             # inertia constant H of one unit, turbine and generator (H_R + H_G) [s]; 0: not known

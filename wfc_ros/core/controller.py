@@ -29,13 +29,14 @@ CONTROLLER_PARAMS = spec((
     DT_S,
     group_ids_param("turbine groups to allocate"),
     Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
-    Param("model_warmup_s", 300.0, "s", "sim time from the first step during which a missing model is the designed warm-up (OK, droop allocation); after it, ERROR", "the identification node's first window (min_samples 1200 at 0.1 s) with margin", lo=0.0),
+    Param("model_warmup_s", 60.0, "s", "sim time from the first step during which a group without a model is the designed warm-up (OK, its local droop share); after it, ERROR", "issue 32: the identification node's first window (min_samples 450 at 0.1 s) with margin", lo=0.0),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
     Param("p_rate_pu_per_s", 0.45, "pu/s", "P_ref rate limit used by the QP (the converter's)", "GE 2003", lo=0.0, lo_open=True),
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
     Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (research, experiments/headroom_bound: its converter limit only, to show what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md; experiments/headroom_bound", choices=("p_avail", "p_max", "p_avail_then_p_max")),
-    Param("model_max_spectral_radius", 1.05, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP (1.05 grows 63 % in 10 steps; the identification's own limit is 1.005)", "our choice; issue 16", lo=1.0),
+    Param("model_apply_delay_s", 2.0, "s", "a model of the sample at t_j reaches the QP after the step at t_j + this: the same step through DDS and in-process, whenever it arrived before (one that comes later is used from the next step and counted as late)", "our choice: 20 lock-step steps cover an ARX selection (about 18 ms) ten times over; a model changes over minutes", lo=0.1),
+    Param("model_max_spectral_radius", 1.005, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP: every model the QP runs on is stable (an SDMD lift's constant observable has eigenvalue 1)", "wfc_ros.core.models.RHO_MAX, the identification's own limit; issue 32", lo=1.0),
 ), MPC_PARAMS)
 
 # settings an operator may change while the controller runs (from the next step)
@@ -68,6 +69,7 @@ class GroupState:
     omega_max_pu: float
     p_avail_pu: np.ndarray | None = None    # available power and deloaded order (None: not published)
     p_deload_pu: np.ndarray | None = None
+    inertia_s: float = 0.0                  # H of one unit, turbine and generator [s]; 0: not known
 
     @property
     def n_units(self) -> int:
@@ -86,6 +88,32 @@ class Step:
     t0: float                 # perf_counter() when the step began
     stale_groups: list = field(default_factory=list)
     stamp: object = None      # the tick's stamp, as given to add_tick
+    droop_share_groups: list = field(default_factory=list)   # groups without a usable model, on their droop share
+    models_accepted: int = 0  # since start
+    models_rejected: int = 0
+    last_model_rejection: str = ""
+
+
+# /mpc/status, field by field (msg_schemas/msg/MpcStatus.msg): what the node publishes for a step
+# and the in-process loop records, from one definition
+STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
+                 "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
+                 "fallback_reason", "saturated", "units", "cost_omega", "cost_move", "cost_dev", "cost_slack",
+                 "groups_on_droop_share", "models_accepted", "models_rejected", "last_model_rejection")
+
+
+def step_status(step: Step, step_time_s: float) -> dict:
+    """A step's /mpc/status fields."""
+    res = step.result
+    c = res.cost_terms
+    return {"step": step.k, "policy": step.policy, "kdf_pu_per_hz": step.kdf_pu_per_hz, "delta_f_hz": step.delta_f_hz,
+            "solver_status": res.status, "iterations": res.iterations, "solve_time_s": res.solve_s,
+            "step_time_s": step_time_s, "objective": res.objective, "droop_tracking_error_pu": res.tracking_error_pu,
+            "fallback": bool(res.fallback), "fallback_reason": res.fallback, "saturated": res.saturated,
+            "units": len(res.p_ref_pu), "cost_omega": c["omega"], "cost_move": c["move"], "cost_dev": c["dev"],
+            "cost_slack": c["slack"], "groups_on_droop_share": list(step.droop_share_groups),
+            "models_accepted": step.models_accepted, "models_rejected": step.models_rejected,
+            "last_model_rejection": step.last_model_rejection}
 
 
 def model_problem(models, dt_s: float, max_spectral_radius: float) -> str:
@@ -140,7 +168,10 @@ class FarmController:
         self.gids = list(values["group_ids"])
         self.log = log
         self.models: dict[int, list] = {}   # group -> one model, or one per unit
-        self.pending: set = set()     # groups whose model the QP has not been given yet
+        self.pending: dict = {}       # group -> the step after which its new model reaches the QP
+        self.models_accepted, self.models_rejected, self.last_model_rejection = 0, 0, ""
+        self.models_late = 0          # models that came after the step they were due at
+        self.accepted: list = []      # (group, stamp_s, each model's 10 s response to more P_ref) as taken
         self.states: dict[int, dict[int, GroupState]] = {g: {} for g in self.gids}
         self.ticks: dict[int, float] = {}              # step -> delta_f [Hz]
         self.mpc: FarmMpc | None = None
@@ -174,28 +205,51 @@ class FarmController:
         return all(g in self.models for g in self.gids)
 
     def add_model(self, gid: int, models, stamp_s: float = 0.0) -> str:
-        """A group's new model (or one per unit; ``stamp_s``: its newest sample). Before the
-        first step it reaches the QP at once; later, after the next step's P_ref is out.
-        Returns why it was refused ('' = taken): a refused model never reaches the QP."""
+        """A group's new model (or one per unit; ``stamp_s``: its newest sample). It must be fit
+        for control (model_problem, then models.unfit_for_control with the group's inertia once
+        a state has given it); a refused one never reaches the QP, the previous model stays, and
+        without one the group gets its local droop share. Before the first step a model reaches
+        the QP at once; later, a model of the sample at t_j after the step at t_j +
+        model_apply_delay_s is out, whenever it arrived by then: the same step through DDS and
+        in-process. Returns why it was refused ('' = taken)."""
         models = list(models) if isinstance(models, (list, tuple)) else [models]
-        why = model_problem(models, self.v["dt_s"], self.v["model_max_spectral_radius"])
+        why = model_problem(models, self.v["dt_s"], self.v["model_max_spectral_radius"]) or self._unfit(gid, models)
         if why:
             self.reject_model(gid, why)
             return why
         self.models[gid] = models
         self.model_stamp_s[gid] = float(stamp_s)
-        self.pending.add(gid)
+        self.models_accepted += 1
+        self.accepted.append((gid, float(stamp_s), [model_kinds.response_at(m) for m in models]))
+        due = round((stamp_s + self.v["model_apply_delay_s"]) / self.v["dt_s"])
+        if self.last_k is not None and due < self.last_k:
+            self.models_late += 1      # it came after its step: used from the next one
+        self.pending[gid] = due
         if self.last_k is None:
             self.apply_models()
         return ""
 
+    def _unfit(self, gid: int, models) -> str:
+        """models.unfit_for_control of each model, with the group's inertia and omega_min when a
+        state has given them (the bound on what the inertia allows)."""
+        st = self.states[gid][max(self.states[gid])] if self.states.get(gid) else None
+        h, wmin = (st.inertia_s, st.omega_min_pu) if st is not None else (0.0, 0.0)
+        for m in models:
+            why = model_kinds.unfit_for_control(m, h, wmin, rho_max=math.inf)   # stability: model_problem
+            if why:
+                return f"unfit for control: {why}"
+        return ""
+
     def apply_models(self) -> None:
-        """Hand the models received since the last call to the QP (refactorises OSQP)."""
+        """Hand the models due (add_model) to the QP (refactorises OSQP)."""
         if self.mpc is None or not self.pending:
             return
-        for g in self.pending:
+        due = [g for g, after in self.pending.items() if self.last_k is None or after <= self.last_k]
+        if not due:
+            return
+        for g in due:
             self._set_group_model(g)
-        self.pending.clear()
+            del self.pending[g]
         self.mpc.refresh()
         if not self.warmed and all(self.states[g] for g in self.gids):
             self._warm_up(self._latest_states())
@@ -216,8 +270,11 @@ class FarmController:
         return ""
 
     def reject_model(self, gid: int, reason: str) -> None:
-        """A model message that could not be read (counted for diagnostics)."""
+        """A model refused: unreadable, or unfit for control (counted for diagnostics and
+        /mpc/status)."""
         self.rejected_models[gid].add(1, reason)
+        self.models_rejected += 1
+        self.last_model_rejection = f"group {gid}: {reason}"
 
     def check_tick(self, k: int, frequency_hz: float, f_ref_hz: float, delta_f_hz: float) -> str:
         """Why a frequency sample for step k must not be used ('' = usable); refusals are counted."""
@@ -282,7 +339,9 @@ class FarmController:
         p = {g: res.p_ref_pu[self.unit_index[g]] for g in self.gids}
         self.last_k = k
         self.first_k = k if self.first_k is None else self.first_k
-        return Step(k, policy, kdf, df, res, p, t0, list(self.stale_groups), stamp)
+        share = sorted({g for g in self.gids for i in self.unit_index[g] if i in set(res.unmodelled)})
+        return Step(k, policy, kdf, df, res, p, t0, list(self.stale_groups), stamp, share,
+                    self.models_accepted, self.models_rejected, self.last_model_rejection)
 
     def record(self, step: Step, step_time_s: float) -> None:
         """A step as it went out (its whole time, publication included), for diagnostics."""
@@ -299,6 +358,8 @@ class FarmController:
         self.period_reported = self.period_reported or self.period.steps > 0
         out = [("controller", self.period.status(active, state_label, warming, first, policy=v["policy"],
                                                  kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
+                                                 models_accepted=self.models_accepted,
+                                                 models_rejected=self.models_rejected, models_late=self.models_late,
                                                  **values))]
         self.period = dg.StepPeriod()
         rt = self.rejected_ticks
@@ -346,10 +407,16 @@ class FarmController:
         self.mpc = FarmMpc(w, pmin, pmax, omin, omax, v["p_rate_pu_per_s"] * v["dt_s"], v, v["dt_s"],
                            rho_dev_pu=np.where(held, v["rho_dev_reserve"], v["rho_dev"]))
         self.layout = layout
+        for g in list(self.models):   # models taken before the group's inertia was known: checked now
+            why = self._unfit(g, self.models[g])
+            if why:
+                del self.models[g]
+                self.pending.pop(g, None)
+                self.reject_model(g, why)
         for g in self.models:
             self._set_group_model(g)
         self.pending.clear()
-        self.mpc.prepare()  # factorise now, outside the control loop, if every model is in
+        self.mpc.prepare()  # factorise now, outside the control loop, once a model is in
 
     def _set_group_model(self, g: int) -> None:
         ms, units = self.models[g], self.unit_index[g]
@@ -398,7 +465,7 @@ class FarmController:
     def _warm_up(self, states: dict) -> None:
         """One solve on the first measurements (delta_f = 0, not commanded): the first real
         step then starts warm instead of from zero (a cold start of 150 units took > 50 ms)."""
-        if self.mpc is None or not self.mpc.ready or self.v["policy"] != "mpc":
+        if self.mpc is None or not self.mpc.any_model or self.v["policy"] != "mpc":
             return
         self.warmed = True
         omega, wind, pm, pref, bounds = self._inputs(states)

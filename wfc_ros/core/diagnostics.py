@@ -8,9 +8,10 @@ Levels follow what an operator must do:
 - OK:    the component does its job, or is in a designed state that says so in its message
          (the warm-up: no model yet and the droop allocation, a first window being collected;
          a candidate model no better than the current one, kept and counted).
-- WARN:  degraded operation that needs watching: rejected inputs, fallbacks other than the
+- WARN:  degraded operation that needs watching: rejected inputs, a model refused as unfit
+         for control, fallbacks other than the
          warm-up's, a model older than its limit, an inactive controller.
-- ERROR: someone must act: no model after the warm-up limit, a fallback in every step of a
+- ERROR: someone must act: no usable model after the warm-up limit, a fallback in every step of a
          period for another reason than the warm-up, a start-up that timed out. The first
          period a controller commands in is partial (it catches up with the plant after a
          start or restart): a fallback in every step there is WARN.
@@ -137,16 +138,43 @@ def controller_status(active: bool, state_label: str, steps: int, fallbacks: int
 def model_status(has_model: bool, age_s: float | None, max_age_s: float, rejected: int = 0,
                  last_reason: str = "", waited_s: float | None = None, warmup_limit_s: float = float("inf"),
                  **values) -> Status:
-    """A group's model as the MPC sees it; ``waited_s``: time since the first step without one."""
+    """A group's model as the MPC sees it; ``waited_s``: time since the first step without one;
+    ``rejected``: models refused in this period (unreadable, or unfit for control)."""
     values = {"model_age_s": "none" if age_s is None else f"{age_s:.1f}", **values}
     if not has_model:
-        if waited_s is None or waited_s <= warmup_limit_s:
-            return Status(OK, "warm-up: no model yet, droop allocation for this group until the "
-                              "identification node publishes one (designed)", values)
-        return Status(ERROR, f"no model after {waited_s:.0f} s (warm-up limit {warmup_limit_s:g} s): droop "
-                             "allocation for this group; is the identification node running?", values)
+        if waited_s is not None and waited_s > warmup_limit_s:
+            return Status(ERROR, f"no usable model after {waited_s:.0f} s (warm-up limit {warmup_limit_s:g} s): "
+                                 "this group gets its local droop share"
+                                 + (f"; last refused: {last_reason}" if last_reason else
+                                    "; is the identification node running?"), values)
+        if rejected:
+            return Status(WARN, f"{rejected} model(s) refused: {last_reason}; no model yet, this group gets its "
+                                "local droop share", values)
+        return Status(OK, "warm-up: no model yet, this group gets its local droop share until the "
+                          "identification node publishes one (designed)", values)
     if rejected:
-        return Status(WARN, f"{rejected} model message(s) rejected: {last_reason}", values)
+        return Status(WARN, f"{rejected} model(s) refused, the previous one kept: {last_reason}", values)
     if age_s is not None and age_s > max_age_s:
         return Status(WARN, f"model is {age_s:.0f} s old (limit {max_age_s:g} s)", values)
     return Status(OK, "model in use", values)
+
+
+def identification_status(has_model: bool, samples: int, min_samples: int, waited_s: float,
+                          warmup_limit_s: float, new_rejected: int, new_unfit: int, reason: str,
+                          age_s: float | None, timeout_s: float, **values) -> Status:
+    """One group of the identification node: STALE without states; WARN for refused samples or
+    a candidate unfit for control; without a model, the warm-up (OK) until ``warmup_limit_s`` of
+    good samples, then ERROR; a candidate no better than the model in use is OK (counted)."""
+    if age_s is not None and age_s > timeout_s:
+        return Status(STALE, f"no state for {age_s:.1f} s", values)
+    if new_rejected:
+        return Status(WARN, f"{new_rejected} sample(s) rejected in the last period", values)
+    if new_unfit:
+        return Status(WARN, f"{new_unfit} candidate(s) unfit for control refused: {reason}", values)
+    if not has_model:
+        if waited_s > warmup_limit_s:
+            return Status(ERROR, f"no usable model after {waited_s:.0f} s of samples (warm-up limit "
+                                 f"{warmup_limit_s:g} s): {reason}", values)
+        return Status(OK, f"warm-up: collecting the first window ({samples} of {min_samples} samples; designed)",
+                      values)
+    return Status(OK, "model published", values)

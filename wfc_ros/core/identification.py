@@ -6,7 +6,9 @@ Every ``update_period_s`` a candidate model is solved from the window and publis
 
   1. the window holds at least ``min_samples`` good samples,
   2. the regressors are not ill-conditioned (condition <= ``max_condition``),
-  3. residual test: its mean eq.-(30) error of 100-step predictions over the most recent
+  3. it is fit for control (wfc_ros.core.models.unfit_for_control: stable, more P_ref slows the
+     rotor at once and over 10 s, within what the unit's inertia allows once a state gives it),
+  4. residual test: its mean eq.-(30) error of 100-step predictions over the most recent
      ``test_samples`` samples (holdout_score; a divergent prediction scores inf) is no
      larger than the current model's on the same samples.
 
@@ -16,7 +18,7 @@ A spectral radius of A above RHO_MAX does not block a model that passes the resi
 Otherwise the current model is kept and the reason is returned. alpha is selected once, by
 holdout on the first full window (select_alpha), unless given. With ``method`` arx the
 candidate is instead the ARX on delays (wfc_ros.core.arx), under the same residual test, and
-only if it is fit for control (wfc_ros.core.models.unfit_for_control): every ``arx_reselect_s`` its window and delays are chosen again on the
+every ``arx_reselect_s`` its window and delays are chosen again on the
 window's latest contiguous samples (select_arx), and between, it is solved from the recursive
 sums of that window (RecursiveArx). Given the blade pitch, it is fitted on the rows of the
 latest sample's pitch regime, and chosen again as soon as the latest sample is in the other
@@ -25,6 +27,7 @@ regime. numpy only; no rclpy.
 from __future__ import annotations
 
 import math
+import re
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -41,13 +44,14 @@ IDENT_PARAMS = (
     Param("alpha", 0.0, "", "exponent of the exp observable; 0 = select by holdout on the first window", "issue 3", lo=0.0),
     Param("window_samples", 6000, "samples", "sliding window of the recursive fit (10 min at 0.1 s)", "paper section IV.A", lo=200),
     Param("forgetting", 1.0, "", "exponential forgetting factor; 1 = plain sliding window", "issue 3", lo=0.5, hi=1.0, research="experiments/README.md"),
-    Param("min_samples", 1200, "samples", "good samples needed before a first model is published (2 min)", "our choice", lo=150),
+    Param("min_samples", 450, "samples", "good samples needed before a first model is published (45 s at 0.1 s; method arx needs 120 more than its 300-sample holdout)", "issue 32: the first QP step within 60 s of simulated time", lo=150),
+    Param("model_warmup_s", 60.0, "s", "sim time of good samples during which no model yet is the designed warm-up (OK); after it, ERROR", "issue 32 (the first QP step within 60 s)", lo=0.0),
     Param("update_period_s", 1.0, "s", "how often a new model is solved and tested", "our choice", lo=0.1),
     Param("test_samples", 600, "samples", "recent samples of the residual test (1 min)", "our choice", lo=150),
     Param("max_condition", 1e14, "", "ill-conditioned window above this Gram condition number: keep the old model", "our choice", lo=1.0),
-    Param("candidate_tolerance", 0.05, "", "a candidate worse than the current model by at most this share of its recent score is kept quietly (counted, no WARN, no log line)", "issue 16 (a candidate lost by 1e-4 p.u. gave WARN every period)", lo=0.0, hi=1.0),
+    Param("candidate_tolerance", 0.05, "", "every candidate no better than the current model is kept quietly (counted, no WARN, no log line); those worse by at most this share of its recent score are counted apart (models_kept_within_tolerance in /diagnostics)", "issues 16 and 32 (keeping a good model is normal operation)", lo=0.0, hi=1.0),
     Param("max_gap_s", 0.15, "s", "a larger gap between stamps splits the window", "1.5 control steps", lo=0.0, lo_open=True),
-    Param("method", "paper", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout on the window's latest contiguous samples every arx_reselect_s, and between, solved from its recursive sums each update; given the blade pitch, on the rows of the latest sample's pitch regime, chosen again when it changes)", "issue 15 (docs/results.md, Table I)", choices=("paper", "arx")),
+    Param("method", "arx", "", "the group model: paper (eq. 20 by the recursive least squares) or arx (the ARX on delays of omega, v and P_ref, its window and delays chosen by holdout on the window's latest contiguous samples every arx_reselect_s, and between, solved from its recursive sums each update; given the blade pitch, on the rows of the latest sample's pitch regime, chosen again when it changes)", "issue 32: the strongest online on development seeds 2-6 (experiments/online_method); the paper's case (config/paper_case.yaml) sets paper", choices=("paper", "arx")),
     Param("arx_reselect_s", 60.0, "s", "method arx: how often the ARX's fitting window and delays are chosen again (select_arx, about 18 ms); between, each update solves the chosen ARX from its recursive sums (about 0.1 ms)", "our choice", lo=0.0),
 )
 
@@ -71,6 +75,7 @@ class Counts:
     models_published: int = 0
     models_kept: int = 0
     models_kept_close: int = 0   # of those, within candidate_tolerance of the current model
+    models_unfit: int = 0        # candidates refused as unfit for control (models.unfit_for_control)
 
     @property
     def rejected(self) -> int:
@@ -90,7 +95,8 @@ class GroupIdentifier:
         self.alpha = v["alpha"] if v["alpha"] > 0 else None
         self.rec: RecursiveSdmd | None = None
         n = int(v["window_samples"])
-        self.buf = deque(maxlen=n)        # (t, omega, p_ref, v, pitch) of the window, for alpha and tests
+        self.buf = deque(maxlen=n)        # rows (t_k, omega_k, P_ref over [t_k, t_k+1], v_k, pitch_k) of the window
+        self.pending = None               # the latest sample (t, omega, v, pitch), waiting for its P_ref
         self.last_t = None
         self.model = None            # the model in use (a kind of wfc_ros.core.models)
         self.model_score = math.inf
@@ -100,6 +106,7 @@ class GroupIdentifier:
         self.last_quiet = False
         self.arx_rec: RecursiveArx | None = None    # method arx: the chosen ARX's recursive sums
         self.next_select_t = -math.inf
+        self.inertia_s, self.omega_min_pu = 0.0, 0.0   # the unit's, once a state gives them (the gain bound)
 
     def start_from(self, model) -> None:
         """Use ``model`` until a candidate beats it (an initial model file). A model on this
@@ -117,26 +124,33 @@ class GroupIdentifier:
             self.rec.add(w, p, vv)
 
     def add(self, t_s: float, omega: float, p_ref: float, v: float, pitch_deg: float = math.nan) -> str | None:
-        """One sample; returns a rejection reason or None. Rejected samples never enter. The
-        pitch (deg) only sets the ARX's regime; a non-finite one (not measured) leaves a window
-        that holds it without a regime (all rows)."""
+        """One sample as a turbine group reports it at t_k: omega_k, v_k, the blade pitch, and
+        ``p_ref`` the order applied over [t_k-1, t_k]. That order is the input of the previous
+        sample's step (it moved omega_k-1 to omega_k), so it completes the previous sample's row
+        (t_k-1, omega_k-1, P_ref,k-1, v_k-1): the rows pair omega_k+1 with the P_ref applied over
+        [t_k, t_k+1], as the MPC's models use it (eq. 26) and as the pre-run history records it.
+        Returns a rejection reason or None; rejected samples never enter. The pitch only sets the
+        ARX's regime; a non-finite one (not measured) leaves a window that holds it without one."""
         c = self.counts
         bad = sample_problem(t_s, omega, p_ref, v, self.last_t, self.omega_range, self.p_range)
         if bad:
             setattr(c, bad[0], getattr(c, bad[0]) + 1)
             return bad[1]
-        if self.last_t is not None and t_s - self.last_t > self.values["max_gap_s"]:
+        gap = self.last_t is not None and t_s - self.last_t > self.values["max_gap_s"]
+        if gap:
             c.gaps += 1
             for r in (self.rec, self.arx_rec):
                 if r is not None:
                     r.reset_segment()
+        elif self.pending is not None:   # the previous sample's row, with the order applied after it
+            t0, w0, v0, th0 = self.pending
+            self.buf.append((t0, w0, float(p_ref), v0, th0))
+            if self.rec is not None:
+                self.rec.add(w0, p_ref, v0)
+            if self.arx_rec is not None:
+                self.arx_rec.add(w0, p_ref, v0, th0)
         self.last_t = t_s
-        pitch_deg = float(pitch_deg) if math.isfinite(pitch_deg) else math.nan
-        self.buf.append((t_s, omega, p_ref, v, pitch_deg))
-        if self.rec is not None:
-            self.rec.add(omega, p_ref, v)
-        if self.arx_rec is not None:
-            self.arx_rec.add(omega, p_ref, v, pitch_deg)
+        self.pending = (t_s, omega, v, float(pitch_deg) if math.isfinite(pitch_deg) else math.nan)
         c.accepted += 1
         return None
 
@@ -200,22 +214,25 @@ class GroupIdentifier:
                 fitted = self.arx_rec.model()
             except (ValueError, np.linalg.LinAlgError) as exc:
                 return self._keep(f"no ARX candidate from the recursive sums: {exc}; previous model kept")
-        why = unfit_for_control(fitted)
-        if why:
-            return self._keep(f"ARX candidate's {why}, previous model kept")
         return self._test(fitted, lambda m, w, p, vv: m.residual_rms)
 
     def _test(self, cand, residual):
-        """The residual test (3.) against the current model on the recent samples; publish or keep."""
+        """Fit for control (models.unfit_for_control, with the unit's inertia once known), then
+        the residual test (3.) against the current model on the recent samples; publish or keep.
+        An unfit candidate is counted and its reason logged (a WARN in /diagnostics); one that
+        scores no better than the model in use is counted quietly."""
         v = self.values
+        why = unfit_for_control(cand, self.inertia_s, self.omega_min_pu)
+        if why:
+            self.counts.models_unfit += 1
+            return self._keep(f"candidate unfit for control: {why}; previous model kept")
         w, p, vv = self._recent(min(v["test_samples"], len(self.buf)))
         score = holdout_score(cand, w, p, vv)
         old = holdout_score(self.model, w, p, vv) if self.model is not None else math.inf
         if not score <= old:
-            close = score <= old * (1.0 + v["candidate_tolerance"])
-            self.counts.models_kept_close += close
-            return self._keep(f"candidate worse on the last {len(w)} samples ({score:.4f} > {old:.4f} p.u.), "
-                              "previous model kept", quiet=close)
+            self.counts.models_kept_close += score <= old * (1.0 + v["candidate_tolerance"])
+            return self._keep(f"candidate no better on the last {len(w)} samples ({score:.4f} > {old:.4f} p.u.), "
+                              "previous model kept", quiet=True)
         cand.residual_rms = residual(cand, w, p, vv)
         self.model, self.model_score = cand, score
         hold = persistence_score(w)
@@ -228,7 +245,7 @@ class GroupIdentifier:
         return cand, self.last_reason
 
     def _keep(self, reason, quiet: bool = False):
-        """Keep the current model; ``quiet``: a candidate within candidate_tolerance (no news)."""
+        """Keep the current model; ``quiet``: a candidate no better than it (no news)."""
         self.counts.models_kept += 1
         self.last_quiet = quiet
         self.last_reason = reason
@@ -241,3 +258,58 @@ def one_step_rms(model: SdmdModel, omega, p_ref, v) -> float:
     u = np.column_stack([p_ref[:-1], v[:-1]])
     pred = z @ model.A[0] + u @ model.B[0]
     return float(np.sqrt(np.mean((omega[1:] - pred) ** 2)))
+
+
+@dataclass
+class IdentUpdate:
+    """What one group state did: the model to publish (or None), the identifier's reason, and
+    whether to log it ("info", "warning" or "": no news)."""
+    model: object
+    reason: str
+    log: str = ""
+
+
+class FarmIdentifier:
+    """Every group's GroupIdentifier, fed with the groups' states as the identification node
+    and the in-process closed loop both receive them: the unit means of a state, an exact
+    re-send ignored (a group re-announces its initial state), each reason logged once."""
+
+    def __init__(self, values: dict):
+        self.values = values
+        self.idents = {g: GroupIdentifier(values, values["dt_s"]) for g in values["group_ids"]}
+        self.last_sample: dict = {}
+        self.repeats = {g: 0 for g in values["group_ids"]}
+        self.reasons: dict = {}
+
+    def add_state(self, gid: int, stamp_ns: int, omega, p_ref, v, pitch=None, inertia_s: float = 0.0,
+                  omega_min_pu: float = 0.0) -> IdentUpdate:
+        """One group state (per-unit arrays; pitch None or of another length: not measured;
+        inertia_s and omega_min_pu of one unit, 0: not known). A reason is logged when it is
+        news: the first of its kind (numbers aside) since the last different one; a candidate
+        no better than the model in use is never news."""
+        ident = self.idents[gid]
+        omega = np.asarray(omega, float)
+        sample = (int(stamp_ns), float(np.mean(omega)), float(np.mean(p_ref)), float(np.mean(v)))
+        if sample == self.last_sample.get(gid):
+            self.repeats[gid] += 1
+            return IdentUpdate(None, "exact repeat")
+        self.last_sample[gid] = sample
+        if inertia_s > 0.0 and omega_min_pu > 0.0:
+            ident.inertia_s, ident.omega_min_pu = float(inertia_s), float(omega_min_pu)
+        pitch = np.asarray(pitch if pitch is not None else [], float)
+        t = stamp_ns * 1e-9
+        ident.add(t, *sample[1:], float(np.mean(pitch)) if pitch.size == omega.size else math.nan)
+        model, reason = ident.update(t)
+        log = ""
+        if reason != "not due" and not (model is None and ident.last_quiet):
+            kind = _NUMBER.sub("#", reason)
+            if model is not None or kind != self.reasons.get(gid, ("", ""))[0]:
+                log = "info" if model is not None or "waiting" in reason else "warning"
+            self.reasons[gid] = (kind, reason)
+        return IdentUpdate(model, reason, log)
+
+    def last_reason(self, gid: int) -> str:
+        return self.reasons.get(gid, ("", ""))[1]
+
+
+_NUMBER = re.compile(r"[-+]?\d+(\.\d*)?([eE][-+]?\d+)?")

@@ -196,29 +196,42 @@ def run_metrics(log) -> dict:
     }
 
 
-def mpc_summary(status: list) -> dict:
-    """Tracking, latency and fallback statistics of a run's MPC statuses (dicts or MpcResult)."""
-    as_dicts = bool(status) and isinstance(status[0], dict)
-    rows = []
-    for s in status:
-        if as_dicts:
-            rows.append((s["droop_tracking_error_pu"], s["fallback"], s["fallback_reason"],
-                         s["step_time_s"], s["solve_time_s"], s["saturated"]))
-        else:
-            rows.append((s.tracking_error_pu, bool(s.fallback), s.fallback, s.solve_s, s.solve_s, s.saturated))
-    if not rows:
+def mpc_summary(status: list, dt_s: float = 0.1) -> dict:
+    """Tracking, latency, fallback and model statistics of a run's /mpc/status dicts
+    (controller.STATUS_FIELDS; a bag's older records lack the model fields)."""
+    if not status:
         return {"steps": 0}
-    err = np.array([abs(r[0]) for r in rows if not r[1] and not r[5]])
+    rows = [(s["droop_tracking_error_pu"], s["fallback"], s["fallback_reason"], s["step_time_s"], s["saturated"])
+            for s in status]
+    err = np.array([abs(r[0]) for r in rows if not r[1] and not r[4]])
     step = np.array([r[3] for r in rows])
     terms = ("omega", "move", "dev", "slack")
-    costs = np.array([[s.get(f"cost_{t}", np.nan) for t in terms] if as_dicts else
-                      [s.cost_terms[t] for t in terms] for s in status], float)
+    costs = np.array([[s.get(f"cost_{t}", np.nan) for t in terms] for s in status], float)
     costs = costs[np.all(np.isfinite(costs), axis=1) & (costs.sum(axis=1) > 0)]
     shares = costs / costs.sum(axis=1, keepdims=True) if len(costs) else costs
+    qp = [s for s in status if not s["fallback"]]
+    full = [s for s in qp if not s.get("groups_on_droop_share")]
+    rejections = []
+    for s in status:
+        r = s.get("last_model_rejection", "")
+        if r and (not rejections or rejections[-1] != r):
+            rejections.append(r)
+    last = status[-1]
     return {"steps": len(rows), "fallbacks": int(sum(r[1] for r in rows)),
             "droop_tracking_error_against": "P_MPPT(omega) of each step (the requirement the QP enforces)",
             "fallback_reasons": sorted({r[2] for r in rows if r[1]}),
-            "saturated_steps": int(sum(r[5] for r in rows)),
+            "saturated_steps": int(sum(r[4] for r in rows)),
             "max_droop_tracking_error_pu": float(err.max()) if err.size else None,
             "step_time_median_s": float(np.median(step)), "step_time_p99_s": float(np.percentile(step, 99)),
-            "cost_share_mean": {t: float(shares[:, i].mean()) for i, t in enumerate(terms)} if len(costs) else None}
+            "cost_share_mean": {t: float(shares[:, i].mean()) for i, t in enumerate(terms)} if len(costs) else None,
+            # when the QP first ran (some group modelled), and with every group modelled [s of sim time]
+            "first_qp_step_s": qp[0]["step"] * dt_s if qp else None,
+            "first_full_qp_step_s": full[0]["step"] * dt_s if full else None,
+            "qp_steps_with_groups_on_droop_share": sum(1 for s in qp if s.get("groups_on_droop_share")),
+            "models_accepted": int(last.get("models_accepted", 0)),
+            "models_rejected": int(last.get("models_rejected", 0)),
+            "model_rejections": rejections[-MAX_REASONS:],
+            "model_rejections_shown": min(len(rejections), MAX_REASONS)}
+
+
+MAX_REASONS = 20   # the latest distinct model refusals a summary keeps

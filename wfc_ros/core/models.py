@@ -14,6 +14,7 @@ A model kind is a class with:
   ``predict_at(omega, p_ref, v, k0, u)`` the same from one start, u (T, 2);
 - ``header()``: what a KoopmanModel carries besides A and B (observables, their expressions,
   alpha, delays), and ``from_state_space(A, B, header, dt_s, where)`` to read it back;
+- ``regime``: the pitch regime its rows came from ("pitch_on", "pitch_off", or "": all rows);
 - ``describe()``: what sets it apart, for logs (e.g. "alpha 0.043", "10 delays");
 - ``ONLINE_METHOD``: the identification node's method that refits it online ("" if none).
 
@@ -138,19 +139,48 @@ def response_at(model, seconds: float = CONTROL_HORIZON_S) -> float:
     return float(step_response(model, int(round(seconds / model.dt_s)))[-1])
 
 
-def unfit_for_control(model) -> str:
-    """Why the MPC should not optimise through a model, '' if nothing: A and B finite, A
-    strictly stable (spectral radius <= RHO_MAX), and more P_ref slows the rotor over the
-    horizon (its 10 s step response below zero)."""
+INITIAL_RESPONSE_S = 0.5   # before a speed or pitch loop acts, more P_ref slows every rotor
+
+
+def response_bound_pu(t_s, inertia_s: float, omega_min_pu: float):
+    """The most a rotor's speed can move in t seconds per pu of P_ref step [pu/pu]. The linearised
+    rotor (eq. 3 with the shaft stiff): 2 H omega d(delta omega)/dt = (dP_m/d omega) delta omega -
+    delta P_e, P_e following P_ref (eq. 8). Without the aerodynamic term its response is
+    t / (2 H omega); an aerodynamic feedback whose time constant 2 H omega / (dP_m/d omega) is no
+    shorter than the horizon multiplies that by at most e over it. At omega_min, the slowest
+    allowed rotor, the bound is e t / (2 H omega_min). (Table I's plants reach at most 0.39 of it
+    at 10 s: docs/mpc.md.)"""
+    return np.e * np.asarray(t_s, float) / (2.0 * inertia_s * omega_min_pu)
+
+
+def unfit_for_control(model, inertia_s: float = 0.0, omega_min_pu: float = 0.0, rho_max: float = RHO_MAX) -> str:
+    """Why the MPC should not optimise through a model, '' if nothing:
+    - A and B finite, and A strictly stable (spectral radius <= rho_max, RHO_MAX by default);
+    - more P_ref slows the rotor at once (its response after INITIAL_RESPONSE_S below zero:
+      the inertia acts before any speed or pitch loop) and over the 10 s horizon (a pitched
+      unit whose own 10 s response is about zero may then have no model: it gets its droop
+      share);
+    - given the unit's inertia H (turbine and generator, s) and omega_min, the response stays
+      within response_bound_pu at every step of the horizon."""
     if not (np.isfinite(model.A).all() and np.isfinite(model.B).all()):
         return "non-finite A or B"
     why = []
     rho = spectral_radius(model)
-    if not rho <= RHO_MAX:
-        why.append(f"spectral radius {rho:.4g} > {RHO_MAX}")
-    r = response_at(model)
-    if not r < 0.0:
-        why.append(f"10 s response to more P_ref is {r:+.3g} pu/pu (it does not slow the rotor)")
+    if not rho <= rho_max:
+        why.append(f"spectral radius {rho:.6g} > {rho_max:g}")
+    steps = int(round(CONTROL_HORIZON_S / model.dt_s))
+    r = step_response(model, steps)
+    k0 = max(int(round(INITIAL_RESPONSE_S / model.dt_s)), 1) - 1
+    if not r[k0] < 0.0:
+        why.append(f"{INITIAL_RESPONSE_S:g} s response to more P_ref is {r[k0]:+.3g} pu/pu (it does not slow the rotor)")
+    if not r[-1] < 0.0:
+        why.append(f"10 s response to more P_ref is {r[-1]:+.3g} pu/pu (it does not slow the rotor)")
+    if inertia_s > 0.0 and omega_min_pu > 0.0:
+        ratio = np.abs(r) / response_bound_pu(np.arange(1, steps + 1) * model.dt_s, inertia_s, omega_min_pu)
+        k = int(np.argmax(ratio))
+        if ratio[k] > 1.0:
+            why.append(f"response {r[k]:+.3g} pu/pu after {(k + 1) * model.dt_s:g} s is beyond what the inertia allows "
+                       f"({response_bound_pu((k + 1) * model.dt_s, inertia_s, omega_min_pu):.3g} pu/pu, H {inertia_s:g} s)")
     return "; ".join(why)
 
 

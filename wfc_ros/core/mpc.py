@@ -107,6 +107,7 @@ class MpcResult:
     fallback: str               # "" when the QP solution is used
     saturated: bool
     polished: bool = False      # OSQP's solution polishing succeeded (exact active set)
+    unmodelled: tuple = ()      # units without a model, on their local droop share
     _prediction: tuple | None = field(default=None, repr=False)  # (Fz, fv, GM, z0, v, P) when solved
     _costs: tuple | None = field(default=None, repr=False)       # (objective, omega0, p_prev, p_mppt, slack)
 
@@ -211,6 +212,7 @@ class _Stacks(NamedTuple):
     fvc: np.ndarray
     state_groups: list
     nz: int
+    pinned: np.ndarray | None    # bool per unit: no model (its local droop share); None: every unit has one
 
 
 class _Pattern:
@@ -266,6 +268,9 @@ class FarmMpc:
         self.history = MeasurementHistory()   # the units' latest samples, which their states come from
         self._depth = 0                       # samples of it the models' states need
         self._polished = False
+        nc = len(self.check)
+        self._no_maps = _UnitMaps(np.zeros((T, 1)), np.zeros(T), np.zeros((T, nb)), np.zeros((T, nb)),
+                                  np.zeros((nb, 1)), np.zeros(nb), np.zeros(nb), np.zeros((nc, 1)), np.zeros(nc))
         self._build_patterns()
 
     # -- model handling ------------------------------------------------------------------
@@ -308,7 +313,26 @@ class FarmMpc:
 
     @property
     def ready(self) -> bool:
+        """Every unit has a model."""
         return all(m is not None for m in self.models)
+
+    @property
+    def any_model(self) -> bool:
+        """The QP runs once one unit has a model; a unit without one gets its local droop share."""
+        return any(m is not None for m in self.models)
+
+    def _maps(self, i: int) -> "_UnitMaps":
+        """Unit i's condensed maps; a unit without a model has none (zeros: its P is held)."""
+        return self._unit_mats[i] if self._unit_mats[i] is not None else self._no_maps
+
+    def clear_model(self, units) -> None:
+        """Units ``units`` have no usable model from the next step: their local droop share."""
+        for i in np.atleast_1d(units):
+            self._unit_mats[int(i)] = None
+            self.models[int(i)] = None
+        self._depth = max((m.history_steps for m in self.models if m is not None), default=0)
+        self._dirty = True
+        self._stacks = None
 
     # -- QP structure --------------------------------------------------------------------
     def _build_patterns(self):
@@ -364,21 +388,21 @@ class FarmMpc:
 
     def _matrix_values(self):
         n, nb, nc = self.n, self.nb, len(self.check)
-        pv = [self.objective.hessian(self._unit_mats[i].E, i)[self._iu] for i in range(n)]
+        pv = [self.objective.hessian(self._maps(i).E, i)[self._iu] for i in range(n)]
         pv.append(self.objective.slack_hessian(n))
         av = [np.tile(self.wn * self.eq_scale, nb), np.ones(n * nb)]
         rate_vals = np.concatenate([[1.0]] + [[1.0, -1.0]] * (nb - 1))
         av.append(np.tile(rate_vals, n))
         for i in range(n):
-            GMc = self._unit_mats[i].GM[self.check]
+            GMc = self._maps(i).GM[self.check]
             for sgn in (1.0, -1.0):
                 av += [np.append(GMc[c, :self.dep[c]], sgn) for c in range(nc)]
         av.append(np.ones(n))
         return np.concatenate(pv), np.concatenate(av)
 
     def prepare(self) -> None:
-        """Set the solver up (factorise) now, outside the control loop, once every model is in."""
-        if self._prob is not None or not self.ready:
+        """Set the solver up (factorise) now, outside the control loop, once a model is in."""
+        if self._prob is not None or not self.any_model:
             return
         pv, av = self._matrix_values()
         lo, hi = np.full(self.m, -np.inf), np.full(self.m, np.inf)
@@ -399,7 +423,7 @@ class FarmMpc:
             pv, av = self._matrix_values()
             self._prob.update(Px=self.P_pat.data(pv), Ax=self.A_pat.data(av))
             self._dirty = False
-        if self.ready:
+        if self.any_model:
             self._stacked()
 
     # -- one control step ----------------------------------------------------------------
@@ -430,9 +454,8 @@ class FarmMpc:
         t0 = time.perf_counter()
         bounds = bounds or self.bounds()
         fb = (pm, delta_f_hz, kdf_pu_per_hz, t0, bounds.p_short_pu)   # the fallback: local droop's bounds
-        if not self.ready:
-            missing = [i for i, m in enumerate(self.models) if m is None]
-            return self._fallback(*fb, f"no model for unit(s) {missing}")
+        if not self.any_model:
+            return self._fallback(*fb, f"no model for unit(s) {list(range(self.n))}")
         bad = ~(np.isfinite(omega) & np.isfinite(vv) & np.isfinite(pm) & np.isfinite(pp)) | (vv <= 0)
         if bad.any() or not math.isfinite(delta_f_hz):
             return self._fallback(*fb, "non-finite or invalid measurement")
@@ -444,8 +467,8 @@ class FarmMpc:
         # per-model maps of set_model (the (N, T) free response itself is not needed)
         Etd = np.einsum("nbk,nk->nb", st.Kz, z0) + st.kv * vv[:, None] - st.k0 * omega[:, None]
         q = self.objective.linear(Etd, pp, pm)
-        lo, hi, req_b, hi_b0, saturated = self._constraint_bounds(st, z0, vv, pm, pp, delta_f_hz,
-                                                                 kdf_pu_per_hz, bounds)
+        lo, hi, req_b, lo_b0, hi_b0, saturated = self._constraint_bounds(st, z0, vv, pm, pp, delta_f_hz,
+                                                                        kdf_pu_per_hz, bounds)
         self.refresh()  # set up, or new model matrices, if needed
         self._prob.update(q=q, l=lo, u=hi)
         status, x, iters, obj = self._solve()
@@ -453,12 +476,13 @@ class FarmMpc:
             return self._fallback(*fb, f"solver: {status}", status, iters)
         n, nb = self.n, self.nb
         P = x[:n * nb].reshape(n, nb)
-        p0 = self._enforce_first_step(P[:, 0].copy(), req_b, pp, hi_b0)
+        p0 = self._enforce_first_step(P[:, 0].copy(), req_b, lo_b0, hi_b0, st.pinned)
         elapsed = time.perf_counter() - t0
         if elapsed > self.v["time_budget_s"]:
             return self._fallback(*fb, f"time budget exceeded ({elapsed * 1e3:.1f} ms)", status, iters)
         err = float(self.wn @ (p0 - pm) + kdf_pu_per_hz * delta_f_hz)
         return MpcResult(p0, status, iters, elapsed, obj, err, "", saturated, polished=self._polished,
+                         unmodelled=tuple(np.flatnonzero(st.pinned).tolist()) if st.pinned is not None else (),
                          _prediction=(st.Fz, st.fv, st.GM, z0, vv, P.copy()),
                          _costs=(self.objective, omega, pp, pm, x[n * nb:].copy()))
 
@@ -477,17 +501,25 @@ class FarmMpc:
         def capped(top):
             return np.maximum(np.minimum(top, pp + self.rate * steps), lo_b), np.maximum(top, lo_b)
         hi_b, bhi = capped(bounds.p_hi_pu)
+        pinned = st.pinned
+        if pinned is not None:   # a unit without a model: its local droop share, held in every block
+            share = np.clip(pm - kdf * delta_f_hz, self.p_min, bounds.p_short_pu)
+            pin = np.clip(share[None, :], lo_b, pp + self.rate * steps)
+            lo_b, hi_b, bhi = (np.where(pinned, pin, x) for x in (lo_b, hi_b, bhi))
         beyond = bool(np.any(bounds.p_short_pu > bounds.p_hi_pu))
         short = req > hi_b @ self.wn + 1e-12               # blocks the headroom cannot deliver
         if beyond and short.any():
-            hi_b[short], bhi[short] = (c[short] for c in capped(bounds.p_short_pu))
+            top, btop = capped(bounds.p_short_pu)
+            if pinned is not None:
+                top, btop = np.where(pinned, hi_b, top), np.where(pinned, bhi, btop)
+            hi_b[short], bhi[short] = top[short], btop[short]
         req_b = np.clip(req, lo_b @ self.wn, hi_b @ self.wn)
         saturated = bool(abs(req_b[0] - req) > 1e-12) or (beyond and bool(short[0]))
         lo = np.empty(self.m)
         hi = np.empty(self.m)
         lo[:nb] = hi[:nb] = req_b * self.eq_scale
         a, b = self.row_bound
-        blo = np.tile(self.p_min, (nb, 1))
+        blo = np.tile(self.p_min, (nb, 1)) if pinned is None else np.where(pinned, lo_b, self.p_min)
         # a saturated block has a single feasible point (every unit at its limit): pin it
         # through the bounds and free its droop row, instead of a degenerate equality
         sat_hi = req > hi_b @ self.wn - 1e-12
@@ -512,11 +544,13 @@ class FarmMpc:
         om[:, 0, :, 1] = np.inf
         om[:, 1, :, 0] = -np.inf
         om[:, 1, :, 1] = np.where(bounds.omega_hi[:, None], self.om_max[:, None] - fc, np.inf)
+        if pinned is not None:   # no model: no prediction to bound
+            om[pinned, 0, :, 0], om[pinned, 1, :, 1] = -np.inf, np.inf
         lo[a:b] = om[..., 0].ravel()
         hi[a:b] = om[..., 1].ravel()
         lo[b:] = 0.0
         hi[b:] = np.inf
-        return lo, hi, req_b[0], hi_b[0], saturated
+        return lo, hi, req_b[0], lo_b[0], hi_b[0], saturated
 
     def _solve(self):
         """OSQP from the warm start; a solution whose polishing missed the active set goes on
@@ -539,16 +573,17 @@ class FarmMpc:
         """Per-unit matrices stacked over units (rebuilt when a model changes). Models of other
         state sizes (an ARX's delay state) are padded with zero columns to the largest."""
         if self._stacks is None:
-            um = self._unit_mats
+            um = [self._maps(i) for i in range(self.n)]
             nz = max(u.Fz.shape[1] for u in um)
             pad = lambda x: np.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, nz - x.shape[-1])])  # noqa: E731
             groups: dict = {}
             for i, m in enumerate(self.models):
-                groups.setdefault((type(m), m.state_key), []).append(i)
+                if m is not None:
+                    groups.setdefault((type(m), m.state_key), []).append(i)
             state_groups = [(cls, [self.models[i] for i in ix], np.array(ix, int)) for (cls, _), ix in groups.items()]
             self._stacks = _Stacks(*(np.stack([pad(getattr(u, f)) if f in ("Fz", "Kz", "Fc") else getattr(u, f)
                                                for u in um]) for f in STEP_MAPS),
-                                   state_groups, nz)
+                                   state_groups, nz, None if self.ready else np.array([m is None for m in self.models]))
         return self._stacks
 
     def observe(self, omega_pu, v_mps, p_prev_pu) -> None:
@@ -567,17 +602,18 @@ class FarmMpc:
             z0[ix, :z.shape[1]] = z
         return z0
 
-    def _enforce_first_step(self, p0, target, pp, hi):
-        """Clip to bounds and rate limits (hi: the first block's upper bound), then shift the
-        free units so that the weighted sum equals the (saturated) requirement to machine
-        precision."""
-        lo = np.maximum(self.p_min, pp - self.rate)
+    def _enforce_first_step(self, p0, target, lo, hi, fixed=None):
+        """Clip to the first block's bounds (lo, hi: rate limits, P bounds, a held share), then
+        shift the free units so that the weighted sum equals the (saturated) requirement to
+        machine precision; ``fixed`` units (no model) keep their share."""
         p0 = np.clip(p0, lo, hi)
         for _ in range(5):
             r = target - float(self.wn @ p0)
             if abs(r) < 1e-13:
                 break
             free = (p0 < hi - 1e-15) if r > 0 else (p0 > lo + 1e-15)
+            if fixed is not None:
+                free &= ~fixed
             if not free.any():
                 break
             p0[free] += r / float(self.wn[free].sum())

@@ -55,6 +55,7 @@ class SdmdModel:
     method: str = "paper"               # how A, B were fitted: "paper" (eq. 20) or "multistep"
 
     FORMAT = "wfc_ros.sdmd/1"
+    regime = ""                         # fitted on every row, whatever the pitch
     ONLINE_METHOD = "paper"           # the identification node's method that refits it online
     history_steps = 1                   # the lift of the latest sample
 
@@ -292,33 +293,25 @@ def fit(omega, p_ref, v, observables: str = "paper", alpha: float | None = None,
 # known P_ref does not reward: when P_ref mostly follows P_MPPT(omega) (in the span of
 # [omega, omega^2]) a strong truncation drops that direction, and a weak one can give an
 # unstable A. fit_for_control keeps as much of the input direction as it can: the weakest
-# truncation in RCOND_CONTROL whose model (alpha by holdout) has a strictly stable A
-# (spectral radius <= RHO_MAX) and the sign every DFIG has one step after a P_ref step (more
-# electrical power slows the rotor: B[0, 0] < 0). Selecting the level by the holdout score
-# instead was tried: it favours strong truncation, and the closed loop was worse (gamma 8.5e-3
-# against 4.8e-3, seed 1). This is how the paper's case's pre-run models are chosen; whether a
-# model is fit for the MPC is models.unfit_for_control.
+# truncation in RCOND_CONTROL whose model (alpha by holdout) is fit for control
+# (models.unfit_for_control: stable, and more P_ref slows the rotor at once and over 10 s).
+# Selecting the level by the holdout score instead was tried: it favours strong truncation,
+# and the closed loop was worse (gamma 8.5e-3 against 4.8e-3, seed 1).
 RCOND_CONTROL = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
-def _truncation_accepted(model: SdmdModel) -> bool:
-    """fit_for_control's rule for a truncation level: finite, strictly stable, B[0, 0] < 0."""
-    return (bool(np.isfinite(model.A).all() and np.isfinite(model.B).all())
-            and model.spectral_radius <= RHO_MAX and model.B[0, 0] < 0)
-
-
 def fit_for_control(omega, p_ref, v, observables: str = "paper", dt_s: float = 0.1) -> SdmdModel:
-    """A model for the MPC: fit() at the weakest truncation giving a stable A and B[0, 0] < 0.
+    """A model for the MPC: fit() at the weakest truncation whose model is fit for control.
 
-    If no level qualifies, the plain fit(alpha=None) is returned (its spectral_radius and B
-    say so)."""
+    If no level qualifies, the plain fit(alpha=None) is returned (models.unfit_for_control
+    says why; the MPC refuses it)."""
     for rc in RCOND_CONTROL:
         try:
             alpha, _ = select_alpha(omega, p_ref, v, observables, rcond=rc)
         except ValueError:
             continue
         m = fit(omega, p_ref, v, observables, alpha, dt_s, rcond=rc)
-        if _truncation_accepted(m):
+        if not models.unfit_for_control(m):
             return m
     return fit(omega, p_ref, v, observables, None, dt_s)
 

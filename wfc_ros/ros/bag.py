@@ -328,9 +328,24 @@ def _read_split(f: Path, schemas: dict, msgs: list, problems: list) -> None:
 
 
 def deserialize(msg: BagMessage):
-    """The rclpy message object of a CDR record (needs the type importable)."""
+    """The rclpy message object of a CDR record (needs the type importable). A record of a type
+    that has had fields appended since (msg_schemas/README.md: fields are added at the end,
+    never renamed) is short of them: it is read with zeros after it, so that the added
+    fields come back as 0, empty arrays and empty strings."""
     from rclpy.serialization import deserialize_message
-    return deserialize_message(msg.data, message_class(msg.type))
+    cls = message_class(msg.type)
+    try:
+        return deserialize_message(msg.data, cls)
+    except Exception as exc:  # noqa: BLE001 - rclpy's RMWError
+        for pad in range(8, 8 * (APPENDED_FIELDS_MAX + 2), 8):
+            try:
+                return deserialize_message(msg.data + bytes(pad), cls)
+            except Exception:  # noqa: BLE001
+                continue
+        raise exc
+
+
+APPENDED_FIELDS_MAX = 6   # how many 8-byte-aligned fields a record may lack and still be read
 
 
 def message_class(type_name: str):

@@ -5,7 +5,7 @@ import numpy as np
 
 from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core import models
-from wfc_ros.core.controller import GroupState, Step
+from wfc_ros.core.controller import STATUS_FIELDS, GroupState, Step, step_status
 from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
 
 
@@ -79,6 +79,7 @@ def state_msg(plant, sample: dict, stamp_ns: int) -> TurbineGroupState:
     m.turbines_per_unit = plant.turbines_per_unit
     m.p_min_pu, m.p_max_pu = d.p_min_pu, d.p_max_pu
     m.omega_min_pu, m.omega_max_pu = d.omega_min_pu, d.omega_max_pu
+    m.inertia_s = d.h_turbine_s + d.h_generator_s
     for f in GROUP_FIELDS:
         if f != "mode":
             setattr(m, f, np.asarray(sample[f], float).tolist())
@@ -105,7 +106,7 @@ def group_state(msg: TurbineGroupState) -> GroupState:
     return GroupState(*(np.asarray(getattr(msg, f), float)
                         for f in ("omega_r_pu", "wind_speed_mps", "p_mppt_pu", "p_ref_pu")),
                       msg.rated_power_mw, msg.p_min_pu, msg.p_max_pu, msg.omega_min_pu, msg.omega_max_pu,
-                      *extra)
+                      *extra, inertia_s=float(getattr(msg, "inertia_s", 0.0)))
 
 
 # -- controller outputs ------------------------------------------------------------------
@@ -123,35 +124,17 @@ def command_source(step: Step) -> str:
 
 
 def status_msg(step: Step, stamp, step_time_s: float) -> MpcStatus:
-    res = step.result
     st = MpcStatus()
     st.header.stamp = stamp
-    st.step = step.k
-    st.policy = step.policy
-    st.kdf_pu_per_hz = step.kdf_pu_per_hz
-    st.delta_f_hz = step.delta_f_hz
-    st.solver_status = res.status
-    st.iterations = res.iterations
-    st.solve_time_s = res.solve_s
-    st.step_time_s = step_time_s
-    st.objective = res.objective
-    st.droop_tracking_error_pu = res.tracking_error_pu
-    st.fallback = bool(res.fallback)
-    st.fallback_reason = res.fallback
-    st.saturated = res.saturated
-    st.units = len(res.p_ref_pu)
-    c = res.cost_terms
-    st.cost_omega, st.cost_move, st.cost_dev, st.cost_slack = c["omega"], c["move"], c["dev"], c["slack"]
+    for f, x in step_status(step, step_time_s).items():
+        setattr(st, f, x)
     return st
 
 
-STATUS_FIELDS = ("step", "policy", "kdf_pu_per_hz", "delta_f_hz", "solver_status", "iterations",
-                 "solve_time_s", "step_time_s", "objective", "droop_tracking_error_pu", "fallback",
-                 "fallback_reason", "saturated", "units", "cost_omega", "cost_move", "cost_dev", "cost_slack")
-
-
 def status_dict(m: MpcStatus) -> dict:
-    return {f: getattr(m, f) for f in STATUS_FIELDS}
+    """An /mpc/status message's fields (a field recorded before it existed: its default)."""
+    return {f: (list(x) if isinstance(x, (list, tuple)) or hasattr(x, "tolist") else x)
+            for f in STATUS_FIELDS if (x := getattr(m, f, None)) is not None}
 
 
 def log_from_messages(dt_s: float, grid_msgs: dict, group_msgs: dict, k_end: int) -> RunLog:

@@ -3,9 +3,10 @@
 Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
 group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
 transient local) whenever GroupIdentifier accepts a new model. /diagnostics at 1 Hz, one
-status per group: OK while collecting the first window (the warm-up) and when a candidate no
-worse than candidate_tolerance is kept (counted); WARN when samples were refused or a candidate
-was clearly worse; STALE when the group's measurements stop. Run:
+status per group (wfc_ros.core.diagnostics.identification_status): OK while collecting the
+first window (the warm-up) and when a candidate no better than the model in use is kept
+(counted); WARN when samples were refused or a candidate was unfit for control; ERROR without
+a usable model after model_warmup_s of samples; STALE when the group's measurements stop. Run:
   ros2 run wfc_ros identification_node --ros-args --params-file ident.yaml
 """
 from __future__ import annotations
@@ -13,12 +14,11 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 from rclpy.node import Node
 
 from msg_schemas.msg import KoopmanModel, TurbineGroupState
 from wfc_ros.core import diagnostics as dg
-from wfc_ros.core.identification import IDENT_NODE_PARAMS, GroupIdentifier
+from wfc_ros.core.identification import IDENT_NODE_PARAMS, FarmIdentifier
 from wfc_ros.ros.convert import from_time_msg, model_msg
 from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, counted, declare_params, run_node
 from wfc_ros.core.params import ParamError
@@ -32,7 +32,8 @@ class IdentificationNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.values = v = declare_params(self, IDENT_NODE_PARAMS, lambda new: "restart to change identification parameters")
-        self.idents = {g: GroupIdentifier(v, v["dt_s"]) for g in v["group_ids"]}
+        self.farm = FarmIdentifier(v)
+        self.idents = self.farm.idents
         # transient local: a late joiner gets the latest model from the writer's history, at its
         # next heartbeat (100 ms with config/fastdds.xml)
         self.pubs = {g: counted(self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL))
@@ -40,9 +41,7 @@ class IdentificationNode(Node):
         for g in v["group_ids"]:
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                      lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
-        self.reasons = {}
         self.last_wall = {g: None for g in v["group_ids"]}
-        self.last_sample, self.repeats = {}, {g: 0 for g in v["group_ids"]}
         self.increase = {g: dg.Increase() for g in v["group_ids"]}
         Diagnostics(self, self.diagnostics, hardware_id="identification")
         files = [f for f in v["initial_model_files"] if f]
@@ -65,56 +64,36 @@ class IdentificationNode(Node):
     def on_state(self, gid: int, msg: TurbineGroupState):
         if msg.group_id != gid or not len(msg.omega_r_pu):
             return
-        ident = self.idents[gid]
         self.last_wall[gid] = time.monotonic()
         stamp_ns = from_time_msg(msg.header.stamp)
-        t = stamp_ns * 1e-9
-        sample = (stamp_ns, float(np.mean(msg.omega_r_pu)), float(np.mean(msg.p_ref_pu)),
-                  float(np.mean(msg.wind_speed_mps)))
-        if sample == self.last_sample.get(gid):
-            self.repeats[gid] += 1  # an exact re-send (a group re-announces its initial state): no news
-            return
-        self.last_sample[gid] = sample
-        pitch = np.asarray(msg.pitch_deg, float)   # the ARX's pitch regime; NaN if not measured
-        ident.add(t, *sample[1:], float(np.mean(pitch)) if pitch.size == len(msg.omega_r_pu) else float("nan"))
-        model, reason = ident.update(t)
-        if model is not None:
-            self.publish(gid, model_msg(gid, model, ident, stamp_ns))
-        if reason != "not due" and reason != self.reasons.get(gid) and not (model is None and ident.last_quiet):
-            self.reasons[gid] = reason
-            if model is not None or "waiting" in reason:
-                self.get_logger().info(f"group {gid}: {reason}")
-            else:
-                self.get_logger().warning(f"group {gid}: {reason}")
+        upd = self.farm.add_state(gid, stamp_ns, msg.omega_r_pu, msg.p_ref_pu, msg.wind_speed_mps, msg.pitch_deg,
+                                  msg.inertia_s, msg.omega_min_pu)
+        if upd.model is not None:
+            self.publish(gid, model_msg(gid, upd.model, self.idents[gid], stamp_ns))
+        if upd.log == "info":
+            self.get_logger().info(f"group {gid}: {upd.reason}")
+        elif upd.log == "warning":
+            self.get_logger().warning(f"group {gid}: {upd.reason}")
 
     def diagnostics(self) -> list:
         out = []
         for g, ident in self.idents.items():
             c = ident.counts
-            new = self.increase[g].take(rejected=c.rejected, kept=c.models_kept - c.models_kept_close)
+            new = self.increase[g].take(rejected=c.rejected, unfit=c.models_unfit)
             values = {"samples_accepted": c.accepted, "samples_rejected": c.rejected, "gaps": c.gaps,
-                      "exact_repeats_ignored": self.repeats[g],
+                      "exact_repeats_ignored": self.farm.repeats[g],
                       "models_published": c.models_published, "models_kept": c.models_kept,
-                      "models_kept_within_tolerance": c.models_kept_close,
-                      "last_reason": self.reasons.get(g, ""),
+                      "models_kept_within_tolerance": c.models_kept_close, "models_unfit": c.models_unfit,
+                      "last_reason": self.farm.last_reason(g),
                       "recent_rmse_pu": f"{ident.model_score:.4f}" if ident.model is not None else "-",
                       "skill_vs_persistence": f"{ident.model_skill:.3f}" if ident.model_skill is not None else "-"}
             if ident.arx_rec is not None:   # the rows the ARX is fitted on ("all": no pitch, or too few)
                 values["arx_pitch_regime"] = ident.arx_rec.regime or "all"
             age = None if self.last_wall[g] is None else time.monotonic() - self.last_wall[g]
-            if age is not None and age > SAMPLE_TIMEOUT_S:
-                st = dg.Status(dg.STALE, f"no state for {age:.1f} s", values)
-            elif new["rejected"]:
-                st = dg.Status(dg.WARN, f"{new['rejected']} sample(s) rejected in the last period", values)
-            elif ident.model is None:
-                st = dg.Status(dg.OK, f"warm-up: collecting the first window ({c.accepted} of "
-                                      f"{self.values['min_samples']} samples; designed)", values)
-            elif new["kept"]:
-                st = dg.Status(dg.WARN, f"candidate worse by more than {self.values['candidate_tolerance']:.0%}, "
-                                        f"previous model kept: {self.reasons.get(g, '')}", values)
-            else:
-                st = dg.Status(dg.OK, "model published", values)
-            out.append((f"group_{g}", st))
+            out.append((f"group_{g}", dg.identification_status(
+                ident.model is not None, c.accepted, self.values["min_samples"], c.accepted * self.values["dt_s"],
+                self.values["model_warmup_s"], new["rejected"], new["unfit"], self.farm.last_reason(g), age,
+                SAMPLE_TIMEOUT_S, **values)))
         return out
 
 

@@ -73,7 +73,10 @@ class MpcNode(LifecycleNode):
         self.tick_sub = self.create_subscription(GridState, "/grid/state", self.on_tick_sample, QOS_DATA)
         self.t_configured = time.monotonic()
         self.join_timer = self.create_timer(0.05, self.maybe_join)
-        self.get_logger().info("configured")
+        wait = self.values["model_wait_s"]
+        self.get_logger().info("configured" + ("" if self.ctrl.has_all_models() or not wait else
+                                               f": /grid/state is used once every group's model is in, or {wait:g} s "
+                                               "from now (a group without one gets its local droop share)"))
         return self._now("inactive")
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -130,7 +133,8 @@ class MpcNode(LifecycleNode):
         if self.ctrl.has_all_models() or time.monotonic() - self.t_configured > self.values["model_wait_s"]:
             missing = sorted(set(self.gids) - set(self.ctrl.models))
             if missing:
-                self.get_logger().warning(f"no model yet for groups {missing}: droop allocation until they arrive")
+                self.get_logger().warning(f"no model yet for groups {missing}: each gets its local droop share "
+                                          "until its model arrives")
             self.get_logger().info(f"joined the control loop {time.monotonic() - self.t_configured:.2f} s after "
                                    "configure")
             self.joined = True

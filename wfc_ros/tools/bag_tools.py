@@ -93,10 +93,11 @@ def metrics(bag: BagContents) -> dict:
     from wfc_ros.core.metrics import mpc_summary
     from wfc_ros.ros.convert import status_dict
     from wfc_ros.core.metrics import run_metrics
-    m = run_metrics(run_log(bag))
+    log = run_log(bag)
+    m = run_metrics(log)
     status = [status_dict(s) for _, s in _decoded(bag, STATUS_TYPE)]
     if status:
-        m["mpc"] = mpc_summary(status)
+        m["mpc"] = mpc_summary(status, log.dt_s)
     if bag.problems:
         m["problems"] = bag.problems
     return m

@@ -1,8 +1,11 @@
 """`wfc campaign`: scenarios x policies x seeds, with 95 % intervals and paired differences.
 
 A spec (YAML) names its scenarios (a scenario file, the values set on it, the reserve, MPC
-parameters and the fit method of the MPC's pre-run models, ``fit_method``: paper, the default,
-multistep, or arx), the policies and the droop gain. Policies:
+parameters, the MPC's model source ``models``: pre-run, the default, or online, the fit
+method of its pre-run models, ``fit_method``: paper, the default, multistep, or arx, the
+identification node's parameters ``identification``, and a warm-up ``warmup_s`` of
+simulated time before the scenario's events, for every policy), the policies and the droop
+gain. Policies:
 - mppt: local MPPT, no reserve (``reserve_pu`` set to 0);
 - droop: local droop with the scenario's reserve;
 - mpc: the central MPC (the FarmController of the MPC node, in-process) with the same reserve;
@@ -75,19 +78,30 @@ def load_spec(path) -> dict:
         fit_method = s.get("fit_method", "paper")
         if fit_method not in fitter_names():
             raise SpecError(f"{path}: scenario {name!r}: fit_method {fit_method!r}; known: {list(fitter_names())}")
+        from wfc_ros.tools.closed_loop import MODEL_SOURCES
+        source = s.get("models", "pre-run")
+        if source not in MODEL_SOURCES:
+            raise SpecError(f"{path}: scenario {name!r}: models {source!r}; known: {list(MODEL_SOURCES)}")
+        warmup = s.get("warmup_s", 0.0)
+        if not isinstance(warmup, (int, float)) or isinstance(warmup, bool) or not warmup >= 0:
+            raise SpecError(f"{path}: scenario {name!r}: warmup_s must be a number of seconds >= 0, got {warmup!r}")
         scen[name] = {"file": str(f.resolve()), "set": dict(s.get("set") or {}),
                       "reserve_pu": float(s.get("reserve_pu", 0.0)), "mpc": dict(s.get("mpc") or {}),
-                      "fit_method": fit_method}
+                      "fit_method": fit_method, "models": source, "warmup_s": float(warmup),
+                      "identification": dict(s.get("identification") or {})}
     compare = []
     for pair in spec.get("compare") or []:
         if not (isinstance(pair, (list, tuple)) and len(pair) == 2 and all(x in scen for x in pair)):
             raise SpecError(f"{path}: compare: each entry is a pair of scenario names, got {pair!r}")
         compare.append([str(pair[0]), str(pair[1])])
     from wfc_ros.core.controller import CONTROLLER_PARAMS
+    from wfc_ros.core.identification import IDENT_PARAMS
     from wfc_ros.core.params import ParamError, validate
+    from wfc_ros.core.params import spec as spec_of
     for name, sc in scen.items():
         try:
             validate(sc["mpc"], CONTROLLER_PARAMS, f"scenario {name}: mpc")
+            validate(sc["identification"], spec_of(IDENT_PARAMS), f"scenario {name}: identification")
         except ParamError as e:
             raise SpecError(f"{path}: {e}") from e
     return {"scenarios": scen, "policies": list(policies), "compare": compare,
@@ -105,25 +119,34 @@ def policy_scenario(scenario: dict, policy: str, seed: int, kdf: float):
     """The Scenario a policy runs on for one seed: the spec scenario's file with its values,
     the seed, K_df, the reserve (none for MPPT) and the local mode (for the MPC, the fallback
     mode: wrap it in scenarios.mpc_scenario)."""
-    from wfc_ros.tools.scenarios import load_scenario
-    return load_scenario(scenario["file"], _policy_overrides(policy, scenario, seed, kdf))
+    from wfc_ros.tools.scenarios import load_scenario, with_warmup
+    return with_warmup(load_scenario(scenario["file"], _policy_overrides(policy, scenario, seed, kdf)),
+                       scenario.get("warmup_s", 0.0))
 
 
-def _row(name: str, policy: str, seed: int, log, mpc_status=None, **times) -> dict:
-    """One run's campaign row: its metrics (METRICS), with the MPC's tracking, fallbacks and
-    saturation when it ran."""
+MPC_METRICS = ("max_droop_tracking_error_pu", "fallbacks", "saturated_steps", "first_qp_step_s",
+               "first_full_qp_step_s", "models_accepted", "models_rejected")
+
+
+def _row(name: str, policy: str, seed: int, log, mpc_status=None, extra=None, **times) -> dict:
+    """One run's campaign row: its metrics (METRICS), with the MPC's tracking, fallbacks,
+    saturation and models when it ran (``extra``: further per-run facts, e.g. the models' 10 s
+    responses)."""
     from wfc_ros.core.metrics import mpc_summary, run_metrics
     m = run_metrics(log)
+    row = {"scenario": name, "policy": policy, "seed": seed, **times}
     if mpc_status is not None:
-        s = mpc_summary(mpc_status)
-        m.update({k: s[k] for k in ("max_droop_tracking_error_pu", "fallbacks", "saturated_steps")})
-    return {"scenario": name, "policy": policy, "seed": seed, **times, **{k: m.get(k) for k in METRICS}}
+        s = mpc_summary(mpc_status, log.dt_s)
+        m.update({k: s[k] for k in MPC_METRICS})
+        row["model_rejections"] = s["model_rejections"]
+    row.update({k: m.get(k) for k in (*METRICS, *MPC_METRICS)})
+    return {**row, **(extra or {})}
 
 
 def run_seed(spec: dict, seed: int) -> list[dict]:
     """Every (scenario, policy) run of one seed, in-process; models fitted once per plant."""
     from sim_nodes.farm import FarmSim
-    from wfc_ros.tools.closed_loop import InProcessMpc
+    from wfc_ros.tools.closed_loop import InProcessMpc, controller_sections, in_process_values
     from wfc_ros.tools.history import cached_history_models
     from wfc_ros.tools.scenarios import mpc_scenario
 
@@ -136,19 +159,23 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
             if policy == "mpc":
                 sc = mpc_scenario(sc, kdf)
                 key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
-                if key not in models:
+                if key not in models and scen["models"] == "pre-run":
                     tf = time.perf_counter()
                     models[key] = cached_history_models(sc, spec["history_s"], method=scen["fit_method"])
                     fit_s = time.perf_counter() - tf
                 sim = FarmSim(sc)
-                ctrl = InProcessMpc(sim, models[key], kdf, scen["mpc"])
+                sections = controller_sections(sc, kdf, scen["models"], scen["fit_method"], None, scen["mpc"],
+                                               scen["identification"])
+                ctrl = InProcessMpc(sim, models[key] if scen["models"] == "pre-run" else None, kdf,
+                                    *in_process_values(sections))
                 tr = time.perf_counter()
-                log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.results
+                log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.status
+                extra = {"model_responses_10s": ctrl.accepted_responses()}
             else:
                 tr = time.perf_counter()
-                log, status = FarmSim(sc).run(sc.grid["duration_s"]), None
+                log, status, extra = FarmSim(sc).run(sc.grid["duration_s"]), None, None
             run_s = time.perf_counter() - tr
-            rows.append(_row(name, policy, seed, log, status, fit_s=fit_s, run_s=run_s,
+            rows.append(_row(name, policy, seed, log, status, extra, fit_s=fit_s, run_s=run_s,
                              wall_s=time.perf_counter() - t0))
     return rows
 
@@ -167,7 +194,8 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc":
                 log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"],
-                                    fit_method=scen["fit_method"])
+                                    fit_method=scen["fit_method"], model_source=scen["models"],
+                                    ident_overrides=scen["identification"])
                 status = log.mpc_status
             else:
                 log, status = collect_run(sc, sub), None

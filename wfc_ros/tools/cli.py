@@ -60,7 +60,7 @@ def name_values(items, flag: str) -> dict:
 
 
 def cmd_run(args) -> int:
-    from wfc_ros.tools.scenarios import load_scenario
+    from wfc_ros.tools.scenarios import load_scenario, with_warmup
 
     mpc_values = mpc_settings(args.mpc_set, args.policy)
     overrides = {**name_values(args.set, "--set"), "control_mode": "droop" if args.policy == "mpc" else args.policy}
@@ -70,17 +70,25 @@ def cmd_run(args) -> int:
     if args.per_turbine:
         overrides["per_turbine"] = True
     scenario_path = Path(args.scenario) if args.scenario else default_scenario()
-    sc = load_scenario(scenario_path, overrides)
-    m = run_policy(sc, scenario_path, args.policy, Path(args.out), args.in_process, args.no_bag, mpc_values)
+    if args.models != "pre-run" and args.policy != "mpc":
+        raise ParamError("--models: the MPC's models need --policy mpc")
+    try:
+        sc = with_warmup(load_scenario(scenario_path, overrides), args.warmup)
+    except ValueError as exc:
+        raise ParamError(f"--warmup: {exc}") from None
+    m = run_policy(sc, scenario_path, args.policy, Path(args.out), args.in_process, args.no_bag, mpc_values,
+                   model_source=args.models, warmup_s=args.warmup)
     print(f"{args.policy} ({m['path']}): nadir {m['nadir_hz']:.3f} Hz at {m['nadir_time_s']:.1f} s, "
           f"gamma {m['rotor_speed_distortion_pu_per_s']:.3e} pu/s  -> {Path(args.out) / 'metrics.json'}")
     return 0
 
 
 def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool, no_bag: bool = False,
-               mpc_values: dict | None = None, models: dict | None = None) -> dict:
+               mpc_values: dict | None = None, models: dict | None = None, model_source: str = "pre-run",
+               warmup_s: float = 0.0) -> dict:
     """One run of `wfc run`: DIR/metrics.json, timeseries.csv, the bag (graph) or params.yaml
-    (in-process); returns the metrics. models: the MPC's pre-run models when already fitted."""
+    (in-process); returns the metrics. models: the MPC's pre-run models when already fitted;
+    model_source: pre-run or online (closed_loop.MODEL_SOURCES)."""
     from wfc_ros.core.metrics import run_metrics
 
     mpc_values = mpc_values or {}
@@ -97,13 +105,14 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
         print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
     if policy == "mpc":
         from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
-        if models is None:
+        if models is None and model_source == "pre-run":
             print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
         if in_process:
-            log, mpc_status = run_mpc_in_process(sc, kdf, mpc_values, models=models)
+            log, mpc_status, _ = run_mpc_in_process(sc, kdf, mpc_values, models=models, model_source=model_source)
             path = "in-process"
         else:
-            log = run_mpc_graph(sc, out, kdf, progress, mpc_overrides=mpc_values, bag_dir=bag_dir, models=models)
+            log = run_mpc_graph(sc, out, kdf, progress, mpc_overrides=mpc_values, bag_dir=bag_dir, models=models,
+                                model_source=model_source)
             mpc_status = log.mpc_status
             path = "ros-graph"
     elif in_process:
@@ -118,13 +127,14 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
     m = run_metrics(log)
     if mpc_status is not None:
         from wfc_ros.core.metrics import mpc_summary
-        m["mpc"] = mpc_summary(mpc_status)
+        m["mpc"] = mpc_summary(mpc_status, sc.dt_s)
         m["mpc"]["settings"] = mpc_values      # what --mpc-set changed from the defaults
+        m["mpc"]["models"] = model_source
     m.update({"policy": policy, "kdf_pu_per_hz": kdf,
               "seed": sc.grid["seed"], "path": path, "scenario": str(scenario_path),
               "grid_model": sc.grid.get("grid_model", "sfr"),
               "speed_control": sorted({g["speed_control"] for g in sc.groups}),
-              "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall,
+              "per_turbine": bool(sc.groups[0]["per_turbine"]), "wall_time_s": wall, "warmup_s": warmup_s,
               "ros_domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")) if path == "ros-graph" else None})
     (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
     write_timeseries_csv(out / "timeseries.csv", log)
@@ -417,7 +427,7 @@ def cmd_up(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("up_%Y%m%d_%H%M%S", time.gmtime())
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     plan = plan_graph(Path(args.scenario), out, args.policy, bag=not args.no_bag,
-                      history=not args.no_history, log=log)
+                      history=not args.no_history and args.models == "pre-run", log=log)
     log(f"wfc up: {args.scenario} -> {out} (policy {plan.policy}, "
         f"{'until Ctrl-C' if not plan.duration_s else f'{plan.duration_s:g} s of sim time'})")
     if args.max_restarts < 0 or args.restart_backoff <= 0:
@@ -492,6 +502,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MPC parameters (the mpc node's; `wfc params` lists them), e.g. time_budget_s=0.08")
     r.add_argument("--set", nargs="+", metavar="NAME=VALUE",
                    help="plant parameters for every node that has them (`wfc params`), e.g. speed_control=ge")
+    r.add_argument("--models", choices=("pre-run", "online"), default="pre-run",
+                   help="the MPC's models: fitted on 10 min of pre-run history and refined online (pre-run, "
+                        "the default), or online only: the identification node starts from nothing and the "
+                        "MPC takes each group's models as they arrive, a group without one on its droop share")
+    r.add_argument("--warmup", type=float, default=0.0, metavar="S",
+                   help="simulated seconds before the scenario: its events and its end come S later (0)")
     r.add_argument("--out", required=True, help="output directory")
     r.set_defaults(func=cmd_run)
     pp = sub.add_parser("paper", help="the paper's case study: every policy at K_df 0.2 and 0.3")
@@ -591,9 +607,11 @@ def build_parser() -> argparse.ArgumentParser:
     from wfc_ros.tools.graph import RESTART_BACKOFF_S
     u.add_argument("--restart-backoff", type=float, default=RESTART_BACKOFF_S, metavar="S",
                    help=f"delay before a restart, doubled for each further restart of the node, at most 8 s ({RESTART_BACKOFF_S:g})")
-    u.add_argument("--no-history", action="store_true",
-                   help="no initial models from pre-run history: the identification node fits them online "
-                        "(the MPC uses the droop allocation until they arrive)")
+    u.add_argument("--models", choices=("pre-run", "online"), default="pre-run",
+                   help="initial models fitted on pre-run history (pre-run, the default, unless the scenario "
+                        "gives initial_model_files), or none: the identification node fits them online and "
+                        "each group gets its droop share until its model arrives (online)")
+    u.add_argument("--no-history", action="store_true", help="the same as --models online")
     u.set_defaults(func=cmd_up)
     lc = sub.add_parser("lifecycle", help="get or change a managed node's lifecycle state (as ros2 lifecycle)")
     lc.add_argument("node", help="node name, e.g. mpc")

@@ -384,6 +384,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
         ident["initial_model_files"] = [paths[g][0] for g in gids]
     if not [f for f in mpc["initial_model_files"] if f]:
         mpc["initial_model_files"] = list(ident["initial_model_files"])  # a restarted MPC needs no wait
+    if not [f for f in mpc["initial_model_files"] if f] and "model_wait_s" not in sections.get("mpc", {}):
+        mpc["model_wait_s"] = 0.0   # online only: no model is on its way, join the tick at once
     bag_dir = None
     nodes = {group_node_name(g): NODE_MODULES["turbine_group"] for g in gids}
     nodes.update(identification=NODE_MODULES["identification"], mpc=NODE_MODULES["mpc"])

@@ -53,3 +53,21 @@ def mpc_scenario(sc: Scenario, kdf_pu_per_hz: float | None = None) -> Scenario:
         if kdf_pu_per_hz is not None:
             g["kdf_pu_per_hz"] = kdf_pu_per_hz
     return sc
+
+
+EVENT_TIMES = ("load_step_time_s", "andes_trip_time_s", "andes_line_trip_time_s")   # grid values that are times
+
+
+def with_warmup(sc: Scenario, warmup_s: float) -> Scenario:
+    """Copy of the scenario with ``warmup_s`` of simulated time before it: every event and the
+    end come that much later (a run until stopped stays so). The identifier learns the plant
+    over the warm-up, as it would on a farm before any event."""
+    if not warmup_s >= 0.0:
+        raise ValueError(f"warmup_s must be >= 0, got {warmup_s!r}")
+    sc = copy.deepcopy(sc)
+    for k in EVENT_TIMES:
+        if k in sc.grid:
+            sc.grid[k] = float(sc.grid[k]) + warmup_s
+    if sc.grid["duration_s"] > 0:
+        sc.grid["duration_s"] = float(sc.grid["duration_s"]) + warmup_s
+    return sc
