@@ -327,7 +327,6 @@ def test_a_candidate_no_better_is_kept_quietly_and_counted(plant, monkeypatch):
 def test_an_unfit_candidate_is_refused_counted_and_warned_once(plant, monkeypatch):
     """Whatever the method, a candidate unfit for control never leaves the identifier: the
     model in use stays, the refusal is counted and logged as a warning once per kind of reason."""
-    import wfc_ros.core.identification as idm
     w, p, v = plant
     farm = FarmIdentifier({**values(min_samples=1200, update_period_s=1.0), "group_ids": [1], "dt_s": 0.1})
     ident = farm.idents[1]

@@ -41,7 +41,7 @@ def main():
           "their P_e for it [MW] | NREL group's P_e for what it gave up [MW] |")
     print("|---|---|---|---|---|---|")
     for seed in a.seeds:
-        (ld, sc), (lm, _) = run(seed, False), run(seed, True)
+        (ld, _), (lm, _) = run(seed, False), run(seed, True)
         i0, i1 = int(round(60.5 / 0.1)), int(round(65.5 / 0.1))
         dn = 1e3 * (run_metrics(lm)["nadir_hz"] - run_metrics(ld)["nadir_hz"])
         dpe = float(np.mean(np.array(lm.p_wind_mw[i0:i1]) - np.array(ld.p_wind_mw[i0:i1])))
