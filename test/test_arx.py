@@ -242,3 +242,15 @@ def test_for_control_the_best_candidate_that_slows_the_rotor_is_chosen():
     assert same == scores and m.window == len(W) and m.step_response(100)[-1] < 0
     with pytest.raises(ValueError, match="none of the 2 ARX candidates is fit for control"):
         select_arx(w2[5:], p2[5:], v2[5:], windows=(300,), lags=(5,), for_control=True)
+
+
+def test_for_control_given_the_inertia_a_candidate_beyond_its_bound_is_not_chosen():
+    """A unit answering -0.01 pu per step and pu of P_ref is a rotor of H omega = 5 s: with the
+    unit's H given as 20 s (omega_min 1 pu) its bound, e t / (2 H omega_min), is 0.0068 per step,
+    so no candidate is fit for control; with H 4.5 s every one is within it."""
+    rng = np.random.default_rng(12)
+    w, p, v = _arx_data(np.array([1.0]), np.array([-0.01]), np.zeros(1), 0.006, 3000, rng, noise=1e-5)
+    with pytest.raises(ValueError, match="within what the inertia allows"):
+        select_arx(w, p, v, windows=(1200,), lags=(1, 2), for_control=True, inertia_s=20.0, omega_min_pu=1.0)
+    m, _ = select_arx(w, p, v, windows=(1200,), lags=(1, 2), for_control=True, inertia_s=4.5, omega_min_pu=0.7)
+    assert m.step_response(100)[-1] == pytest.approx(-1.0, rel=0.05)

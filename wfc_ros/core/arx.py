@@ -374,14 +374,16 @@ def _regime_keep(on, sl: slice, lags: int, now):
 
 def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
                holdout_steps: int = HOLDOUT_STEPS, horizon: int = 100, dt_s: float = 0.1,
-               pitch_deg=None, for_control: bool = False) -> tuple[ArxModel, dict]:
+               pitch_deg=None, for_control: bool = False, inertia_s: float = 0.0,
+               omega_min_pu: float = 0.0) -> tuple[ArxModel, dict]:
     """The fitting window and the number of delays by validation on the window's own data: each
     (window, delays) fitted on the `window` samples before the last `holdout_steps` (all of
     them if fewer, so the full history is always a candidate) and scored on those last samples
     (holdout_score). The best is refitted on the latest `window` samples, holdout included.
     With the blade pitch (deg, per sample), every fit takes only the rows of the latest
     sample's pitch regime (_regime_keep). for_control: the best-scoring candidate whose refitted
-    model is fit for control (models.unfit_for_control; ValueError if none is).
+    model is fit for control (models.unfit_for_control, with the unit's inertia and omega_min if
+    given; ValueError if none is).
     Returns the model and {(window, delays): score}."""
     omega, p_ref, v = (np.asarray(x, float) for x in (omega, p_ref, v))
     on = None if pitch_deg is None else pitch_regime(pitch_deg)
@@ -413,10 +415,11 @@ def select_arx(omega, p_ref, v, windows=WINDOW_CANDIDATES, lags=LAG_CANDIDATES,
         model = fit_arx(omega[-wn:], p_ref[-wn:], v[-wn:], L, dt_s, keep=keep)
         model.window = wn
         model.regime = regime_name(now) if keep is not None else ""
-        if not for_control or not models.unfit_for_control(model):
+        if not for_control or not models.unfit_for_control(model, inertia_s, omega_min_pu):
             return model, scores
+    bound = ", within what the inertia allows" if inertia_s > 0.0 and omega_min_pu > 0.0 else ""
     raise ValueError(f"none of the {len(ranked)} ARX candidates is fit for control "
-                     "(stable, and slowing the rotor on more P_ref over 10 s)")
+                     f"(stable, and slowing the rotor on more P_ref over 10 s{bound})")
 
 
 def _fit_arx_by_holdout(omega, p_ref, v, dt_s: float = 0.1, pitch_deg=None, for_control: bool = False,

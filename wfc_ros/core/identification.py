@@ -202,7 +202,8 @@ class GroupIdentifier:
                                   "since the last gap), previous model kept")
             pitch = a[:, 4] if np.isfinite(a[:, 4]).all() else None
             try:
-                fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s, pitch_deg=pitch, for_control=True)
+                fitted, _ = select_arx(a[:, 1], a[:, 2], a[:, 3], dt_s=self.dt_s, pitch_deg=pitch, for_control=True,
+                                       inertia_s=self.inertia_s, omega_min_pu=self.omega_min_pu)
             except ValueError as exc:
                 return self._keep(f"no ARX candidate: {exc}; previous model kept")
             self.arx_rec = RecursiveArx(fitted.lags, fitted.window - fitted.lags, self.dt_s, fitted.regime)
