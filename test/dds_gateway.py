@@ -11,61 +11,21 @@ what a real gateway may do: repeat a sample, send an old one, or go silent for a
 """
 import argparse
 import json
-import os
+import sys
 import time
-from dataclasses import dataclass
+from pathlib import Path
 
-# A graph started with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (as the tests do) discovers
-# over unicast on 127.0.0.1 only: a gateway on the same host must do the same.
-LOCALHOST_ONLY = ("<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/>"
-                  "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery>"
-                  "<ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
-                  "<Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>")
-if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST":
-    os.environ.setdefault("CYCLONEDDS_URI", LOCALHOST_ONLY)
+# The exchanged types (IDL) and the localhost-only discovery come from the example gateway of
+# the whole plant (docs/examples/plant_gateway.py), which an integrator starts from.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "examples"))
+from plant_gateway import GridState_, Header_, PowerCommand_, Time_, matched  # noqa: E402
 
-from cyclonedds.core import Policy, Qos
-from cyclonedds.domain import DomainParticipant
-from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, sequence, uint16, uint32
-from cyclonedds.pub import DataWriter
-from cyclonedds.sub import DataReader
-from cyclonedds.topic import Topic
-from cyclonedds.util import duration
-
-
-@dataclass
-class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time_
-    frame_id: str
-
-
-@dataclass
-class GridState_(IdlStruct, typename="msg_schemas::msg::dds_::GridState_"):
-    header: Header_
-    frequency_hz: float64
-    f_ref_hz: float64
-    delta_f_hz: float64
-    rocof_hz_per_s: float64
-    p_load_mw: float64
-    p_hydro_mw: float64
-    p_wind_mw: float64
-    step: uint32
-    groups_missing: sequence[uint16]
-
-
-@dataclass
-class PowerCommand_(IdlStruct, typename="msg_schemas::msg::dds_::PowerCommand_"):
-    header: Header_
-    group_id: uint16
-    p_ref_pu: sequence[float64]
-    source: str
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
 
 
 def sample(k: int, df: float, dt_s: float = 0.1) -> GridState_:
@@ -95,9 +55,9 @@ def main():
     readers = {g: DataReader(dp, Topic(dp, f"rt/farm/group_{g}/p_ref", PowerCommand_),
                              qos=Qos(reliable, Policy.History.KeepLast(1))) for g in a.groups}
     end = time.monotonic() + 120
-    while len(grid.get_matched_subscriptions()) < a.readers and time.monotonic() < end:
+    while matched(grid) < a.readers and time.monotonic() < end:
         time.sleep(0.05)
-    print(f"matched readers of rt/grid/state: {len(grid.get_matched_subscriptions())}", flush=True)
+    print(f"matched readers of rt/grid/state: {matched(grid)}", flush=True)
     time.sleep(0.5)
     log = {"sent": [], "p_ref": {}, "timeouts": []}
     t_next = time.monotonic()

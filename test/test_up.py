@@ -343,3 +343,24 @@ def test_a_warm_up_without_history_shows_no_error(tmp_path):
     progress = [ln for ln in r.stderr.splitlines() if "| grid:" in ln]   # once a second, every node's level
     assert progress and not [ln for ln in progress if ":ERROR" in ln], progress
     assert all("identification:OK" in ln for ln in progress if "identification:" in ln), progress
+
+
+def test_a_hung_dds_teardown_of_the_launching_process_is_bounded_and_its_verdict_kept(tmp_path):
+    """`wfc up` writes up_summary.json, then closes its own DDS session under the nodes' teardown
+    bound: a close that hangs ends the process by SIGALRM within that bound, and up_exit_code
+    takes the verdict from the summary (what `wfc chaos` counts); without a summary, the signal."""
+    from wfc_ros.ros.node_util import TEARDOWN_TIMEOUT_S
+    from wfc_ros.tools.graph import up_exit_code
+    code = ("import sys, time; from pathlib import Path; from wfc_ros.tools.graph import Children, Session\n"
+            "class Hung(Session):\n"
+            "    def __init__(self): self.ch = Children(Path(sys.argv[1]))\n"
+            "    def close(self): time.sleep(120)\n"
+            "Hung().close_bounded()\n")
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "logs")], timeout=60)
+    assert r.returncode == -signal.SIGALRM and time.monotonic() - t0 < TEARDOWN_TIMEOUT_S + 20
+    assert up_exit_code(r.returncode, tmp_path) == -signal.SIGALRM        # no summary: the signal
+    (tmp_path / "up_summary.json").write_text(json.dumps({"exit_code": 0}))
+    assert up_exit_code(r.returncode, tmp_path) == 0
+    (tmp_path / "up_summary.json").write_text(json.dumps({"exit_code": 1}))
+    assert up_exit_code(r.returncode, tmp_path) == 1 and up_exit_code(0, tmp_path) == 0

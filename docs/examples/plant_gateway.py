@@ -50,6 +50,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from example_plant import INERTIA_S, OMEGA_MAX_PU, OMEGA_MIN_PU, P_MAX_PU, P_MIN_PU, ExamplePlant  # noqa: E402
 
 
+def matched(writer) -> int:
+    """How many readers a writer has matched. The binding counts, then lists: a reader that
+    matches between the two raises IndexError (seen with cyclonedds 11.0.1), so that try counts as none."""
+    try:
+        return len(writer.get_matched_subscriptions())
+    except IndexError:
+        return 0
+
+
 # -- the exchanged types, field by field as in msg_schemas/msg/*.msg (order and types matter) --
 @dataclass
 class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
@@ -199,8 +208,8 @@ class Gateway:
     def wait_for_readers(self, grid_readers: int, state_readers: int, timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            if (len(self.grid.get_matched_subscriptions()) >= grid_readers
-                    and all(len(w.get_matched_subscriptions()) >= state_readers for w in self.states.values())):
+            if (matched(self.grid) >= grid_readers
+                    and all(matched(w) >= state_readers for w in self.states.values())):
                 return True
             time.sleep(0.05)
         return False

@@ -173,7 +173,8 @@ def run_one(name: str, doc: dict, runs: Path, kind: str | None, arg, at_s: float
             except subprocess.TimeoutExpired:
                 inj.kill()
         errf.close()
-    return Run(name, out, at_s, proc.returncode, time.monotonic() - t0, fault_log, killed)
+    from wfc_ros.tools.graph import up_exit_code
+    return Run(name, out, at_s, up_exit_code(proc.returncode, out), time.monotonic() - t0, fault_log, killed)
 
 
 def published_counts(logs) -> dict:

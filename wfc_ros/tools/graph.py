@@ -182,6 +182,30 @@ class Session:
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 
+    def close_bounded(self) -> None:
+        """close() with the nodes' teardown bound (node_util.run_node): a DDS teardown that hangs
+        (seen in this process too, once every children had ended) ends the process by SIGALRM's
+        default action after TEARDOWN_TIMEOUT_S. Call it last, once the run's files are written:
+        up_exit_code reads the verdict from them."""
+        from wfc_ros.ros.node_util import TEARDOWN_TIMEOUT_S
+        self.ch.stop()
+        old = signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.alarm(TEARDOWN_TIMEOUT_S)
+        self.close()
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def up_exit_code(returncode: int, out: Path) -> int:
+    """The exit code of a `wfc up` run: its own, or, if its DDS teardown hung after it wrote
+    OUT/up_summary.json (Session.close_bounded: SIGALRM), the one that summary records."""
+    if returncode == -signal.SIGALRM:
+        try:
+            return int(json.loads((Path(out) / "up_summary.json").read_text())["exit_code"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    return returncode
+
 
 def mpc_topics(gids) -> list[str]:
     """The MPC's volatile outputs, published from the first step."""
@@ -579,7 +603,6 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
                     log(line)
     finally:
         unclean = ses.stop(list(plan.nodes))
-        ses.close()
         for s, h in old.items():
             signal.signal(s, h)
     bounded = []
@@ -609,6 +632,7 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
     (plan.out / "up_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     log(f"done (exit code {code}): {mon.grid_count} grid samples, {mon.steps} MPC steps"
         + (f"; bag {plan.bag_dir} ({summary.get('bag_messages', 0)} messages)" if plan.bag_dir else ""))
+    ses.close_bounded()
     return code
 
 
