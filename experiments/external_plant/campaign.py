@@ -52,7 +52,7 @@ def main():
         rows.append(row)
         print(f"seed {seed}: nadir {1e3 * (row['mpc']['nadir_hz'] - row['droop']['nadir_hz']):+.1f} mHz, gamma "
               f"{100 * (row['mpc']['rotor_speed_distortion_pu_per_s'] / row['droop']['rotor_speed_distortion_pu_per_s'] - 1):+.1f} %, "
-              f"first QP {row['mpc']['first_qp_step_s']} s ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+              f"first QP {row['mpc']['first_qp_step_s']:.1f} s ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     dn = [1e3 * (r["mpc"]["nadir_hz"] - r["droop"]["nadir_hz"]) for r in rows]
     gd = [r["droop"]["rotor_speed_distortion_pu_per_s"] for r in rows]
     dg = [r["mpc"]["rotor_speed_distortion_pu_per_s"] - r["droop"]["rotor_speed_distortion_pu_per_s"] for r in rows]
@@ -61,7 +61,10 @@ def main():
                "nadir_mpc_minus_droop_mhz": ci95(dn), "gamma_mpc_minus_droop_pu_per_s": ci95(dg),
                "gamma_droop_mean_pu_per_s": float(np.mean(gd)),
                "first_qp_step_s_max": max(r["mpc"]["first_qp_step_s"] for r in rows),
-               "first_full_qp_step_s_max": max((r["mpc"]["first_full_qp_step_s"] or np.inf) for r in rows),
+               "first_qp_step_s_median": float(np.median([r["mpc"]["first_qp_step_s"] for r in rows])),
+               "first_full_qp_step_s_max": max((r["mpc"]["first_full_qp_step_s"] for r in rows
+                                                if r["mpc"]["first_full_qp_step_s"] is not None), default=None),
+               "seeds_never_all_modelled": [r["seed"] for r in rows if r["mpc"]["first_full_qp_step_s"] is None],
                "models_published": len(resp), "models_rejected_by_mpc": sum(r["mpc"]["models_rejected"] for r in rows),
                "models_not_slowing_the_rotor": sum(x[2] >= 0 for x in resp),
                "models_opposite_sign_to_the_plant": sum(x[3] is not None and x[3] < 0 <= x[2] for x in resp),
@@ -72,8 +75,11 @@ def main():
     print(f"\nexternal plant, {len(rows)} seeds ({rows[0]['seed']}-{rows[-1]['seed']}), identification {a.method}, "
           f"online models only, MPC minus local droop (paired, 95 % Student t):")
     print("| target | measured |\n|---|---|")
-    print(f"| first QP step within 60 s | at most {summary['first_qp_step_s_max']:.1f} s (every group modelled by "
-          f"{summary['first_full_qp_step_s_max']:.1f} s) |")
+    never, full = summary["seeds_never_all_modelled"], summary["first_full_qp_step_s_max"]
+    print(f"| first QP step within 60 s | median {summary['first_qp_step_s_median']:.1f} s, at most "
+          f"{summary['first_qp_step_s_max']:.1f} s; every group modelled by "
+          f"{'-' if full is None else f'{full:.1f}'} s on {len(rows) - len(never)} of {len(rows)} seeds"
+          f"{f' (never on seeds {never})' if never else ''} |")
     print(f"| wrong-sign models that reach the QP | {summary['models_not_slowing_the_rotor']} of {len(resp)} published "
           f"do not slow the rotor; {summary['models_opposite_sign_to_the_plant']} opposite to the plant's |")
     print(f"| MPC nadir >= droop's - 2 mHz | {m:+.1f} mHz [{ci[0]:+.1f}, {ci[1]:+.1f}] |")
