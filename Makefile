@@ -1,6 +1,6 @@
 # Set-up is idempotent: each stamp is rebuilt only when its inputs change.
 #   make run    set up, then run the paper's case study through the ROS graph
-#   make test   set up, then run the test suite (what CI runs; about 12 min on a fresh clone here)
+#   make test   set up, then run the test suite (what CI runs; 11-12 min on a fresh clone here)
 #   make test-fast  the core and node unit tests, without multi-process DDS (under a minute)
 PYTHON ?= python3
 VENV   := .venv
