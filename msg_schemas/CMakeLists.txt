@@ -43,6 +43,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PowerCommand.msg"
   "msg/KoopmanModel.msg"
   "msg/MpcStatus.msg"
+  "msg/IdentificationProgress.msg"
   DEPENDENCIES std_msgs
 )
 wfc_fix_wheel_include_dirs()

@@ -66,6 +66,65 @@ def test_a_bad_model_never_reaches_the_qp_and_says_why():
     assert c.rejected_models[1].total == 1 and c.rejected_models[1].last_reason == why
 
 
+def test_each_model_reaches_the_qp_at_its_own_step_when_a_newer_one_came_before_it():
+    """Two models of one group, the newer arriving before the older's step (the identifier ran
+    ahead of the loop): the older is in the QP from its step, the newer from its own, as
+    in-process, where each arrives at its stamp (issue 31: through DDS the newer one came
+    later and the older was used a second earlier than in-process)."""
+    c = _ctrl()
+    s = GroupState(np.array([1.0]), np.array([9.0]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)
+    older, newer = _model(), _model(0.99)
+    delay_k = round(c.v["model_apply_delay_s"] / c.v["dt_s"])
+    in_qp = {}
+    for k in range(0, 10 + 2 * delay_k):
+        if k == 5:
+            assert c.add_model(1, older, 1.0) == "" and c.add_model(1, newer, 1.5) == ""
+        c.add_state(1, k, s)
+        c.add_tick(k, -0.05, None)
+        (step,) = c.take_steps()
+        in_qp[k] = c.models.get(1, [None])[0]
+    k_old, k_new = round(1.0 / 0.1) + delay_k, round(1.5 / 0.1) + delay_k
+    assert all(in_qp[k] is None for k in range(k_old))
+    assert all(in_qp[k] is older for k in range(k_old, k_new))
+    assert all(in_qp[k] is newer for k in range(k_new, 10 + 2 * delay_k))
+    assert c.model_stamp_s[1] == 1.5 and not c.pending
+
+
+def test_in_lock_step_a_step_waits_for_the_identifiers_models_due_by_then():
+    """wait_for_identification: step k is held until the identifier has processed the states
+    up to k - 1 - delay and its models of them are in; given up after identification_wait_s
+    (release), resumed by the next progress."""
+    c = _ctrl()
+    c.v["wait_for_identification"] = True
+    s = GroupState(np.array([1.0]), np.array([9.0]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)
+    delay_k = round(c.v["model_apply_delay_s"] / c.v["dt_s"])
+    ns = round(c.v["dt_s"] * 1e9)
+
+    def offer(k):
+        c.add_state(1, k, s)
+        c.add_tick(k, -0.05, None)
+        return [st.k for st in c.take_steps()]
+
+    assert [offer(k) for k in range(delay_k + 1)] == [[k] for k in range(delay_k + 1)]   # nothing due yet
+    k = delay_k + 1
+    assert offer(k) == [] and c.held_k == k                          # no word from the identifier
+    c.add_ident_progress(0, {1: 0})                                  # up to step 0, a model of it published
+    assert list(c.take_steps()) == [] and c.held_k == k              # ... not yet received
+    c.model_arrived(1, 0)
+    assert c.add_model(1, _model(), 0.0) == ""
+    (step,) = c.take_steps()
+    assert step.k == k and c.held_k is None
+    assert 1 in c.models and not step.result.fallback               # due at step delay_k: in the QP for k
+    assert offer(k + 1) == [] and c.held_k == k + 1                  # progress 0 covers step k only
+    c.release_ident_wait()
+    assert [st.k for st in c.take_steps()] == [k + 1] and c.ident_waits_timed_out == 1
+    assert offer(k + 2) == [k + 2]                                   # released until the next progress
+    c.add_ident_progress(2 * ns, {1: 0})
+    assert offer(k + 3) == [] and c.held_k == k + 3
+    c.add_ident_progress(3 * ns, {1: 0})
+    assert [st.k for st in c.take_steps()] == [k + 3]
+
+
 def test_a_state_with_nan_is_refused_and_counted():
     c = _ctrl()
     s = GroupState(np.array([1.0]), np.array([9.0]), np.array([0.6]), np.array([0.6]), 1.5, 0.1, 1.12, 0.7, 1.3)

@@ -36,6 +36,7 @@ CONTROLLER_PARAMS = spec((
     Param("max_abs_delta_f_hz", 5.0, "Hz", "a frequency deviation beyond this is rejected as a bad measurement", "our choice (10 % of 50 Hz)", lo=0.0, lo_open=True),
     Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (research, experiments/headroom_bound: its converter limit only, to show what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md; experiments/headroom_bound", choices=("p_avail", "p_max", "p_avail_then_p_max")),
     Param("model_apply_delay_s", 2.0, "s", "a model of the sample at t_j reaches the QP after the step at t_j + this: the same step through DDS and in-process, whenever it arrived before (one that comes later is used from the next step and counted as late)", "our choice: 20 lock-step steps cover an ARX selection (about 18 ms) ten times over; a model changes over minutes", lo=0.1),
+    Param("wait_for_identification", False, "", "lock-step runs: take step k only once the identification node has processed every group's states up to k - 1 - model_apply_delay_s and every model it published of them is in (/identification/progress), so a run as fast as possible does not depend on how fast the identifier is; never in real time", "issue 31: the graph equals in-process with online models"),
     Param("model_max_spectral_radius", 1.005, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP: every model the QP runs on is stable (an SDMD lift's constant observable has eigenvalue 1)", "wfc_ros.core.models.RHO_MAX, the identification's own limit; issue 32", lo=1.0),
 ), MPC_PARAMS)
 
@@ -47,6 +48,7 @@ MPC_NODE_RUNTIME_PARAMS = {*RUNTIME_SETTINGS, "frequency_timeout_s", "model_max_
 
 MPC_NODE_PARAMS = spec(CONTROLLER_PARAMS.values(), (
     Param("autostart", False, "", "configure and activate at start-up (false: wait for a lifecycle manager)", "ROS 2 managed nodes"),
+    Param("identification_wait_s", 0.5, "s", "wait_for_identification: wall time a step waits for the identifier before it is taken without (counted; the next progress resumes the wait)", "our choice: below the groups' command_wait_s (1 s), so they keep the central P_ref", lo=0.0, lo_open=True),
     Param("model_wait_s", 1.0, "s", "wall time to wait for every model before joining the grid's tick (droop allocation for the groups still without one)", "our choice: transient-local models arrive within a writer heartbeat, 100 ms with config/fastdds.xml", lo=0.0),
     Param("initial_model_files", [""], "", "model JSON per group (group_ids order), used from configure until the identification node's arrive; [''] = none. A restarted MPC commands without waiting for DDS to re-deliver them", "`wfc up` sets the pre-run models"),
     Param("frequency_timeout_s", 1.0, "s", "wall time without a frequency sample before the input is reported STALE", "our choice (10 steps)", lo=0.0, lo_open=True),
@@ -167,8 +169,8 @@ class FarmController:
         self.v = dict(values)
         self.gids = list(values["group_ids"])
         self.log = log
-        self.models: dict[int, list] = {}   # group -> one model, or one per unit
-        self.pending: dict = {}       # group -> the step after which its new model reaches the QP
+        self.models: dict[int, list] = {}   # group -> the model(s) in the QP: one, or one per unit
+        self.pending: dict = {}       # group -> [(step it reaches the QP, stamp_s, models)] in arrival order
         self.models_accepted, self.models_rejected, self.last_model_rejection = 0, 0, ""
         self.models_late = 0          # models that came after the step they were due at
         self.accepted: list = []      # (group, stamp_s, each model's 10 s response to more P_ref) as taken
@@ -189,6 +191,13 @@ class FarmController:
         self.skipped_steps = dg.PeriodCounter()
         self.model_stamp_s: dict[int, float] = {}
         self.period = dg.StepPeriod()
+        # wait_for_identification: the identifier's progress, the newest model stamp received
+        # per group [ns], the step held for it, and the waits given up (identification_wait_s)
+        self.ident_progress: tuple | None = None
+        self.model_received_ns: dict[int, int] = {}
+        self.held_k: int | None = None
+        self.ident_wait_released = False
+        self.ident_waits_timed_out = 0
 
     # -- settings ------------------------------------------------------------------------
     def set_settings(self, **new) -> None:
@@ -202,7 +211,35 @@ class FarmController:
 
     # -- inputs --------------------------------------------------------------------------
     def has_all_models(self) -> bool:
-        return all(g in self.models for g in self.gids)
+        """Every group has a model, in the QP or due to reach it."""
+        return all(g in self.models or g in self.pending for g in self.gids)
+
+    def model_arrived(self, gid: int, stamp_ns: int) -> None:
+        """A model message of the group came (whether it is then taken or refused)."""
+        self.model_received_ns[gid] = max(int(stamp_ns), self.model_received_ns.get(gid, -1))
+
+    def add_ident_progress(self, stamp_ns: int | None, newest_model_ns: dict) -> None:
+        """The identifier's progress (FarmIdentifier.progress: /identification/progress)."""
+        self.ident_progress = (stamp_ns, {int(g): int(n) for g, n in newest_model_ns.items()})
+        self.ident_wait_released = False
+
+    def release_ident_wait(self) -> None:
+        """Take the held step without the identifier (identification_wait_s passed)."""
+        self.ident_wait_released = True
+        self.ident_waits_timed_out += 1
+
+    def _models_known(self, k: int) -> bool:
+        """wait_for_identification: every model due before step k is in."""
+        v = self.v
+        if not v["wait_for_identification"] or self.ident_wait_released:
+            return True
+        dt_ns = round(v["dt_s"] * 1e9)
+        need_ns = (k - 1 - round(v["model_apply_delay_s"] / v["dt_s"])) * dt_ns
+        if need_ns < 0:
+            return True
+        if self.ident_progress is None or self.ident_progress[0] is None or self.ident_progress[0] < need_ns:
+            return False
+        return all(self.model_received_ns.get(g, -1) >= n for g, n in self.ident_progress[1].items() if n >= 0)
 
     def add_model(self, gid: int, models, stamp_s: float = 0.0) -> str:
         """A group's new model (or one per unit; ``stamp_s``: its newest sample). It must be fit
@@ -211,23 +248,39 @@ class FarmController:
         without one the group gets its local droop share. Before the first step a model reaches
         the QP at once; later, a model of the sample at t_j after the step at t_j +
         model_apply_delay_s is out, whenever it arrived by then: the same step through DDS and
-        in-process. Returns why it was refused ('' = taken)."""
+        in-process. Each model keeps its own step: a newer one that came before an older one's
+        step does not hold the older one back. Returns why it was refused ('' = taken)."""
         models = list(models) if isinstance(models, (list, tuple)) else [models]
         why = model_problem(models, self.v["dt_s"], self.v["model_max_spectral_radius"]) or self._unfit(gid, models)
         if why:
             self.reject_model(gid, why)
             return why
-        self.models[gid] = models
-        self.model_stamp_s[gid] = float(stamp_s)
         self.models_accepted += 1
         self.accepted.append((gid, float(stamp_s), [model_kinds.response_at(m) for m in models]))
         due = round((stamp_s + self.v["model_apply_delay_s"]) / self.v["dt_s"])
         if self.last_k is not None and due < self.last_k:
             self.models_late += 1      # it came after its step: used from the next one
-        self.pending[gid] = due
+        self.pending.setdefault(gid, []).append((due, float(stamp_s), models))
         if self.last_k is None:
             self.apply_models()
         return ""
+
+    def _take_due(self, gid: int) -> bool:
+        """Move the newest of the group's pending models that is due (all of them before the
+        first step) to self.models; True if one was."""
+        queue = self.pending.get(gid, [])
+        ready = [self.last_k is None or e[0] <= self.last_k for e in queue]
+        if not any(ready):
+            return False
+        # the latest step among the due ones; of equal steps, the last to arrive
+        i = max((j for j, r in enumerate(ready) if r), key=lambda j: (queue[j][0], j))
+        _, self.model_stamp_s[gid], self.models[gid] = queue[i]
+        rest = [e for e, r in zip(queue, ready) if not r]
+        if rest:
+            self.pending[gid] = rest
+        else:
+            del self.pending[gid]
+        return True
 
     def _unfit(self, gid: int, models) -> str:
         """models.unfit_for_control of each model, with the group's inertia and omega_min when a
@@ -242,14 +295,11 @@ class FarmController:
 
     def apply_models(self) -> None:
         """Hand the models due (add_model) to the QP (refactorises OSQP)."""
-        if self.mpc is None or not self.pending:
-            return
-        due = [g for g, after in self.pending.items() if self.last_k is None or after <= self.last_k]
-        if not due:
+        due = [g for g in list(self.pending) if self._take_due(g)]
+        if self.mpc is None or not due:   # without a QP yet, _ensure_mpc sets them when it builds one
             return
         for g in due:
             self._set_group_model(g)
-            del self.pending[g]
         self.mpc.refresh()
         if not self.warmed and all(self.states[g] for g in self.gids):
             self._warm_up(self._latest_states())
@@ -303,22 +353,24 @@ class FarmController:
         for k in [j for j in self.ticks if complete and j < max(complete)]:
             del self.ticks[k]
             self.skipped_steps.add(1, f"step {k}: the plant had moved on")
+        self.held_k = None
         for k in sorted(self.ticks):
-            if all(k in self.states[g] for g in self.gids):
-                tick = self.ticks.pop(k)
-                self.stale_groups = []
-                yield self._step(k, tick, {g: self.states[g][k] for g in self.gids}, "")
-                self.apply_models()
-                continue
+            complete = all(k in self.states[g] for g in self.gids)
             latest = {g: max(self.states[g]) if self.states[g] else None for g in self.gids}
-            if all(latest[g] is not None for g in self.gids) and all(
-                    latest[g] >= k or (k - latest[g]) * dt > self.v["stale_after_s"] for g in self.gids):
-                tick = self.ticks.pop(k)
-                missing = [g for g in self.gids if k not in self.states[g]]
-                self.stale_groups = missing
-                yield self._step(k, tick, {g: self.states[g][latest[g]] for g in self.gids},
-                                 f"stale measurement from groups {missing}")
-                self.apply_models()
+            stale = not complete and all(latest[g] is not None for g in self.gids) and all(
+                latest[g] >= k or (k - latest[g]) * dt > self.v["stale_after_s"] for g in self.gids)
+            if not (complete or stale):
+                continue
+            if not self._models_known(k):
+                self.held_k = k     # the caller tries again on the identifier's next message
+                return
+            self.apply_models()     # a model due at the last step that came after it
+            tick = self.ticks.pop(k)
+            self.stale_groups = [] if complete else [g for g in self.gids if k not in self.states[g]]
+            states = {g: self.states[g][k if complete else latest[g]] for g in self.gids}
+            yield self._step(k, tick, states, f"stale measurement from groups {self.stale_groups}"
+                             if self.stale_groups else "")
+            self.apply_models()
 
     def _step(self, k: int, tick: tuple, states: dict, stale: str) -> Step:
         t0 = time.perf_counter()
@@ -360,7 +412,8 @@ class FarmController:
                                                  kdf_pu_per_hz=v["kdf_pu_per_hz"], last_step=self.last_k,
                                                  models_accepted=self.models_accepted,
                                                  models_rejected=self.models_rejected, models_late=self.models_late,
-                                                 **values))]
+                                                 **({"identification_waits_timed_out": self.ident_waits_timed_out}
+                                                    if v["wait_for_identification"] else {}), **values))]
         self.period = dg.StepPeriod()
         rt = self.rejected_ticks
         freq = dg.input_status("frequency", frequency_age_s, frequency_timeout_s, rt.take(), rt.last_reason,
@@ -411,11 +464,9 @@ class FarmController:
             why = self._unfit(g, self.models[g])
             if why:
                 del self.models[g]
-                self.pending.pop(g, None)
                 self.reject_model(g, why)
         for g in self.models:
             self._set_group_model(g)
-        self.pending.clear()
         self.mpc.prepare()  # factorise now, outside the control loop, once a model is in
 
     def _set_group_model(self, g: int) -> None:

@@ -281,6 +281,20 @@ class FarmIdentifier:
         self.last_sample: dict = {}
         self.repeats = {g: 0 for g in values["group_ids"]}
         self.reasons: dict = {}
+        self.newest_stamp_ns: dict = {}                          # group -> its newest state processed
+        self.newest_model_ns = {g: -1 for g in values["group_ids"]}   # group -> its newest model's stamp
+
+    def start_from(self, gid: int, model) -> None:
+        """The group's initial model (published with stamp 0)."""
+        self.idents[gid].start_from(model)
+        self.newest_model_ns[gid] = max(self.newest_model_ns[gid], 0)
+
+    def progress(self) -> tuple:
+        """(the newest stamp every group's states are processed up to, or None before each has
+        sent one; {group: its newest model's stamp, -1 none}) [ns]: what the MPC waits for in
+        lock-step (its wait_for_identification)."""
+        done = [self.newest_stamp_ns.get(g) for g in self.idents]
+        return (None if None in done else min(done)), dict(self.newest_model_ns)
 
     def add_state(self, gid: int, stamp_ns: int, omega, p_ref, v, pitch=None, inertia_s: float = 0.0,
                   omega_min_pu: float = 0.0) -> IdentUpdate:
@@ -289,6 +303,7 @@ class FarmIdentifier:
         news: the first of its kind (numbers aside) since the last different one; a candidate
         no better than the model in use is never news."""
         ident = self.idents[gid]
+        self.newest_stamp_ns[gid] = max(int(stamp_ns), self.newest_stamp_ns.get(gid, int(stamp_ns)))
         omega = np.asarray(omega, float)
         sample = (int(stamp_ns), float(np.mean(omega)), float(np.mean(p_ref)), float(np.mean(v)))
         if sample == self.last_sample.get(gid):
@@ -301,6 +316,8 @@ class FarmIdentifier:
         t = stamp_ns * 1e-9
         ident.add(t, *sample[1:], float(np.mean(pitch)) if pitch.size == omega.size else math.nan)
         model, reason = ident.update(t)
+        if model is not None:
+            self.newest_model_ns[gid] = int(stamp_ns)
         log = ""
         if reason != "not due" and not (model is None and ident.last_quiet):
             kind = _NUMBER.sub("#", reason)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from msg_schemas.msg import KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
+from msg_schemas.msg import IdentificationProgress, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core import models
 from wfc_ros.core.controller import STATUS_FIELDS, GroupState, Step, step_status
 from wfc_ros.core.runlog import GROUP_FIELDS, RunLog
@@ -21,6 +21,23 @@ def from_time_msg(t) -> int:
 def step_of(stamp, dt_s: float) -> int:
     """The control step a stamp t_k = k dt belongs to."""
     return round(from_time_msg(stamp) / (dt_s * 1e9))
+
+
+# -- the identifier's progress ------------------------------------------------------------
+def progress_msg(stamp_ns: int, newest_model_ns: dict) -> IdentificationProgress:
+    """IdentificationProgress of FarmIdentifier.progress()."""
+    msg = IdentificationProgress()
+    msg.header.stamp = to_time_msg(int(stamp_ns))
+    msg.header.frame_id = "identification"
+    msg.group_ids = [int(g) for g in newest_model_ns]
+    msg.newest_model_stamp_ns = [int(n) for n in newest_model_ns.values()]
+    return msg
+
+
+def progress_from_msg(msg: IdentificationProgress) -> tuple:
+    """(stamp_ns, {group: newest model stamp [ns]}) for FarmController.add_ident_progress."""
+    return from_time_msg(msg.header.stamp), dict(zip((int(g) for g in msg.group_ids),
+                                                     (int(n) for n in msg.newest_model_stamp_ns)))
 
 
 # -- models ------------------------------------------------------------------------------

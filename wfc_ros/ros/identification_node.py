@@ -2,8 +2,9 @@
 
 Subscribes /farm/group_<id>/state (rotor speed, applied P_ref, wind; the unit mean when a
 group models every turbine) and publishes /farm/group_<id>/model (msg_schemas/KoopmanModel,
-transient local) whenever GroupIdentifier accepts a new model. /diagnostics at 1 Hz, one
-status per group (wfc_ros.core.diagnostics.identification_status): OK while collecting the
+transient local) whenever GroupIdentifier accepts a new model, then /identification/progress
+(msg_schemas/IdentificationProgress: how far it has got, for a lock-step MPC). /diagnostics at
+1 Hz, one status per group (wfc_ros.core.diagnostics.identification_status): OK while collecting the
 first window (the warm-up) and when a candidate no better than the model in use is kept
 (counted); WARN when samples were refused or a candidate was unfit for control; ERROR without
 a usable model after model_warmup_s of samples; STALE when the group's measurements stop. Run:
@@ -16,11 +17,12 @@ import time
 
 from rclpy.node import Node
 
-from msg_schemas.msg import KoopmanModel, TurbineGroupState
+from msg_schemas.msg import IdentificationProgress, KoopmanModel, TurbineGroupState
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core.identification import IDENT_NODE_PARAMS, FarmIdentifier
-from wfc_ros.ros.convert import from_time_msg, model_msg
-from wfc_ros.ros.node_util import QOS_DATA, QOS_MODEL, Diagnostics, counted, declare_params, run_node
+from wfc_ros.ros.convert import from_time_msg, model_msg, progress_msg
+from wfc_ros.ros.node_util import (QOS_DATA, QOS_MODEL, QOS_PROGRESS, Diagnostics, counted, declare_params, offered,
+                                   run_node)
 from wfc_ros.core.params import ParamError
 from wfc_ros.core.models import load_model
 
@@ -38,6 +40,9 @@ class IdentificationNode(Node):
         # next heartbeat (100 ms with config/fastdds.xml)
         self.pubs = {g: counted(self.create_publisher(KoopmanModel, f"/farm/group_{g}/model", QOS_MODEL))
                      for g in v["group_ids"]}
+        self.progress_pub = counted(self.create_publisher(IdentificationProgress, "/identification/progress",
+                                                          offered(QOS_PROGRESS)))
+        self.last_progress = None
         for g in v["group_ids"]:
             self.create_subscription(TurbineGroupState, f"/farm/group_{g}/state",
                                      lambda msg, g=g: self.on_state(g, msg), QOS_DATA)
@@ -54,7 +59,7 @@ class IdentificationNode(Node):
             except ValueError as exc:
                 raise ParamError(f"node '{self.get_name()}': initial_model_files: {exc}") from None
             ident = self.idents[g]
-            ident.start_from(m)
+            self.farm.start_from(g, m)
             self.publish(g, model_msg(g, m, ident, 0))
             self.get_logger().info(f"group {g}: initial {m.method} model from {f} ({m.describe()})")
 
@@ -70,6 +75,10 @@ class IdentificationNode(Node):
                                   msg.inertia_s, msg.omega_min_pu)
         if upd.model is not None:
             self.publish(gid, model_msg(gid, upd.model, self.idents[gid], stamp_ns))
+        progress = self.farm.progress()
+        if progress[0] is not None and progress != self.last_progress:   # after the model it covers
+            self.progress_pub.publish(progress_msg(*progress))
+            self.last_progress = progress
         if upd.log == "info":
             self.get_logger().info(f"group {gid}: {upd.reason}")
         elif upd.log == "warning":

@@ -14,12 +14,12 @@ import time
 
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from msg_schemas.msg import GridState, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
+from msg_schemas.msg import GridState, IdentificationProgress, KoopmanModel, MpcStatus, PowerCommand, TurbineGroupState
 from wfc_ros.core.controller import MPC_NODE_PARAMS, MPC_NODE_RUNTIME_PARAMS, RUNTIME_SETTINGS, FarmController
 from wfc_ros.core.models import load_model
 from wfc_ros.ros.convert import (command_msg, command_source, from_time_msg, group_state, model_from_msg,
-                                 status_msg, step_of)
-from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, Diagnostics, declare_params, offered, counted,
+                                 progress_from_msg, status_msg, step_of)
+from wfc_ros.ros.node_util import (QOS_COMMAND, QOS_DATA, QOS_MODEL, QOS_PROGRESS, Diagnostics, declare_params, offered, counted,
                                    apply_thread_priority, guard_lifecycle_service, run_node)
 
 NODE_NAME = "mpc"
@@ -39,6 +39,9 @@ class MpcNode(LifecycleNode):
         guard_lifecycle_service(self)
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="wind_farm_controller")
         self.create_timer(0.25, self.watch_frequency)
+        self.held = None    # (the step held for the identifier, since when: wall time)
+        if v["wait_for_identification"]:
+            self.create_timer(0.05, self.watch_identification)
         if v["autostart"]:
             self.trigger_configure()
             self.trigger_activate()
@@ -56,6 +59,10 @@ class MpcNode(LifecycleNode):
                                                       lambda m, g=g: self.on_state(g, m), QOS_DATA))
             self.subs.append(self.create_subscription(KoopmanModel, f"/farm/group_{g}/model",
                                                       lambda m, g=g: self.on_model(g, m), QOS_MODEL))
+        if self.values["wait_for_identification"]:
+            self.subs.append(self.create_subscription(IdentificationProgress, "/identification/progress",
+                                                      self.on_progress, QOS_PROGRESS))
+        self.held = None
         files = [f for f in self.values["initial_model_files"] if f]
         if files and len(files) != len(self.gids):
             self.get_logger().error(f"initial_model_files has {len(files)} entries, group_ids {len(self.gids)}: ignored")
@@ -131,7 +138,7 @@ class MpcNode(LifecycleNode):
         if self.joined:
             return
         if self.ctrl.has_all_models() or time.monotonic() - self.t_configured > self.values["model_wait_s"]:
-            missing = sorted(set(self.gids) - set(self.ctrl.models))
+            missing = sorted(set(self.gids) - set(self.ctrl.models) - set(self.ctrl.pending))
             if missing:
                 self.get_logger().warning(f"no model yet for groups {missing}: each gets its local droop share "
                                           "until its model arrives")
@@ -141,18 +148,38 @@ class MpcNode(LifecycleNode):
             self.join_timer.cancel()  # not in the way of the 10 Hz steps
 
     def on_model(self, gid: int, msg: KoopmanModel):
+        self.ctrl.model_arrived(gid, from_time_msg(msg.header.stamp))
         try:
             m = model_from_msg(msg)
         except ValueError as exc:
             self.ctrl.reject_model(gid, str(exc))
             self.get_logger().warning(f"rejected model: {exc}")
             return
-        why = self.ctrl.add_model(gid, m, from_time_msg(msg.header.stamp) * 1e-9)
+        stamp_s = from_time_msg(msg.header.stamp) * 1e-9
+        why = self.ctrl.add_model(gid, m, stamp_s)
         if why:
             self.get_logger().warning(f"rejected model: group {gid}: {why}; the QP keeps the previous one")
             return
+        queued, k = self.ctrl.pending.get(gid), self.ctrl.last_k
+        after = f", in the QP after step {queued[-1][0]} (now step {k})" if queued and k is not None else ""
+        self.get_logger().info(f"group {gid}: model of the sample at {stamp_s:.1f} s taken{after}")
         if not self.active:
             self.ctrl.apply_models()
+        self.try_step()
+
+    def on_progress(self, msg: IdentificationProgress):
+        self.ctrl.add_ident_progress(*progress_from_msg(msg))
+        self.try_step()
+
+    def watch_identification(self):
+        """wait_for_identification: a step held longer than identification_wait_s is taken
+        without the identifier (the next progress message resumes the wait)."""
+        if self.held is not None and time.monotonic() - self.held[1] > self.values["identification_wait_s"]:
+            self.get_logger().warning(f"step {self.ctrl.held_k}: no word from the identification node for "
+                                      f"{self.values['identification_wait_s']:g} s: stepping without it",
+                                      throttle_duration_sec=5.0)
+            self.ctrl.release_ident_wait()
+            self.try_step()
 
     def on_state(self, gid: int, msg: TurbineGroupState):
         why = self.ctrl.add_state(gid, step_of(msg.header.stamp, self.values["dt_s"]), group_state(msg))
@@ -215,6 +242,9 @@ class MpcNode(LifecycleNode):
             if step.result.fallback:
                 self.get_logger().warning(f"step {step.k}: fallback to droop allocation: {step.result.fallback}",
                                           throttle_duration_sec=1.0)
+        k = self.ctrl.held_k
+        if k is None or self.held is None or self.held[0] != k:
+            self.held = None if k is None else (k, time.monotonic())
 
     def diagnostics(self) -> list:
         age = None if self.last_tick_wall is None else time.monotonic() - self.last_tick_wall

@@ -35,6 +35,9 @@ COMMAND_DEADLINE_S = 0.5
 QOS_COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                          deadline=Duration(seconds=COMMAND_DEADLINE_S))
+# The identifier's progress: reliable, keep-last 1 (only the newest counts), volatile.
+QOS_PROGRESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Models: reliable, transient local, keep-last 1 (a late joiner gets the latest model at once).
 QOS_MODEL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -50,7 +50,7 @@ QUICK = ("kill_mpc", "p_ref_writer_jumping", "kill_recorder")
 INJECT_STEPS = 20          # an injected fault lasts 2 s of sim time
 # what each node publishes (its count is lost when it is killed)
 NODE_TOPICS = {"mpc": ("/farm/group_{g}/p_ref", "/mpc/status", "/diagnostics"),
-               "identification": ("/farm/group_{g}/model", "/diagnostics"),
+               "identification": ("/farm/group_{g}/model", "/identification/progress", "/diagnostics"),
                "recorder": ("/diagnostics",)}
 GOALS = {"p_ref_outside_envelope": 0, "recovery_s": 2.0, "bag_messages_lost": 0,
          "killed_recorder_lost_s": 1.0, "nadir_change_hz_short_fault": 0.010}

@@ -66,6 +66,9 @@ def controller_sections(sc: Scenario, kdf_pu_per_hz: float, model_source: str = 
             ident["initial_model_files"] = [model_files[g][0] for g in gids]
     else:
         ctrl["model_wait_s"] = 0.0
+    # as fast as possible, a step waits for the identifier's models due by then (in real time
+    # the loop does not wait for anyone)
+    ctrl.setdefault("wait_for_identification", not sc.grid.get("real_time", False))
     ident.update(identification or {})
     ctrl.update(mpc or {})
     return {"identification": ident, "mpc": ctrl}
@@ -116,8 +119,9 @@ class InProcessMpc:
         self.dt_ns = int(round(sim.dt * 1e9))
         for g, m in (models or {}).items():
             ms = list(m) if isinstance(m, (list, tuple)) else [m]
-            if len(ms) == 1:
-                self.ident.idents[g].start_from(ms[0])
+            if len(ms) == 1:   # the identification node publishes it at stamp 0
+                self.ident.start_from(g, ms[0])
+                self.ctrl.model_arrived(g, 0)
             self.ctrl.add_model(g, ms)
         self.results = []        # MpcResult of every step
         self.status = []         # its /mpc/status fields
@@ -134,11 +138,13 @@ class InProcessMpc:
             upd = self.ident.add_state(p.group_id, stamp_ns, g["omega_r_pu"][-1], g["p_ref_pu"][-1],
                                        g["wind_speed_mps"][-1], g["pitch_deg"][-1], h, d.omega_min_pu)
             if upd.model is not None:
+                self.ctrl.model_arrived(p.group_id, stamp_ns)
                 self.ctrl.add_model(p.group_id, upd.model, stamp_ns * 1e-9)
             self.ctrl.add_state(p.group_id, k, GroupState(
                 g["omega_r_pu"][-1], g["wind_speed_mps"][-1], g["p_mppt_pu"][-1], g["p_ref_pu"][-1],
                 p.unit_rating_mw, d.p_min_pu, d.p_max_pu, d.omega_min_pu, d.omega_max_pu,
                 g["p_avail_pu"][-1], g["p_deload_pu"][-1], inertia_s=h))
+        self.ctrl.add_ident_progress(*self.ident.progress())
         self.ctrl.add_tick(k, sim.grid.delta_f_hz)
         (step,) = self.ctrl.take_steps()
         self.results.append(step.result)

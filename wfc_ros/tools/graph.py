@@ -408,6 +408,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
         ident["initial_model_files"] = [paths[g][0] for g in gids]
     if not [f for f in mpc["initial_model_files"] if f]:
         mpc["initial_model_files"] = list(ident["initial_model_files"])  # a restarted MPC needs no wait
+    if "wait_for_identification" not in sections.get("mpc", {}):   # as closed_loop.controller_sections
+        mpc["wait_for_identification"] = not sc.grid.get("real_time", False)
     if not [f for f in mpc["initial_model_files"] if f] and "model_wait_s" not in sections.get("mpc", {}):
         mpc["model_wait_s"] = 0.0   # online only: no model is on its way, join the tick at once
     bag_dir = None
