@@ -1,6 +1,7 @@
 import os
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import pytest
@@ -10,8 +11,12 @@ sys.path.insert(0, str(ROOT))
 
 # A distinct DDS domain per test process (pytest-xdist workers included), so concurrent
 # runs on one host never see each other; discovery stays on this host.
-_worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-os.environ["ROS_DOMAIN_ID"] = str(100 + (os.getpid() + int(_worker[2:] or 0)) % 100)
+# The workers of one run share its uid and take consecutive domains from it, so they never
+# meet; a run without workers takes its own from its pid.
+_worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0)
+_run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+_base = zlib.crc32(_run.encode()) if _run else os.getpid()
+os.environ["ROS_DOMAIN_ID"] = str(100 + (2 * (_base % 50) + _worker) % 100)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 # the pre-run models the tests fit are cached for this session only (make test shares one cache
 # between its two parts), never in the user's own cache
