@@ -21,7 +21,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(DEPS_STAMP): requirements.txt constraints.txt | $(PY)
-	$(PY) -m pip install -q --no-compile -r requirements.txt -c constraints.txt
+	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
 	touch $@
 
 # msg_schemas: plain cmake against the ROS wheels, installed into the venv.
@@ -36,7 +36,7 @@ $(MSG_STAMP): $(DEPS_STAMP) msg_schemas/CMakeLists.txt msg_schemas/package.xml $
 
 # ANDES (grid_model: andes), optional for the core: the tests install it
 $(ANDES_STAMP): requirements-andes.txt $(DEPS_STAMP)
-	$(PY) -m pip install -q --no-compile -r requirements-andes.txt -c constraints.txt
+	$(PY) -m pip install -q -r requirements-andes.txt -c constraints.txt
 	touch $@
 
 $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
@@ -46,13 +46,11 @@ $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
 run: setup
 	$(VENV)/bin/wfc paper --out $(OUT)
 
-# two workers for all but the real-time graphs; then the real-time graphs, two at a time and
-# apart from the lock-step ones (those load both cores; a real-time graph at 10 Hz needs little,
-# and each checks that its plant kept real time); both parts always run, and the target fails
-# if either did
+# two workers for all but the real-time graphs, which then run alone (a loaded CPU stalls them);
+# both parts always run, and the target fails if either did
 test: setup $(ANDES_STAMP)
 	@export WFC_MODEL_CACHE=$(CURDIR)/build/model_cache; $(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15 test; a=$$?; \
-	  $(PY) -m pytest -q -n 2 --dist load -m realtime --durations=10 test; b=$$?; \
+	  $(PY) -m pytest -q -m realtime --durations=10 test; b=$$?; \
 	  echo "make test: not realtime exit $$a, realtime exit $$b"; [ $$a -eq 0 ] && [ $$b -eq 0 ]
 
 # two workers (pytest-xdist): these tests start no multi-process DDS graph, and each worker
@@ -63,7 +61,7 @@ test-fast: setup $(ANDES_STAMP)
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.
 $(BENCH_STAMP): requirements-bench.txt $(PKG_STAMP)
-	$(PY) -m pip install -q --no-compile -r requirements-bench.txt -c constraints.txt
+	$(PY) -m pip install -q -r requirements-bench.txt -c constraints.txt
 	touch $@
 
 bench: setup $(BENCH_STAMP)
