@@ -195,7 +195,7 @@ class FarmController:
         # per group [ns], the step held for it, and the waits given up (identification_wait_s)
         self.ident_progress: tuple | None = None
         self.model_received_ns: dict[int, int] = {}
-        self.held_k: int | None = None
+        self.held: tuple | None = None     # (step, since: time.monotonic())
         self.ident_wait_released = False
         self.ident_waits_timed_out = 0
 
@@ -210,9 +210,17 @@ class FarmController:
             self.mpc.set_time_budget(new["time_budget_s"])
 
     # -- inputs --------------------------------------------------------------------------
+    def groups_without_model(self) -> list:
+        """The groups with no model in the QP and none due to reach it."""
+        return [g for g in self.gids if g not in self.models and g not in self.pending]
+
     def has_all_models(self) -> bool:
-        """Every group has a model, in the QP or due to reach it."""
-        return all(g in self.models or g in self.pending for g in self.gids)
+        return not self.groups_without_model()
+
+    @property
+    def held_k(self) -> int | None:
+        """The step held for the identifier (wait_for_identification), or None."""
+        return self.held[0] if self.held else None
 
     def model_arrived(self, gid: int, stamp_ns: int) -> None:
         """A model message of the group came (whether it is then taken or refused)."""
@@ -227,6 +235,14 @@ class FarmController:
         """Take the held step without the identifier (identification_wait_s passed)."""
         self.ident_wait_released = True
         self.ident_waits_timed_out += 1
+
+    def release_if_held_over(self, wait_s: float) -> int | None:
+        """The held step, released, if it has waited longer than wait_s of wall time."""
+        if self.held is None or time.monotonic() - self.held[1] <= wait_s:
+            return None
+        k = self.held[0]
+        self.release_ident_wait()
+        return k
 
     def _models_known(self, k: int) -> bool:
         """wait_for_identification: every model due before step k is in."""
@@ -353,17 +369,18 @@ class FarmController:
         for k in [j for j in self.ticks if complete and j < max(complete)]:
             del self.ticks[k]
             self.skipped_steps.add(1, f"step {k}: the plant had moved on")
-        self.held_k = None
         for k in sorted(self.ticks):
             complete = all(k in self.states[g] for g in self.gids)
-            latest = {g: max(self.states[g]) if self.states[g] else None for g in self.gids}
-            stale = not complete and all(latest[g] is not None for g in self.gids) and all(
-                latest[g] >= k or (k - latest[g]) * dt > self.v["stale_after_s"] for g in self.gids)
-            if not (complete or stale):
-                continue
+            if not complete:
+                latest = {g: max(self.states[g]) if self.states[g] else None for g in self.gids}
+                if not (all(latest[g] is not None for g in self.gids) and all(
+                        latest[g] >= k or (k - latest[g]) * dt > self.v["stale_after_s"] for g in self.gids)):
+                    continue
             if not self._models_known(k):
-                self.held_k = k     # the caller tries again on the identifier's next message
+                if self.held_k != k:   # the caller tries again on the identifier's next message
+                    self.held = (k, time.monotonic())
                 return
+            self.held = None
             self.apply_models()     # a model due at the last step that came after it
             tick = self.ticks.pop(k)
             self.stale_groups = [] if complete else [g for g in self.gids if k not in self.states[g]]
@@ -371,6 +388,7 @@ class FarmController:
             yield self._step(k, tick, states, f"stale measurement from groups {self.stale_groups}"
                              if self.stale_groups else "")
             self.apply_models()
+        self.held = None
 
     def _step(self, k: int, tick: tuple, states: dict, stale: str) -> Step:
         t0 = time.perf_counter()

@@ -39,7 +39,6 @@ class MpcNode(LifecycleNode):
         guard_lifecycle_service(self)
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="wind_farm_controller")
         self.create_timer(0.25, self.watch_frequency)
-        self.held = None    # (the step held for the identifier, since when: wall time)
         if v["wait_for_identification"]:
             self.create_timer(0.05, self.watch_identification)
         if v["autostart"]:
@@ -62,7 +61,6 @@ class MpcNode(LifecycleNode):
         if self.values["wait_for_identification"]:
             self.subs.append(self.create_subscription(IdentificationProgress, "/identification/progress",
                                                       self.on_progress, QOS_PROGRESS))
-        self.held = None
         files = [f for f in self.values["initial_model_files"] if f]
         if files and len(files) != len(self.gids):
             self.get_logger().error(f"initial_model_files has {len(files)} entries, group_ids {len(self.gids)}: ignored")
@@ -138,7 +136,7 @@ class MpcNode(LifecycleNode):
         if self.joined:
             return
         if self.ctrl.has_all_models() or time.monotonic() - self.t_configured > self.values["model_wait_s"]:
-            missing = sorted(set(self.gids) - set(self.ctrl.models) - set(self.ctrl.pending))
+            missing = self.ctrl.groups_without_model()
             if missing:
                 self.get_logger().warning(f"no model yet for groups {missing}: each gets its local droop share "
                                           "until its model arrives")
@@ -174,11 +172,11 @@ class MpcNode(LifecycleNode):
     def watch_identification(self):
         """wait_for_identification: a step held longer than identification_wait_s is taken
         without the identifier (the next progress message resumes the wait)."""
-        if self.held is not None and time.monotonic() - self.held[1] > self.values["identification_wait_s"]:
-            self.get_logger().warning(f"step {self.ctrl.held_k}: no word from the identification node for "
+        k = self.ctrl.release_if_held_over(self.values["identification_wait_s"])
+        if k is not None:
+            self.get_logger().warning(f"step {k}: no word from the identification node for "
                                       f"{self.values['identification_wait_s']:g} s: stepping without it",
                                       throttle_duration_sec=5.0)
-            self.ctrl.release_ident_wait()
             self.try_step()
 
     def on_state(self, gid: int, msg: TurbineGroupState):
@@ -242,9 +240,6 @@ class MpcNode(LifecycleNode):
             if step.result.fallback:
                 self.get_logger().warning(f"step {step.k}: fallback to droop allocation: {step.result.fallback}",
                                           throttle_duration_sec=1.0)
-        k = self.ctrl.held_k
-        if k is None or self.held is None or self.held[0] != k:
-            self.held = None if k is None else (k, time.monotonic())
 
     def diagnostics(self) -> list:
         age = None if self.last_tick_wall is None else time.monotonic() - self.last_tick_wall

@@ -26,7 +26,7 @@ from wfc_ros.core.params import validate
 from wfc_ros.core.runlog import RunLog
 from wfc_ros.tools.history import cached_history_models, save_models
 from wfc_ros.ros.params_file import write_params_file
-from wfc_ros.tools.scenarios import mpc_scenario
+from wfc_ros.tools.scenarios import mpc_scenario, waits_for_identification
 
 MODEL_SOURCES = ("pre-run", "online")
 
@@ -66,9 +66,7 @@ def controller_sections(sc: Scenario, kdf_pu_per_hz: float, model_source: str = 
             ident["initial_model_files"] = [model_files[g][0] for g in gids]
     else:
         ctrl["model_wait_s"] = 0.0
-    # as fast as possible, a step waits for the identifier's models due by then (in real time
-    # the loop does not wait for anyone)
-    ctrl.setdefault("wait_for_identification", not sc.grid.get("real_time", False))
+    ctrl.setdefault("wait_for_identification", waits_for_identification(sc))
     ident.update(identification or {})
     ctrl.update(mpc or {})
     return {"identification": ident, "mpc": ctrl}

@@ -373,7 +373,7 @@ class Plan:
 def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: bool = True,
                history: bool = True, log=print) -> Plan:
     """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad)."""
-    from wfc_ros.tools.scenarios import mpc_scenario
+    from wfc_ros.tools.scenarios import mpc_scenario, waits_for_identification
 
     sections = read_params_file(scenario_path)
     sc = scenario_from_sections(sections, str(scenario_path))
@@ -408,8 +408,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
         ident["initial_model_files"] = [paths[g][0] for g in gids]
     if not [f for f in mpc["initial_model_files"] if f]:
         mpc["initial_model_files"] = list(ident["initial_model_files"])  # a restarted MPC needs no wait
-    if "wait_for_identification" not in sections.get("mpc", {}):   # as closed_loop.controller_sections
-        mpc["wait_for_identification"] = not sc.grid.get("real_time", False)
+    if "wait_for_identification" not in sections.get("mpc", {}):
+        mpc["wait_for_identification"] = waits_for_identification(sc)
     if not [f for f in mpc["initial_model_files"] if f] and "model_wait_s" not in sections.get("mpc", {}):
         mpc["model_wait_s"] = 0.0   # online only: no model is on its way, join the tick at once
     bag_dir = None

@@ -55,6 +55,12 @@ def mpc_scenario(sc: Scenario, kdf_pu_per_hz: float | None = None) -> Scenario:
     return sc
 
 
+def waits_for_identification(sc: Scenario) -> bool:
+    """The MPC's wait_for_identification for a graph on this scenario: as fast as possible, a
+    step waits for the identifier's models due by then; in real time the loop waits for no one."""
+    return not sc.grid.get("real_time", False)
+
+
 EVENT_TIMES = ("load_step_time_s", "andes_trip_time_s", "andes_line_trip_time_s")   # grid values that are times
 
 
