@@ -13,15 +13,25 @@ PKG_STAMP  := $(VENV)/.stamp-pkg
 BENCH_STAMP := $(VENV)/.stamp-bench
 ANDES_STAMP := $(VENV)/.stamp-andes
 
-.PHONY: setup run test test-fast bench clean
+.PHONY: setup setup-test run test test-fast bench clean
 
+# compileall skips what is compiled already; some wheels ship files that are not Python to
+# compile (templates), which pip skips the same way
 setup: $(PKG_STAMP)
+	@$(PY) -m compileall -q -j 2 $(VENV)/lib > /dev/null 2>&1 || true
+
+# the interfaces build and the ANDES wheels, side by side once the wheels are in
+setup-test:
+	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP)
+	@$(MAKE) --no-print-directory setup
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
+# Wheels go in without byte-compiling (pip compiles on one core); `setup` compiles them after,
+# on two processes.
 $(DEPS_STAMP): requirements.txt constraints.txt | $(PY)
-	$(PY) -m pip install -q -r requirements.txt -c constraints.txt
+	$(PY) -m pip install -q --no-compile -r requirements.txt -c constraints.txt
 	touch $@
 
 # msg_schemas: plain cmake against the ROS wheels, installed into the venv.
@@ -36,7 +46,7 @@ $(MSG_STAMP): $(DEPS_STAMP) msg_schemas/CMakeLists.txt msg_schemas/package.xml $
 
 # ANDES (grid_model: andes), optional for the core: the tests install it
 $(ANDES_STAMP): requirements-andes.txt $(DEPS_STAMP)
-	$(PY) -m pip install -q -r requirements-andes.txt -c constraints.txt
+	$(PY) -m pip install -q --no-compile -r requirements-andes.txt -c constraints.txt
 	touch $@
 
 $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml
@@ -48,7 +58,7 @@ run: setup
 
 # two workers for all but the real-time graphs, which then run alone (a loaded CPU stalls them);
 # both parts always run, and the target fails if either did
-test: setup $(ANDES_STAMP)
+test: setup-test
 	@export WFC_MODEL_CACHE=$(CURDIR)/build/model_cache; $(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15 test; a=$$?; \
 	  $(PY) -m pytest -q -m realtime --durations=10 test; b=$$?; \
 	  echo "make test: not realtime exit $$a, realtime exit $$b"; [ $$a -eq 0 ] && [ $$b -eq 0 ]
@@ -56,7 +66,7 @@ test: setup $(ANDES_STAMP)
 # two workers (pytest-xdist): these tests start no multi-process DDS graph, and each worker
 # has its own ROS_DOMAIN_ID (test/conftest.py); a file's tests stay on one worker, so that its
 # module fixtures are built once
-test-fast: setup $(ANDES_STAMP)
+test-fast: setup-test
 	$(PY) -m pytest -q -n 2 --dist loadfile -m "not graph and not slow and not realtime" test
 
 # Benchmark-only dependencies (CasADi + IPOPT, the MPC peer), pinned in requirements-bench.txt.

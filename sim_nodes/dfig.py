@@ -11,6 +11,7 @@ pitch controller's integral (Fig. 3).
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import field, make_dataclass
 from functools import lru_cache
@@ -288,6 +289,22 @@ def _clip(x, lo, hi):
 
 class TurbineArray:
     """n DFIG units integrated together; all arrays have shape (n,)."""
+
+    UNIT_STATE = ("omega_r", "omega_g", "delta", "p_e", "theta", "pitch_int", "omega_ref", "torque_int",
+                  "p_avail", "p_deload", "e_mech", "e_elec", "e_damp")   # the per-unit arrays
+
+    @classmethod
+    def stacked(cls, arrays) -> "TurbineArray":
+        """One array of the units of ``arrays`` (of one make and step), in order, their states
+        copied: each unit integrates as it would alone (every operation is per unit)."""
+        first = arrays[0]
+        if any(a.p != first.p or a.dt != first.dt for a in arrays):
+            raise ValueError("stacked arrays must share their DFIG data and step")
+        out = copy.copy(first)
+        out.n = sum(a.n for a in arrays)
+        for name in cls.UNIT_STATE:
+            setattr(out, name, np.concatenate([getattr(a, name) for a in arrays]))
+        return out
 
     def __init__(self, params: DfigParams, n: int):
         self.p = params

@@ -166,3 +166,27 @@ def test_a_deloaded_units_central_order_is_the_same_held_or_following():
         out[order] = (arr.omega_r.copy(), arr.p_e.copy())
     np.testing.assert_array_equal(out["hold"][0], out["follow_mppt"][0])
     np.testing.assert_array_equal(out["hold"][1], out["follow_mppt"][1])
+
+
+def test_stacked_arrays_integrate_each_unit_as_alone():
+    """TurbineArray.stacked: the units of several arrays in one, each integrating bit for bit
+    as in its own array; UNIT_STATE names every per-unit array (a new one would be shared)."""
+    params = DfigParams()
+    parts = []
+    for n, v in ((2, 7.0), (3, 11.0)):
+        a = TurbineArray(params, n)
+        a.init_steady_state(np.full(n, v))
+        parts.append(a)
+    per_unit = {k for k, x in vars(parts[1]).items() if isinstance(x, np.ndarray) and x.shape == (3,)}
+    assert per_unit == set(TurbineArray.UNIT_STATE)
+    both = TurbineArray.stacked(parts)
+    assert both.n == 5
+    for k in range(20):
+        p_ref = [np.full(2, 0.4 + 0.01 * k), np.full(3, 0.9)]
+        for a, p in zip(parts, p_ref):
+            a.integrate(np.full(a.n, 8.0), np.full(a.n, MODE_CENTRAL), p, np.zeros(a.n))
+        both.integrate(np.full(5, 8.0), np.full(5, MODE_CENTRAL), np.concatenate(p_ref), np.zeros(5))
+    for name in TurbineArray.UNIT_STATE:
+        assert np.array_equal(getattr(both, name), np.concatenate([getattr(a, name) for a in parts])), name
+    with pytest.raises(ValueError, match="share"):
+        TurbineArray.stacked([parts[0], TurbineArray(DfigParams.for_make("nrel_5mw"), 1)])

@@ -170,16 +170,31 @@ GAIN_MIN_RESPONSE_PU = 1e-4          # a plant response below this (pitch holds 
 def plant_step_response(state, v_mps, p_ref_pu, dp_pu) -> np.ndarray:
     """The plant's own delta omega (horizon, units) when P_ref is moved by dp from the state's
     instant on: two copies of the simulator, one with the recorded P_ref and one with it moved."""
-    out = []
-    for shift in (0.0, 1.0):
-        arr = copy.deepcopy(state)
-        mode = np.full(arr.n, MODE_CENTRAL)
-        w = np.empty((len(p_ref_pu), arr.n))
-        for k in range(len(p_ref_pu)):
-            arr.integrate(v_mps[k], mode, p_ref_pu[k] + shift * dp_pu, np.zeros(arr.n))
-            w[k] = arr.omega_r
-        out.append(w)
-    return out[1] - out[0]
+    return plant_step_responses([(state, v_mps, p_ref_pu, dp_pu)])[0]
+
+
+def plant_step_responses(cases) -> list:
+    """plant_step_response of every (state, v_mps, p_ref_pu, dp_pu) of one horizon, the copies of
+    every case integrated as one array (TurbineArray.stacked)."""
+    arrays, v, p = [], [], []
+    for state, v_mps, p_ref_pu, dp_pu in cases:
+        for shift in (0.0, 1.0):
+            arrays.append(state)
+            v.append(v_mps)
+            p.append(p_ref_pu + shift * dp_pu)
+    arr = TurbineArray.stacked(arrays)
+    v, p = np.concatenate(v, axis=1), np.concatenate(p, axis=1)
+    mode, zero = np.full(arr.n, MODE_CENTRAL), np.zeros(arr.n)
+    w = np.empty(p.shape)
+    for k in range(len(p)):
+        arr.integrate(v[k], mode, p[k], zero)
+        w[k] = arr.omega_r
+    out, i = [], 0
+    for state, *_ in cases:
+        n = state.n
+        out.append(w[:, i + n:i + 2 * n] - w[:, i:i + n])
+        i += 2 * n
+    return out
 
 
 def gain_step_pu(p_ref_pu, p_max_pu: float) -> np.ndarray:
@@ -516,13 +531,12 @@ def _run_table1(n, seed, turbulence, progress, jobs, turbine_model, dither_pu, s
     pitch = rec["theta"]
     fut = slice(k0, k0 + HORIZON_STEPS)
     dp = gain_step_pu(p[fut], params.p_max_pu)
-    plant_dw = plant_step_response(states[k0], sc.v_mps[fut], p[fut], dp)
-    # the window peer: the same test every 30 s of the history
-    point_dp, point_dw = {}, {}
-    for k in points:
-        win = slice(k, k + HORIZON_STEPS)
-        point_dp[k] = gain_step_pu(p[win], params.p_max_pu)
-        point_dw[k] = plant_step_response(states[k], sc.v_mps[win], p[win], point_dp[k])
+    # the test at the history's end, and the window peer's: the same test every 30 s of the history
+    wins = {k: slice(k, k + HORIZON_STEPS) for k in points}
+    point_dp = {k: gain_step_pu(p[win], params.p_max_pu) for k, win in wins.items()}
+    plant_dw, *dws = plant_step_responses([(states[k0], sc.v_mps[fut], p[fut], dp)] + [
+        (states[k], sc.v_mps[win], p[win], point_dp[k]) for k, win in wins.items()])
+    point_dw = dict(zip(wins, dws))
     on = pitch_regime(pitch)
     window = window_gain_errors(point_dw, point_dp, plant_dw, dp, k0, point_on={k: on[k] for k in points},
                                 on_k0=on[k0])
