@@ -84,7 +84,7 @@ class GroupSim:
         omega, p_mppt, p_e = a.omega_r, a.p_mppt(), a.p_e
         last = self.p_order
         orders = [p.control.orders(k * self.dt, delta_f_hz, omega[sl], p_mppt[sl], p_e[sl],
-                                   None if last is None else last[sl])
+                                   None if last is None else last[sl], a.p_avail[sl])
                   for p, sl in zip(self.plants, self.slices)]
         mode, p_cmd, dp = (np.concatenate([o[j] for o in orders]) for j in range(3))
         band = None   # only an order that follows the MPPT order moves within the step
@@ -135,6 +135,7 @@ class FarmSim:
         for p in self.plants:
             self.log.unit_rating_mw[p.group_id] = p.unit_rating_mw
             self.log.turbines_per_unit[p.group_id] = p.turbines_per_unit
+            self.log.omega_min_pu[p.group_id] = p.dfig.omega_min_pu
         self._record(samples)
 
     def _by_group(self, call) -> list[dict]:

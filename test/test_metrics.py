@@ -71,3 +71,50 @@ def test_frequency_recovery_metrics_on_a_known_signal():
     # envelope 0.5 * 0.4^(s/10) < 0.02 from s = 35.1 s on; the cosine's zero crossings make it earlier
     assert 20.0 < m["settling_time_s"] <= 35.2
     assert m["max_rocof_hz_per_s"] == pytest.approx(6.0)   # the 0.6 Hz jump at the event, in 0.1 s
+
+
+def test_second_dip_time_and_depth_below_the_pre_event_frequency():
+    """The dip after the first recovery peak: its time, and its depth below the frequency just
+    before the event (0 when it stays above it)."""
+    from wfc_ros.core.metrics import frequency_metrics
+    t = 0.1 * np.arange(601)
+    f = np.full(t.size, 50.0)
+    f[(t >= 0.5)] = 49.6                            # the nadir ...
+    f[(t >= 5.0)] = 49.95                           # ... the recovery peak ...
+    f[(t >= 20.0)] = 49.7                           # ... and the second dip, at 20 s
+    f[(t >= 30.0)] = 49.8
+    m = frequency_metrics(t, f, 0.5)
+    assert m["second_dip_hz"] == pytest.approx(49.7) and m["second_dip_time_s"] == pytest.approx(20.0)
+    assert m["second_dip_depth_hz"] == pytest.approx(0.3)
+    f2 = np.where(t >= 20.0, 50.05, f)               # a "dip" that stays above 50 Hz after a peak above
+    f2[(t >= 5.0) & (t < 20.0)] = 50.2
+    assert frequency_metrics(t, f2, 0.5)["second_dip_depth_hz"] == 0.0
+
+
+def test_units_the_event_took_below_omega_min_and_the_rotors_recovery():
+    """Counted in turbines: a unit at or above omega_min before the event that goes below it
+    after (its time below, the longest), apart from one already below it; the support energy of
+    the first 10 s and the time the farm's mean rotor speed is back at its pre-event speed."""
+    dt, n = 0.1, 301
+    t = dt * np.arange(n)
+    log = RunLog(dt, event_time_s=1.0, kdf_pu_per_hz=0.2)
+    w = np.ones((n, 3))
+    w[:, 0] = np.where((t > 2.0) & (t <= 4.0), 0.68, 0.72)       # 2 s below omega_min
+    w[:, 1] = 0.69                                                 # below it from the start
+    dip = (t > 1.0) & (t < 11.0)
+    w[:, 2] = np.where(dip, 1.0 - 0.09 * np.sin(np.pi * (t - 1.0) / 10.0), 1.0)
+    p = np.where(t > 1.0, 110.0, 100.0)                            # 10 MW delivered from the event on
+    for k in range(n):
+        log.add_grid(t[k], 50.0 if t[k] < 1.0 else 49.9, p[k])
+        log.add_group(1, {name: (w[k] if name == "omega_r_pu" else np.ones(3)) for name in GROUP_FIELDS})
+    log.unit_rating_mw[1], log.turbines_per_unit[1], log.omega_min_pu[1] = 75.0, 10, 0.7
+    m = run_metrics(log)
+    assert m["units_at_underspeed_protection"] == 10          # one unit of 10 turbines
+    assert m["underspeed_protection_longest_s"] == pytest.approx(2.0)
+    assert m["underspeed_protection_turbine_s"] == pytest.approx(20.0)
+    assert m["units_below_omega_min_before_event"] == 10
+    assert m["support_energy_10s_mj"] == pytest.approx(10.0 * 10.0)   # 10 MW over 10 s
+    # the farm's mean is lowest at 4 s, and back within 0.005 pu once 0.03 sin(pi (t - 1) / 10)
+    # is below it: 9.47 s after the event
+    assert m["rotor_speed_recovery_time_s"] == pytest.approx(9.5, abs=0.051)
+    assert m["rotor_speed_pre_event_pu"] == pytest.approx((0.72 + 0.69 + 1.0) / 3)

@@ -126,18 +126,24 @@ def frequency_metrics(t_s, frequency_hz, event_time_s: float | None) -> dict:
     (the mean of the last quarter of the post-event window, at least QSS_MIN_WINDOW_S long),
     the time after which it stays within SETTLE_BAND_HZ of it, the largest ratio of a swing
     about it to the swing before, and the second dip: the lowest frequency after the first
-    recovery from the nadir (None if it never turns)."""
+    recovery from the nadir (None if it never turns), its time, and its depth below the
+    frequency just before the event (0 when it stays above)."""
     t, f = np.asarray(t_s, float), np.asarray(frequency_hz, float)
     i0 = 0 if event_time_s is None else int(np.searchsorted(t, event_time_s - 1e-9))
     tp, fp = t[i0:], f[i0:]
     out = {"peak_hz": float(f.max()), "peak_time_s": float(t[int(np.argmax(f))]),
            "max_rocof_hz_per_s": float(np.max(np.abs(np.diff(f[max(i0 - 1, 0):]))) / (t[1] - t[0])) if len(fp) > 1 else None,
-           "qss_frequency_hz": None, "settling_time_s": None, "max_swing_ratio": None, "second_dip_hz": None}
+           "qss_frequency_hz": None, "settling_time_s": None, "max_swing_ratio": None, "second_dip_hz": None,
+           "second_dip_time_s": None, "second_dip_depth_hz": None}
     ext = swings(fp)
     i_nadir = int(np.argmin(fp))
     later_highs = [i for i, is_max in ext if is_max and i > i_nadir]
     if later_highs:
-        out["second_dip_hz"] = float(fp[later_highs[0]:].min())
+        j = later_highs[0] + int(np.argmin(fp[later_highs[0]:]))
+        f_pre = float(f[i0 - 1]) if i0 > 0 else float(f[0])
+        out["second_dip_hz"] = float(fp[j])
+        out["second_dip_time_s"] = float(tp[j])
+        out["second_dip_depth_hz"] = max(f_pre - float(fp[j]), 0.0)   # below the pre-event frequency
     if len(tp) and tp[-1] - tp[0] >= QSS_MIN_WINDOW_S:
         qss = float(np.mean(fp[tp >= tp[-1] - 0.25 * (tp[-1] - tp[0])]))
         out["qss_frequency_hz"] = qss
@@ -165,6 +171,77 @@ def energy_not_produced_mwh(log) -> float | None:
     return total * log.dt_s / 3600.0
 
 
+SUPPORT_ENERGY_S = 10.0     # support_energy_10s_mj: the delivered response integrated over this long
+PRE_EVENT_SPEED_S = 5.0     # the rotors' pre-event speed: their mean over this long before the event
+RECOVERY_BAND_PU = 0.005    # recovered: the farm's mean rotor speed back within this of the pre-event one
+
+
+def underspeed_metrics(log) -> dict:
+    """Units that the event took below their under-speed protection speed (omega_min, where a
+    unit withdraws its support), counted in turbines: those at or above it just before the
+    event that went below it after; their turbine-seconds below it and the longest one unit
+    stayed there; and apart, the turbines already below it before the event (a rotor at
+    omega_min under MPPT, which no policy can take support from)."""
+    t = np.asarray(log.t_s, float)
+    if log.event_time_s is None or not log.omega_min_pu or not np.any(t < log.event_time_s - 1e-9):
+        return {}
+    i0 = int(np.searchsorted(t, log.event_time_s - 1e-9)) - 1
+    units, unit_s, longest, before = 0, 0.0, 0.0, 0
+    for gid in sorted(log.groups):
+        w_min = log.omega_min_pu.get(gid)
+        if w_min is None:
+            return {}
+        w = log.group_array(gid, "omega_r_pu")
+        n_t = log.turbines_per_unit.get(gid, 1)
+        above = w[i0] >= w_min
+        below = w[i0 + 1:, above] < w_min                      # (samples after, units above before)
+        units += n_t * int(below.any(axis=0).sum())
+        unit_s += n_t * float(below.sum()) * log.dt_s
+        longest = max(longest, float(below.sum(axis=0).max(initial=0)) * log.dt_s)
+        before += n_t * int((~above).sum())
+    return {"units_at_underspeed_protection": units, "underspeed_protection_turbine_s": unit_s,
+            "underspeed_protection_longest_s": longest, "units_below_omega_min_before_event": before}
+
+
+def farm_mean_rotor_speed(log) -> np.ndarray:
+    """The farm's rotor speed per sample [pu], its units weighted by the DFIGs they hold."""
+    num, den = 0.0, 0.0
+    for gid in log.groups:
+        w = log.group_array(gid, "omega_r_pu")
+        n_t = log.turbines_per_unit.get(gid, 1)
+        num = num + n_t * w.sum(axis=1)
+        den += n_t * w.shape[1]
+    return num / den
+
+
+def recovery_metrics(log, delivered_mw=None) -> dict:
+    """The support energy of the first SUPPORT_ENERGY_S after the event [MJ] (the delivered
+    response of `response`, integrated), and the rotors' recovery: the time from the event
+    until the farm's mean rotor speed, past its lowest point, is back within RECOVERY_BAND_PU
+    of its mean over the PRE_EVENT_SPEED_S before the event (None: not within the run)."""
+    t = np.asarray(log.t_s, float)
+    te = log.event_time_s
+    if te is None or not np.any(t < te - 1e-9):
+        return {}
+    i0 = int(np.searchsorted(t, te - 1e-9)) - 1
+    out = {"support_energy_10s_mj": None, "rotor_speed_recovery_time_s": None}
+    if delivered_mw is not None:
+        d = np.asarray(delivered_mw, float)        # from the last sample before the event on
+        j = int(np.searchsorted(t[i0:], te + SUPPORT_ENERGY_S - 1e-9))
+        if j < len(d):
+            out["support_energy_10s_mj"] = float(np.sum(d[1:j + 1]) * log.dt_s)
+    w = farm_mean_rotor_speed(log)
+    pre = float(np.mean(w[(t >= te - PRE_EVENT_SPEED_S - 1e-9) & (t < te - 1e-9)]))
+    post = w[i0 + 1:]
+    lowest = int(np.argmin(post))
+    back = np.nonzero(post[lowest:] >= pre - RECOVERY_BAND_PU)[0]
+    out["rotor_speed_pre_event_pu"] = pre
+    out["rotor_speed_lowest_pu"] = float(post[lowest])
+    if back.size:
+        out["rotor_speed_recovery_time_s"] = float(t[i0 + 1 + lowest + back[0]] - te)
+    return out
+
+
 def run_metrics(log) -> dict:
     """Metrics of a RunLog (wfc_ros.core.runlog): the nadir (flagged when it is the run's last
     sample: not reached), rotor speed distortion from the event on (eq. 31; before the event
@@ -176,6 +253,7 @@ def run_metrics(log) -> dict:
     i_event = 0 if log.event_time_s is None else int(np.searchsorted(t, log.event_time_s - 1e-9))
     post, pre = _gamma(log, max(i_event - 1, 0)), (_gamma(log, 0, i_event) if i_event > 2 else {})
     omega_min = min(float(log.group_array(g, "omega_r_pu").min()) for g in log.groups)
+    resp = response(log)
     return {
         "nadir_hz": f_min,
         "nadir_time_s": t_min,
@@ -192,7 +270,9 @@ def run_metrics(log) -> dict:
         "steps": len(t) - 1,
         "energy_not_produced_mwh": energy_not_produced_mwh(log),
         **frequency_metrics(t, f, log.event_time_s),
-        **response(log),
+        **resp,
+        **underspeed_metrics(log),
+        **recovery_metrics(log, resp.get("delivered_response_mw")),
     }
 
 

@@ -19,6 +19,7 @@ class RunLog:
     groups: dict = field(default_factory=dict)      # gid -> {field: list of arrays}
     unit_rating_mw: dict = field(default_factory=dict)  # gid -> MW per unit
     turbines_per_unit: dict = field(default_factory=dict)
+    omega_min_pu: dict = field(default_factory=dict)    # gid -> the speed below which a unit withdraws support
     event_time_s: float | None = None     # the disturbance (load step), where the metrics start
     kdf_pu_per_hz: float | None = None    # the droop requirement the run is metered against
 

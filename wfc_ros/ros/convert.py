@@ -171,6 +171,7 @@ def log_from_messages(dt_s: float, grid_msgs: dict, group_msgs: dict, k_end: int
         first = msgs[0]
         log.unit_rating_mw[gid] = first.rated_power_mw
         log.turbines_per_unit[gid] = first.turbines_per_unit
+        log.omega_min_pu[gid] = first.omega_min_pu
         for k in range(k_end + 1):
             m = msgs[k]
             log.add_group(gid, group_fields(m))
