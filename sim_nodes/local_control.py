@@ -7,6 +7,14 @@ Local frequency response (the offset added to the MPPT or deloaded order):
   more than it. Symmetric, so a load drop lowers the output too.
 - MPPT mode: none, or with ``lfsm_o`` the limited frequency sensitive mode for over-frequency
   (RfG art. 13(2)): dP = -K_o (delta_f - threshold) above the threshold.
+- the adaptive local droops of the literature, each the droop above with a per-unit gain
+  (gain_scale; docs/plant.md cites each):
+  - ``droop_underspeed``: GE-style under-speed protection, the response ramped out from full
+    at ``underspeed_withdraw_pu`` to none at omega_min;
+  - ``droop_variable``: the gain scaled by the unit's available power (pu of its rating), so
+    that it follows the wind speed (the paper's ref. [9]);
+  - ``droop_ke``: the gain proportional to the kinetic energy above omega_min,
+    (omega^2 - omega_min^2) / (omega_ke_ref^2 - omega_min^2) (the paper's ref. [10]).
 
 A command is used for control step k (time t_k) when its stamp is within
 ``command_timeout_s`` before t_k (and not in the future); otherwise the units fall back to
@@ -31,7 +39,23 @@ import numpy as np
 
 from sim_nodes.dfig import MODE_CENTRAL, MODE_DROOP, MODE_MPPT
 
-LOCAL_MODES = {"mppt": MODE_MPPT, "droop": MODE_DROOP}
+LOCAL_MODES = {"mppt": MODE_MPPT, "droop": MODE_DROOP, "droop_underspeed": MODE_DROOP,
+               "droop_variable": MODE_DROOP, "droop_ke": MODE_DROOP}
+DROOP_MODES = tuple(m for m, code in LOCAL_MODES.items() if code == MODE_DROOP)
+
+
+def droop_gain_scale(mode: str, omega_r_pu, p_avail_pu, omega_min_pu: float, underspeed_withdraw_pu: float,
+                     ke_gain_omega_ref_pu: float):
+    """The factor on K_df of each unit for a droop mode (module doc); 1 for plain droop."""
+    if mode == "droop_underspeed":
+        return np.clip((np.asarray(omega_r_pu, float) - omega_min_pu) / (underspeed_withdraw_pu - omega_min_pu),
+                       0.0, 1.0)
+    if mode == "droop_variable":
+        return np.maximum(np.asarray(p_avail_pu, float), 0.0)
+    if mode == "droop_ke":
+        w = np.asarray(omega_r_pu, float)
+        return np.maximum((w * w - omega_min_pu ** 2) / (ke_gain_omega_ref_pu ** 2 - omega_min_pu ** 2), 0.0)
+    return 1.0
 
 
 def droop_delta_p_pu(kdf_pu_per_hz: float, delta_f_hz: float) -> float:
@@ -77,18 +101,27 @@ class LocalControl:
     lfsm_o_kdf_pu_per_hz: float = 0.4
     p_rate_pu_per_s: float = float("inf")   # the envelope's P_ref rate limit
     omega_min_pu: float = 0.0                # below it: no support beyond MPPT
+    underspeed_withdraw_pu: float = 0.75     # droop_underspeed: full response at and above it
+    ke_gain_omega_ref_pu: float = 1.0        # droop_ke: the speed at which the gain is K_df
     dt_s: float = 0.1
     counters: CommandCounters = field(default_factory=CommandCounters)
 
     def __post_init__(self):
-        if self.local_mode not in LOCAL_MODES:
-            raise ValueError(f"local mode must be one of {sorted(LOCAL_MODES)}, got {self.local_mode!r}")
+        self.check_mode(self.local_mode)
         self._cmd = None            # validated P_ref array
         self._cmd_valid = None      # bool mask: entry usable
         self._cmd_stamp = None      # [s]
         self.ever_commanded = False
         self._df_held = 0.0         # the deviation the droop last moved on (insensitivity)
         self._last_central = None   # P_ref applied last step per unit (NaN where local)
+
+    def check_mode(self, mode: str) -> None:
+        """ValueError unless ``mode`` is a local mode whose speeds lie above omega_min."""
+        if mode not in LOCAL_MODES:
+            raise ValueError(f"local mode must be one of {sorted(LOCAL_MODES)}, got {mode!r}")
+        for m, name in (("droop_underspeed", "underspeed_withdraw_pu"), ("droop_ke", "ke_gain_omega_ref_pu")):
+            if mode == m and not getattr(self, name) > self.omega_min_pu:
+                raise ValueError(f"{m}: {name} ({getattr(self, name)}) must be above omega_min_pu ({self.omega_min_pu})")
 
     def accept_command(self, stamp_s: float, p_ref_pu, now_s: float | None = None) -> str | None:
         """Validate and store a central command. Returns a reason string if it was refused.
@@ -115,10 +148,11 @@ class LocalControl:
         return self._cmd_stamp is not None and abs(self._cmd_stamp - t_s) < 1e-6
 
     def orders(self, t_s: float, delta_f_hz: float, omega_r_pu=None, p_mppt_pu=None, p_e_pu=None,
-               p_order_pu=None):
+               p_order_pu=None, p_avail_pu=None):
         """(mode, p_cmd, dp_droop) per unit for the step starting at t_s; with the units'
-        rotor speed, MPPT order, electrical power and last applied order, inside the safety
-        envelope (module doc)."""
+        rotor speed, MPPT order, electrical power, last applied order and available power,
+        inside the safety envelope (module doc). An adaptive droop needs the speed (and
+        droop_variable the available power)."""
         local = LOCAL_MODES[self.local_mode]
         mode = np.full(self.n_units, local, dtype=np.int8)
         p_cmd = np.zeros(self.n_units)
@@ -133,7 +167,17 @@ class LocalControl:
         elif self.ever_commanded:
             self.counters.stale += 1
         self._last_central = np.where(mode == MODE_CENTRAL, p_cmd, np.nan)
-        return mode, p_cmd, np.full(self.n_units, self.local_response_pu(delta_f_hz))
+        return mode, p_cmd, self.local_response_pu(delta_f_hz) * self.gain_scale(omega_r_pu, p_avail_pu)
+
+    def gain_scale(self, omega_r_pu=None, p_avail_pu=None) -> np.ndarray:
+        """Each unit's factor on the droop gain: 1 but for the adaptive droops (module doc)."""
+        needs = {"droop_underspeed": omega_r_pu, "droop_ke": omega_r_pu, "droop_variable": p_avail_pu}
+        if self.local_mode in needs and needs[self.local_mode] is None:
+            raise ValueError(f"local mode {self.local_mode}: the units' "
+                             f"{'available power' if self.local_mode == 'droop_variable' else 'rotor speed'} is needed")
+        return np.broadcast_to(droop_gain_scale(self.local_mode, omega_r_pu, p_avail_pu, self.omega_min_pu,
+                                                self.underspeed_withdraw_pu, self.ke_gain_omega_ref_pu),
+                               (self.n_units,)).astype(float)
 
     def rate_band(self, p_order_pu):
         """(low, high) an applied central order stays within over the next step: the rate limit
@@ -157,7 +201,7 @@ class LocalControl:
 
     def local_response_pu(self, delta_f_hz: float) -> float:
         """The local mode's frequency response offset per unit at delta_f (module doc)."""
-        if self.local_mode == "droop":
+        if self.local_mode in DROOP_MODES:
             df = beyond_deadband(delta_f_hz, self.fsm_deadband_hz)
             if abs(df - self._df_held) > self.fsm_insensitivity_hz or df == 0.0:
                 self._df_held = df

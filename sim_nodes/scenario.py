@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from sim_nodes.dfig import DFIG_PARAMS, DfigParams, make_values
 from sim_nodes.grid import GRID_PARAMS
 from sim_nodes.grid_andes import ANDES_PARAMS
-from sim_nodes.local_control import LocalControl
-from sim_nodes.wind import WIND_PARAMS, WindField
+from sim_nodes.local_control import LOCAL_MODES, LocalControl
+from sim_nodes.wind import WIND_PARAMS, WindField, unit_means_mps
 from wfc_ros.core.params import DT_S, ROS_BUILTIN, Param, ParamError, group_ids_param, spec, validate
 
 SIM_PARAMS = (
@@ -35,7 +35,9 @@ GROUP_NODE_PARAMS = spec(SIM_PARAMS, (
     Param("n_turbines", 50, "", "DFIGs in the group", "paper IV.A (50 x 1.5 MW)", lo=1, hi=1000),
     Param("turbine_rating_mw", 1.5, "MW", "rating of one DFIG", "paper IV.A", lo=0.01),
     Param("per_turbine", False, "", "model every DFIG (true) or the group as one aggregated unit", ""),
-    Param("control_mode", "mppt", "", "local mode used without a fresh central command", "paper IV.B", choices=("mppt", "droop")),
+    Param("control_mode", "mppt", "", "local mode used without a fresh central command: mppt, droop, or an adaptive droop of the literature (droop_underspeed: ramped out below underspeed_withdraw_pu; droop_variable: the gain times the available power; droop_ke: the gain proportional to the kinetic energy above omega_min)", "paper IV.B; refs. [9], [10] of the paper; GE WindINERTIA (docs/plant.md)", choices=tuple(LOCAL_MODES)),
+    Param("underspeed_withdraw_pu", 0.75, "pu", "droop_underspeed: the rotor speed below which the response is ramped out, to none at omega_min", "GE WindINERTIA's under-speed protection; value our choice (omega_min + 0.05)", lo=0.3, hi=1.3),
+    Param("ke_gain_omega_ref_pu", 1.0, "pu", "droop_ke: the rotor speed at which the gain equals kdf_pu_per_hz (it scales with omega^2 - omega_min^2)", "paper ref. [10]; value our choice (synchronous speed)", lo=0.3, hi=1.5),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "local droop gain K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("fsm_deadband_hz", 0.0, "Hz", "droop deadband: no response while the frequency deviation is within it", "RfG art. 15(2)(d): adjustable 0-0.5 Hz; paper case 0", lo=0.0, hi=0.5),
     Param("fsm_insensitivity_hz", 0.0, "Hz", "droop insensitivity: the response moves only when delta_f has moved by more than this", "RfG art. 15(2)(d): at most 0.01 Hz; paper case 0", lo=0.0, hi=0.01),
@@ -88,9 +90,12 @@ class GroupPlant:
                                p_max_pu=dfig.p_max_pu, command_timeout_s=values["command_timeout_s"],
                                p_rate_pu_per_s=dfig.p_rate_pu_per_s, omega_min_pu=dfig.omega_min_pu,
                                dt_s=values["dt_s"],
-                               **{k: values[k] for k in ("fsm_deadband_hz", "fsm_insensitivity_hz", "lfsm_o",
+                               **{k: values[k] for k in ("underspeed_withdraw_pu", "ke_gain_omega_ref_pu", "fsm_deadband_hz", "fsm_insensitivity_hz", "lfsm_o",
                                                          "lfsm_o_threshold_hz", "lfsm_o_kdf_pu_per_hz")})
-        wind = WindField(values, values["dt_s"], values["seed"], values["group_id"], n_units)
+        try:
+            wind = WindField(values, values["dt_s"], values["seed"], values["group_id"], n_units)
+        except ValueError as exc:
+            raise ParamError(f"group {values['group_id']}: {exc}") from None
         return cls(values, dfig, control, wind, n_units, tpu, values["turbine_rating_mw"] * tpu)
 
 
@@ -125,6 +130,10 @@ def scenario_from_sections(sections: dict, where: str = "<scenario>") -> Scenari
         g = validate(vals, GROUP_NODE_PARAMS, f"{where}: {name}", allow_unknown=ROS_BUILTIN)
         try:  # the make's own values for what this scenario does not set
             g = make_values(g, set(vals))
+        except ValueError as exc:
+            raise ParamError(f"{where}: {name}: {exc}") from None
+        try:
+            unit_means_mps(g, g["n_turbines"])
         except ValueError as exc:
             raise ParamError(f"{where}: {name}: {exc}") from None
         if g["group_id"] != gid:

@@ -101,6 +101,10 @@ class TurbineGroupNode(Node):
     def on_param_change(self, new: dict):
         c = self.plant.control
         if "control_mode" in new:
+            try:
+                c.check_mode(new["control_mode"])
+            except ValueError as exc:
+                return f"control_mode: {exc}"
             c.local_mode = new["control_mode"]
         if "kdf_pu_per_hz" in new:
             c.kdf_pu_per_hz = new["kdf_pu_per_hz"]

@@ -1,4 +1,5 @@
-"""Hub wind per unit: Weibull mean, IEC 61400-1 normal turbulence, Kaimal spectrum.
+"""Hub wind per unit: Weibull mean (or each turbine's own, from a wake model), IEC 61400-1
+normal turbulence about it, Kaimal spectrum.
 
 Each unit's series is periodic (FFT synthesis over ``period_s``), sampled at the control
 step and seeded from (seed, group_id, unit index), so any node that is restarted
@@ -12,6 +13,7 @@ from wfc_ros.core.params import Param
 
 WIND_PARAMS = (
     Param("wind_mean_mps", 9.0, "m/s", "mean hub wind of the group; 0 draws it from the Weibull below", "paper Fig. 10 (three different winds); our values", lo=0.0, hi=25.0),
+    Param("wind_means_mps", [0.0], "m/s", "mean hub wind of each turbine of the group, n_turbines values (a wake model's, e.g. `wfc wake`); [0.0] = none: wind_mean_mps for every one. An aggregated group takes their mean", "a layout scenario's recorded wake winds", lo=0.0),
     Param("wind_weibull_scale_mps", 9.6, "m/s", "Weibull scale c of the mean wind (IEC class II: 2 V_ave / sqrt(pi))", "model-data.md", lo=0.1),
     Param("wind_weibull_shape", 2.0, "", "Weibull shape k", "model-data.md", lo=0.1),
     Param("turbulence_ref", 0.14, "", "IEC reference turbulence intensity I_ref (A 0.16, B 0.14, C 0.12); 0 = steady wind", "IEC 61400-1 ed. 3", lo=0.0, hi=0.5),
@@ -55,6 +57,18 @@ def kaimal_series(rng: np.random.Generator, n: int, dt: float, v_mean: float, si
     return x * (sigma / std) if std > 0 else x
 
 
+def unit_means_mps(values: dict, n_units: int) -> np.ndarray | None:
+    """Each unit's mean wind from ``wind_means_mps`` (one per turbine; an aggregated unit takes
+    their mean), None when it is [0.0] (none); ValueError unless it has n_turbines values."""
+    means = [float(x) for x in values.get("wind_means_mps") or ()]
+    if not means or means == [0.0]:
+        return None
+    if len(means) != values["n_turbines"]:
+        raise ValueError(f"wind_means_mps has {len(means)} values, expected one per turbine "
+                         f"(n_turbines {values['n_turbines']})")
+    return np.array(means) if n_units == len(means) else np.full(n_units, float(np.mean(means)))
+
+
 class WindField:
     """Wind of the n units of one group, indexed by control step k."""
 
@@ -64,16 +78,19 @@ class WindField:
         n = int(round(values["wind_period_s"] / dt))
         ss = np.random.SeedSequence([int(seed), int(group_id)])
         rng_mean = np.random.default_rng(ss.spawn(1)[0])
-        mean = values["wind_mean_mps"]
-        if mean <= 0.0:
-            mean = weibull_mean(rng_mean, values["wind_weibull_scale_mps"], values["wind_weibull_shape"])
-        self.mean_mps = mean
-        sigma = turbulence_sigma_mps(mean, values["turbulence_ref"])
-        self.sigma_mps = sigma
+        means = unit_means_mps(values, n_units)
+        if means is None:
+            mean = values["wind_mean_mps"]
+            if mean <= 0.0:
+                mean = weibull_mean(rng_mean, values["wind_weibull_scale_mps"], values["wind_weibull_shape"])
+            means = np.full(n_units, mean)
+        self.means_mps = means
+        self.mean_mps = float(np.mean(means))
         self.series = np.empty((n, n_units))
         for j in range(n_units):
             rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(group_id), j, 7]))
-            self.series[:, j] = mean + kaimal_series(rng, n, dt, mean, sigma, values["hub_height_m"])
+            sigma = turbulence_sigma_mps(means[j], values["turbulence_ref"])
+            self.series[:, j] = means[j] + kaimal_series(rng, n, dt, means[j], sigma, values["hub_height_m"])
         np.maximum(self.series, values["wind_min_mps"], out=self.series)
 
     def at_step(self, k: int) -> np.ndarray:

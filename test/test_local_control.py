@@ -163,3 +163,70 @@ def test_a_jumping_writer_moves_the_applied_order_only_at_the_rate_limit_whateve
         moves = np.abs(np.diff(applied[1:], axis=0))            # from the first commanded step on
         assert moves.max() <= p.control.p_rate_pu_per_s * sc.dt_s * (1 + 1e-9)
         assert moves.max() >= 0.9 * p.control.p_rate_pu_per_s * sc.dt_s  # the writer does push
+
+
+def test_the_adaptive_droops_laws_on_known_inputs():
+    """Each peer's gain on a known state, delta_f -0.3 Hz and K_df 0.2 (plain droop: +0.06 pu):
+    droop_underspeed ramps out from 0.75 pu to omega_min 0.7; droop_variable scales by the
+    available power; droop_ke by (omega^2 - 0.49) / (1 - 0.49)."""
+    omega = np.array([1.0, 0.725, 0.69])
+    p_avail = np.array([1.0, 0.5, 0.2])
+    c = make(local_mode="droop_underspeed", omega_min_pu=0.7, underspeed_withdraw_pu=0.75)
+    np.testing.assert_allclose(c.orders(0.0, -0.3, omega, p_avail_pu=p_avail)[2], [0.06, 0.03, 0.0])
+    c = make(local_mode="droop_variable", omega_min_pu=0.7)
+    np.testing.assert_allclose(c.orders(0.0, -0.3, omega, p_avail_pu=p_avail)[2], [0.06, 0.03, 0.012])
+    c = make(local_mode="droop_ke", omega_min_pu=0.7, ke_gain_omega_ref_pu=1.0)
+    ke = np.array([1.0, (0.725 ** 2 - 0.49) / 0.51, 0.0])
+    np.testing.assert_allclose(c.orders(0.0, -0.3, omega, p_avail_pu=p_avail)[2], 0.06 * ke)
+    mode, _, _ = c.orders(0.0, -0.3, omega, p_avail_pu=p_avail)
+    assert (mode == MODE_DROOP).all()          # a droop in the message's terms
+    # over-frequency: the same gains, the other sign
+    np.testing.assert_allclose(c.orders(0.0, 0.3, omega, p_avail_pu=p_avail)[2], -0.06 * ke)
+
+
+def test_an_adaptive_droop_without_its_input_or_with_speeds_below_omega_min_is_refused():
+    c = make(local_mode="droop_variable", omega_min_pu=0.7)
+    with pytest.raises(ValueError, match="available power is needed"):
+        c.orders(0.0, -0.3, np.ones(3))
+    with pytest.raises(ValueError, match="rotor speed is needed"):
+        make(local_mode="droop_ke", omega_min_pu=0.7).orders(0.0, -0.3)
+    with pytest.raises(ValueError, match="underspeed_withdraw_pu .* must be above omega_min_pu"):
+        make(local_mode="droop_underspeed", omega_min_pu=0.8, underspeed_withdraw_pu=0.75)
+    with pytest.raises(ValueError, match="ke_gain_omega_ref_pu .* must be above"):
+        make(local_mode="droop_ke", omega_min_pu=1.1)
+    make(local_mode="droop", omega_min_pu=1.1)      # plain droop does not use them
+
+
+def test_an_adaptive_droop_runs_in_the_farm_and_gives_less_than_droop_at_low_speed():
+    """Through FarmSim: the paper's case at 6 m/s in every group, an 8 % event; the KE gain
+    gives less support than plain droop in the first 5 s (rotors near omega_min)."""
+    from sim_nodes.farm import FarmSim
+    from wfc_ros.tools.scenarios import default_scenario, load_scenario
+    out = {}
+    for mode in ("droop", "droop_ke", "droop_underspeed", "droop_variable"):
+        sc = load_scenario(default_scenario(), {"control_mode": mode, "wind_mean_mps": 6.0, "load_step_pu": 0.08,
+                                                "duration_s": 6.0})
+        log = FarmSim(sc).run(6.0)
+        out[mode] = float(np.asarray(log.p_wind_mw)[-1] - np.asarray(log.p_wind_mw)[4])
+    assert out["droop"] > 0
+    for mode in ("droop_ke", "droop_underspeed", "droop_variable"):
+        assert out[mode] < out["droop"], out
+
+
+def test_each_turbine_its_own_mean_wind_and_a_wrong_count_is_refused():
+    """wind_means_mps: one mean per turbine (a wake model's), turbulence about each; an
+    aggregated group takes their mean; a list of the wrong length names the group."""
+    from sim_nodes.scenario import GroupPlant, GROUP_NODE_PARAMS
+    from wfc_ros.core.params import ParamError, validate
+    means = [8.0, 6.0, 5.5, 5.0]
+    v = validate({"n_turbines": 4, "per_turbine": True, "wind_means_mps": means, "turbulence_ref": 0.0},
+                 GROUP_NODE_PARAMS, "test")
+    plant = GroupPlant.build(v)
+    np.testing.assert_allclose(plant.wind.at_step(0), means)
+    agg = GroupPlant.build({**v, "per_turbine": False})
+    np.testing.assert_allclose(agg.wind.at_step(0), [np.mean(means)])
+    default = GroupPlant.build(validate({"n_turbines": 4, "per_turbine": True, "turbulence_ref": 0.0},
+                                        GROUP_NODE_PARAMS, "test"))
+    np.testing.assert_allclose(default.wind.at_step(0), 9.0)     # wind_mean_mps
+    with pytest.raises(ParamError, match="wind_means_mps has 3 values, expected one per turbine"):
+        GroupPlant.build({**v, "wind_means_mps": means[:3]})

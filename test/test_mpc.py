@@ -322,3 +322,28 @@ def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
     # the SDMD units are still predicted from their lift
     z = ms[1].predict(w3[1], v3[1], np.column_stack([res._prediction[5][1] @ mpc.M.T, np.full(mpc.T, v3[1])]))
     np.testing.assert_allclose(res.predicted_omega_pu[1], z, rtol=0, atol=1e-9)
+
+
+def test_the_available_power_order_allocation_on_a_known_input():
+    """The paper's ref. [11] as a central baseline: the farm's requirement given in the order of
+    available power (MW), each unit up to its headroom. Three 1 MW units, baselines 0.5, 0.9,
+    0.3 pu, available 0.6, 1.0, 0.3 pu, p_max 1.0; -K_df delta_f = 0.2 * 1.0 Hz on 3 MW = 0.6 MW:
+    unit 2 (1.0 available) takes its 0.1 pu of headroom, unit 1 the remaining 0.5 MW, unit 3 nothing."""
+    from wfc_ros.core.mpc import available_power_order_allocation
+    base, avail, w = np.array([0.5, 0.9, 0.3]), np.array([0.6, 1.0, 0.3]), np.ones(3)
+    p = available_power_order_allocation(base, avail, -1.0, 0.2, w, 0.1, 1.0)
+    np.testing.assert_allclose(p, [1.0, 1.0, 0.3])
+    assert float(w @ (p - base)) == pytest.approx(0.6)
+    # over-frequency: the most available lowers first, to p_min
+    p = available_power_order_allocation(base, avail, 1.0, 0.2, w, 0.1, 1.0)
+    np.testing.assert_allclose(p, [0.5, 0.3, 0.3])
+    # more than the headroom: all of it, no more
+    p = available_power_order_allocation(base, avail, -10.0, 0.2, w, 0.1, 1.0)
+    np.testing.assert_allclose(p, [1.0, 1.0, 1.0])
+    # ratings weigh the order: a 2 MW unit at 0.6 pu has more available than a 1 MW one at 1.0
+    p = available_power_order_allocation(np.array([0.5, 0.9]), np.array([0.6, 1.0]), -0.5, 0.2,
+                                         np.array([2.0, 1.0]), 0.1, 1.0)
+    np.testing.assert_allclose(p, [0.65, 0.9])
+    # no available power published: the baselines order them
+    p = available_power_order_allocation(base, np.full(3, np.nan), -1.0, 0.2, w, 0.1, 1.0)
+    np.testing.assert_allclose(p, [1.0, 1.0, 0.3])

@@ -28,7 +28,7 @@ KEEP_STEPS = 50
 CONTROLLER_PARAMS = spec((
     DT_S,
     group_ids_param("turbine groups to allocate"),
-    Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT)", "paper IV.B", choices=("mpc", "droop", "mppt")),
+    Param("policy", "mpc", "", "farm policy: mpc (QP), droop (each unit -K_df delta_f), mppt (P_ref = P_MPPT), available_power_order (the farm's requirement given unit by unit in the order of available power, each up to its headroom)", "paper IV.B; available_power_order: the paper's ref. [11]", choices=("mpc", "droop", "mppt", "available_power_order")),
     Param("model_warmup_s", 60.0, "s", "sim time from the first step during which a group without a model is the designed warm-up (OK, its local droop share); after it, ERROR", "issue 32: the identification node's first window (min_samples 450 at 0.1 s) with margin", lo=0.0),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "droop requirement K_df, per unit of each unit's rating", "paper IV.B", lo=0.0, hi=5.0),
     Param("stale_after_s", 0.35, "s", "a group state older than this (sim time) at the tick is stale: fallback", "our choice (3 steps)", lo=0.0),
@@ -403,6 +403,10 @@ class FarmController:
         elif policy == "droop" or stale:   # local droop's rule: beyond the reserve, kinetic energy
             mpc.observe(omega, wind, pref)
             res = mpc.allocate_baseline("droop", pm, df, kdf, stale, p_max_pu=bounds.p_short_pu)
+        elif policy == "available_power_order":
+            mpc.observe(omega, wind, pref)
+            res = mpc.allocate_baseline(policy, pm, df, kdf, p_max_pu=bounds.p_short_pu,
+                                        p_avail_pu=self._reserve(states)[0])
         else:
             res = mpc.step(omega, wind, pm, pref, df, kdf, bounds)
         res = mpc.make_safe(res, pm)  # never command a non-finite or out-of-bounds value

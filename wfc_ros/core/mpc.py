@@ -96,6 +96,28 @@ def droop_allocation(p_mppt, delta_f_hz, kdf_pu_per_hz, p_min, p_max):
     return np.clip(np.asarray(p_mppt, float) - kdf_pu_per_hz * delta_f_hz, p_min, p_max)
 
 
+def available_power_order_allocation(p_base, p_avail, delta_f_hz, kdf_pu_per_hz, w, p_min, p_max):
+    """Central baseline (the paper's ref. [11]): the farm's requirement -K_df delta_f sum(w),
+    given unit by unit in the order of their available power (in MW, the most first), each up to
+    its headroom (p_max - its baseline; down to p_min over-frequency); p_avail NaN: the baseline
+    orders them. What the headroom cannot deliver is not asked of anyone."""
+    base = np.asarray(p_base, float)
+    w = np.asarray(w, float)
+    lo, hi = np.broadcast_to(p_min, base.shape), np.broadcast_to(p_max, base.shape)
+    pa = np.asarray(p_avail, float)
+    avail = np.where(np.isfinite(pa), pa, base) * w
+    need = -kdf_pu_per_hz * delta_f_hz * float(w.sum())      # MW (w in MW)
+    p = np.clip(base, lo, hi)
+    for i in np.argsort(-avail, kind="stable"):
+        if abs(need) <= 1e-12:
+            break
+        room = (hi[i] - p[i]) * w[i] if need > 0 else (lo[i] - p[i]) * w[i]   # signed, MW
+        take = min(need, room) if need > 0 else max(need, room)
+        p[i] += take / w[i]
+        need -= take
+    return p
+
+
 @dataclass
 class MpcResult:
     p_ref_pu: np.ndarray
@@ -628,15 +650,19 @@ class FarmMpc:
 
     # -- the operator's non-QP policies and the last safety net ---------------------------
     def allocate_baseline(self, policy: str, p_mppt_pu, delta_f_hz, kdf_pu_per_hz, reason: str = "",
-                          p_max_pu=None) -> MpcResult:
-        """'mppt': P_ref = the baseline (clipped); 'droop': droop_allocation. Same status fields
-        as step(); p_max_pu: the upper bounds (a StepBounds field; default p_max)."""
+                          p_max_pu=None, p_avail_pu=None) -> MpcResult:
+        """'mppt': P_ref = the baseline (clipped); 'droop': droop_allocation;
+        'available_power_order': available_power_order_allocation on p_avail_pu. Same status
+        fields as step(); p_max_pu: the upper bounds (a StepBounds field; default p_max)."""
         pm = np.asarray(p_mppt_pu, float)
         p_max = self.p_max if p_max_pu is None else p_max_pu
         if policy == "mppt":
             p = np.clip(pm, self.p_min, p_max)
         elif policy == "droop":
             p = droop_allocation(pm, delta_f_hz, kdf_pu_per_hz, self.p_min, p_max)
+        elif policy == "available_power_order":
+            pa = np.full(pm.shape, np.nan) if p_avail_pu is None else p_avail_pu
+            p = available_power_order_allocation(pm, pa, delta_f_hz, kdf_pu_per_hz, self.w, self.p_min, p_max)
         else:
             raise ValueError(f"not a baseline policy: {policy!r}")
         return MpcResult(p, "not solved", 0, 0.0, float("nan"), float(self.wn @ (p - pm) + kdf_pu_per_hz * delta_f_hz),

@@ -29,15 +29,22 @@ from pathlib import Path
 import numpy as np
 
 from wfc_ros.core.stats import ci95
+from wfc_ros.tools.scenarios import CENTRAL_BASELINES, LOCAL_POLICIES, control_mode_of
 
-POLICIES = ("mppt", "droop", "mpc", "reserve")
+# mppt, droop, the adaptive local droops and the central baselines as `wfc run` takes them
+# (scenarios.RUN_POLICIES); reserve: MPPT holding the scenario's reserve
+LOCAL_PEERS = tuple(p for p in LOCAL_POLICIES if p not in ("mppt", "droop"))
+POLICIES = ("mppt", "droop", "mpc", "reserve", *LOCAL_PEERS, *CENTRAL_BASELINES)
 
 # the metrics every run reports (campaign.json contract), then the extra ones kept beside them
 METRICS = ("nadir_hz", "nadir_time_s", "max_rocof_hz_per_s", "qss_frequency_hz", "second_dip_hz",
            "settling_time_s", "rotor_speed_distortion_pu_per_s", "min_rotor_speed_pu",
            "energy_not_produced_mwh", "max_droop_tracking_error_pu", "fallbacks",
            "delivered_ratio_5s", "delivered_ratio_10s", "delivered_ratio_30s",
-           "rotor_speed_distortion_detrended_pu_per_s", "peak_hz", "saturated_steps")
+           "rotor_speed_distortion_detrended_pu_per_s", "peak_hz", "saturated_steps",
+           "second_dip_time_s", "second_dip_depth_hz", "units_at_underspeed_protection",
+           "underspeed_protection_turbine_s", "underspeed_protection_longest_s",
+           "units_below_omega_min_before_event", "support_energy_10s_mj", "rotor_speed_recovery_time_s")
 
 
 REPO_ROOT = Path(__file__).resolve().parents[2]   # where config/ lives in a source tree
@@ -112,7 +119,7 @@ def load_spec(path) -> dict:
 def _policy_overrides(policy: str, scenario: dict, seed: int, kdf: float) -> dict:
     reserve = 0.0 if policy == "mppt" else scenario["reserve_pu"]
     return {**scenario["set"], "seed": seed, "kdf_pu_per_hz": kdf, "reserve_pu": reserve,
-            "control_mode": "mppt" if policy in ("mppt", "reserve") else "droop"}
+            "control_mode": "mppt" if policy in ("mppt", "reserve") else control_mode_of(policy)}
 
 
 def policy_scenario(scenario: dict, policy: str, seed: int, kdf: float):
@@ -156,17 +163,20 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
             t0 = time.perf_counter()
             sc = policy_scenario(scen, policy, seed, kdf)
             fit_s = 0.0
-            if policy == "mpc":
+            if policy == "mpc" or policy in CENTRAL_BASELINES:
                 sc = mpc_scenario(sc, kdf)
+                source, mpc_values = scen["models"], scen["mpc"]
+                if policy in CENTRAL_BASELINES:   # the MPC node's allocation without its QP: no models
+                    source, mpc_values = "online", {**mpc_values, "policy": policy}
                 key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
-                if key not in models and scen["models"] == "pre-run":
+                if key not in models and source == "pre-run":
                     tf = time.perf_counter()
                     models[key] = cached_history_models(sc, spec["history_s"], method=scen["fit_method"])
                     fit_s = time.perf_counter() - tf
                 sim = FarmSim(sc)
-                sections = controller_sections(sc, kdf, scen["models"], scen["fit_method"], None, scen["mpc"],
+                sections = controller_sections(sc, kdf, source, scen["fit_method"], None, mpc_values,
                                                scen["identification"])
-                ctrl = InProcessMpc(sim, models[key] if scen["models"] == "pre-run" else None, kdf,
+                ctrl = InProcessMpc(sim, models[key] if source == "pre-run" else None, kdf,
                                     *in_process_values(sections))
                 tr = time.perf_counter()
                 log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.status
@@ -192,9 +202,11 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sc = policy_scenario(scen, policy, seed, kdf)
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
-            if policy == "mpc":
-                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=scen["mpc"], history_s=spec["history_s"],
-                                    fit_method=scen["fit_method"], model_source=scen["models"],
+            if policy == "mpc" or policy in CENTRAL_BASELINES:
+                base = policy in CENTRAL_BASELINES
+                log = run_mpc_graph(sc, sub, kdf, mpc_overrides={**scen["mpc"], **({"policy": policy} if base else {})},
+                                    history_s=spec["history_s"], fit_method=scen["fit_method"],
+                                    model_source="online" if base else scen["models"],
                                     ident_overrides=scen["identification"])
                 status = log.mpc_status
             else:
@@ -207,10 +219,20 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
 PAIRS = (("mpc", "droop"), ("droop", "reserve"), ("mpc", "reserve"))   # paired.<scenario>.<a>_vs_<b>
 
 
+def pairs(policies) -> list:
+    """The paired comparisons of a spec's policies: PAIRS, then the MPC against every other
+    policy it runs beside (mpc_vs_<peer>)."""
+    out = [(a, b) for a, b in PAIRS if a in policies and b in policies]
+    if "mpc" in policies:
+        out += [("mpc", p) for p in policies if p != "mpc" and ("mpc", p) not in out]
+    return out
+
+
 def summarise(rows: list[dict], spec: dict) -> dict:
     """results.<scenario>.<policy>.<metric> = {mean, ci95, n}; paired.<scenario>.mpc_vs_droop.
     <metric> = {mean_diff, ci95, n} (MPC minus droop, paired by seed), and with the reserve
-    policy, droop_vs_reserve and mpc_vs_reserve. A metric that is None in a run (not defined
+    policy, droop_vs_reserve and mpc_vs_reserve; mpc_vs_<peer> for every other policy of the
+    spec. A metric that is None in a run (not defined
     there) is left out of its statistics; n says how many were used."""
     results, paired = {}, {}
     for name in spec["scenarios"]:
@@ -224,9 +246,7 @@ def summarise(rows: list[dict], spec: dict) -> dict:
                 results[name][policy][k] = {"mean": mean, "ci95": ci, "n": len(vals)}
         by = {(r["policy"], r["seed"]): r for r in rows if r["scenario"] == name}
         seeds = sorted({r["seed"] for r in rows if r["scenario"] == name})
-        for a, b in PAIRS:
-            if a not in spec["policies"] or b not in spec["policies"]:
-                continue
+        for a, b in pairs(spec["policies"]):
             pair = paired.setdefault(name, {})[f"{a}_vs_{b}"] = {}
             for k in METRICS:
                 d = [float(by[(a, s)][k]) - float(by[(b, s)][k]) for s in seeds

@@ -13,7 +13,7 @@ import numpy as np
 
 from wfc_ros.tools.operator import TRANSITIONS
 from wfc_ros.core.params import ParamError
-from wfc_ros.tools.scenarios import default_scenario
+from wfc_ros.tools.scenarios import RUN_POLICIES, default_scenario
 
 
 def write_timeseries_csv(path: Path, log) -> None:
@@ -60,10 +60,10 @@ def name_values(items, flag: str) -> dict:
 
 
 def cmd_run(args) -> int:
-    from wfc_ros.tools.scenarios import load_scenario, with_warmup
+    from wfc_ros.tools.scenarios import control_mode_of, load_scenario, with_warmup
 
     mpc_values = mpc_settings(args.mpc_set, args.policy)
-    overrides = {**name_values(args.set, "--set"), "control_mode": "droop" if args.policy == "mpc" else args.policy}
+    overrides = {**name_values(args.set, "--set"), "control_mode": control_mode_of(args.policy)}
     for key, val in (("kdf_pu_per_hz", args.kdf), ("seed", args.seed), ("duration_s", args.duration)):
         if val is not None:
             overrides[key] = val
@@ -90,6 +90,7 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
     (in-process); returns the metrics. models: the MPC's pre-run models when already fitted;
     model_source: pre-run or online (closed_loop.MODEL_SOURCES)."""
     from wfc_ros.core.metrics import run_metrics
+    from wfc_ros.tools.scenarios import CENTRAL_BASELINES
 
     mpc_values = mpc_values or {}
     out.mkdir(parents=True, exist_ok=True)
@@ -103,7 +104,9 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
 
     def progress(t, f):
         print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
-    if policy == "mpc":
+    if policy in CENTRAL_BASELINES:     # the MPC node's allocation without its QP: no models
+        mpc_values, model_source = {**mpc_values, "policy": policy}, "online"
+    if policy == "mpc" or policy in CENTRAL_BASELINES:
         from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
         if models is None and model_source == "pre-run":
             print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)
@@ -489,8 +492,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="wfc", description="Wind farm primary frequency control (data-driven MPC) on ROS 2")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the scenario and write DIR/metrics.json")
-    r.add_argument("--policy", choices=("mppt", "droop", "mpc"), required=True,
-                   help="farm policy: local MPPT, local droop, or the central MPC")
+    r.add_argument("--policy", choices=RUN_POLICIES, required=True,
+                   help="farm policy: local MPPT, local droop or an adaptive local droop (droop_underspeed, "
+                        "droop_variable, droop_ke), the central MPC, or a central baseline (available_power_order)")
     r.add_argument("--kdf", type=float, help="droop gain K_df [pu/Hz] (default from the scenario: 0.2)")
     r.add_argument("--seed", type=int, help="wind seed (default from the scenario)")
     r.add_argument("--duration", type=float, help="simulated seconds (default from the scenario: 10)")

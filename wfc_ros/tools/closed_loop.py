@@ -103,13 +103,14 @@ class InProcessMpc:
     frequency to the controller, as the nodes receive them. ``models``: a group's pre-run
     model (the identifier starts from it, as from an initial model file) or one per unit (the
     identifier starts from nothing: its first model replaces them); a group not in it has no
-    model until the identifier publishes one. ``status``: /mpc/status of every step, as dicts."""
+    model until the identifier publishes one. ``values``: the controller's, its policy the MPC's
+    unless they say otherwise. ``status``: /mpc/status of every step, as dicts."""
 
     def __init__(self, sim: FarmSim, models: dict | None, kdf_pu_per_hz: float, values: dict | None = None,
                  ident_values: dict | None = None):
         gids = [p.group_id for p in sim.plants]
         shared = {"dt_s": sim.dt, "group_ids": gids}
-        v = validate({**(values or {}), **shared, "policy": "mpc", "kdf_pu_per_hz": kdf_pu_per_hz},
+        v = validate({"policy": "mpc", **(values or {}), **shared, "kdf_pu_per_hz": kdf_pu_per_hz},
                      CONTROLLER_PARAMS, "mpc")
         iv = validate({**(ident_values or {}), **shared}, IDENT_NODE_PARAMS, "identification")
         self.ctrl = FarmController(v)

@@ -6,6 +6,7 @@ import copy
 import sys
 from pathlib import Path
 
+from sim_nodes.local_control import LOCAL_MODES
 from sim_nodes.scenario import Scenario, scenario_from_sections
 from wfc_ros.ros.params_file import read_params_file
 
@@ -20,6 +21,19 @@ PLANTS = {
            "what": "GE's published torque loop: a PI on omega_g - omega_ref(P_e), omega_ref lagged 5 s "
                    "(Miller, Price, Sanchez-Gasca 2003); `speed_control: ge`, every other scenario's default"},
 }
+
+
+# The farm policies a run can take: the groups' local modes (sim_nodes.local_control: MPPT,
+# droop and the adaptive droops of the literature), the central MPC, and the MPC node's central
+# baselines (FarmController policies other than the QP), which run on local droop's fallback.
+LOCAL_POLICIES = tuple(LOCAL_MODES)
+CENTRAL_BASELINES = ("available_power_order",)
+RUN_POLICIES = (*LOCAL_POLICIES, "mpc", *CENTRAL_BASELINES)
+
+
+def control_mode_of(policy: str) -> str:
+    """The groups' local mode for a policy: its own, or droop beneath a central one."""
+    return policy if policy in LOCAL_POLICIES else "droop"
 
 
 def default_scenario() -> Path:
