@@ -12,6 +12,7 @@ MSG_STAMP  := $(VENV)/.stamp-msg
 PKG_STAMP  := $(VENV)/.stamp-pkg
 BENCH_STAMP := $(VENV)/.stamp-bench
 ANDES_STAMP := $(VENV)/.stamp-andes
+WAKE_STAMP := $(VENV)/.stamp-wake
 
 .PHONY: setup setup-test run test test-fast bench clean
 
@@ -20,9 +21,9 @@ ANDES_STAMP := $(VENV)/.stamp-andes
 setup: $(PKG_STAMP)
 	@$(PY) -m compileall -q -j 2 $(VENV)/lib > /dev/null 2>&1 || true
 
-# the interfaces build and the ANDES wheels, side by side once the wheels are in
+# the interfaces build and the ANDES and FLORIS wheels, side by side once the wheels are in
 setup-test:
-	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP)
+	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP) $(WAKE_STAMP)
 	@$(MAKE) --no-print-directory setup
 
 $(PY):
@@ -47,6 +48,11 @@ $(MSG_STAMP): $(DEPS_STAMP) msg_schemas/CMakeLists.txt msg_schemas/package.xml $
 # ANDES (grid_model: andes), optional for the core: the tests install it
 $(ANDES_STAMP): requirements-andes.txt $(DEPS_STAMP)
 	$(PY) -m pip install -q --no-compile -r requirements-andes.txt -c constraints.txt
+	touch $@
+
+# FLORIS, the wake model behind `wfc wake` (only it needs FLORIS; the tests check its winds)
+$(WAKE_STAMP): requirements-wake.txt $(ANDES_STAMP)
+	$(PY) -m pip install -q --no-compile -r requirements-wake.txt -c constraints.txt
 	touch $@
 
 $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml

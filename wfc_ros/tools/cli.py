@@ -488,6 +488,29 @@ def cmd_params(args) -> int:
     return 0
 
 
+def cmd_wake(args) -> int:
+    """Each turbine's mean wind in a layout from the wake model, into a per-turbine scenario."""
+    from sim_nodes.dfig import DfigParams
+    from wfc_ros.ros.params_file import read_params_file
+    from wfc_ros.tools.wake import load_layout, scenario_text, shown_path, wake_winds
+    try:
+        layout = load_layout(args.layout)
+        grid = read_params_file(args.grid_from).get("grid", {})
+    except (OSError, ValueError) as exc:
+        raise ParamError(str(exc)) from None
+    if not (0.0 < args.ti < 0.5) or not (3.0 <= args.speed <= 25.0):
+        raise ParamError(f"--speed must be 3-25 m/s and --ti 0-0.5, got {args.speed} and {args.ti}")
+    grid = {k: v for k, v in grid.items() if k != "group_ids"}
+    grid.update(name_values(args.grid_set, "--grid-set"))
+    winds = wake_winds(layout, args.direction, args.speed, args.ti, DfigParams(), 1.5, 80.0)
+    title = (args.title or f"{layout['name']}, wind from {args.direction:g} deg at {args.speed:g} m/s "
+             f"(ambient turbulence {args.ti:g}), grid of {shown_path(args.grid_from)}")
+    Path(args.out).write_text(scenario_text(layout, winds, grid, title))
+    u = np.asarray(winds["wind_means_mps"])
+    print(f"wfc wake: {u.size} turbines, mean wind {u.mean():.2f} m/s ({u.min():.2f}-{u.max():.2f}) -> {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="wfc", description="Wind farm primary frequency control (data-driven MPC) on ROS 2")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -523,6 +546,19 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the plants to run: paper (the paper's Section II MPPT law, speed_control static; "
                          "DIR/) and ge (GE's speed controller; DIR/ge/); default both")
     pp.set_defaults(func=cmd_paper)
+    wk = sub.add_parser("wake", help="each turbine's mean wind in a farm layout from the wake model (FLORIS), "
+                                     "into a per-turbine scenario file")
+    wk.add_argument("--layout", default=str(Path(__file__).resolve().parents[2] / "config" / "layouts" / "horns_rev_1.yaml"),
+                    help="layout file (default: Horns Rev 1, config/layouts/horns_rev_1.yaml)")
+    wk.add_argument("--direction", type=float, required=True, help="wind direction [deg, from; 270 = from the west]")
+    wk.add_argument("--speed", type=float, required=True, help="free-stream hub wind [m/s]")
+    wk.add_argument("--ti", type=float, default=0.06, help="ambient turbulence intensity (default 0.06, offshore)")
+    wk.add_argument("--grid-from", default=str(default_scenario()),
+                    help="scenario whose grid section the new one takes (default: the paper's case)")
+    wk.add_argument("--grid-set", nargs="*", default=[], metavar="NAME=VALUE", help="grid values to change")
+    wk.add_argument("--title", help="the scenario's first comment line")
+    wk.add_argument("--out", required=True, help="scenario file to write")
+    wk.set_defaults(func=cmd_wake)
     cp = sub.add_parser("campaign", help="scenarios x policies x seeds with 95 %% intervals (campaign.json, .md, box plots)")
     cp.add_argument("spec", help="campaign spec (YAML), e.g. config/campaigns/sustained.yaml")
     cp.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
