@@ -37,6 +37,7 @@ CONTROLLER_PARAMS = spec((
     Param("p_ref_upper_bound", "p_avail", "", "upper bound of the P_ref of a unit that holds a reserve: p_avail (its published available power, issue 14); p_max (research, experiments/headroom_bound: its converter limit only, to show what the available-power bound costs; the droop requirement is still taken on the deloaded order); p_avail_then_p_max (p_avail, and p_max on the blocks whose requirement the reserve cannot deliver: kinetic energy beyond the reserve, as local droop draws it; flagged saturated)", "issue 14; docs/results.md; experiments/headroom_bound", choices=("p_avail", "p_max", "p_avail_then_p_max")),
     Param("model_apply_delay_s", 2.0, "s", "a model of the sample at t_j reaches the QP after the step at t_j + this: the same step through DDS and in-process, whenever it arrived before (one that comes later is used from the next step and counted as late)", "our choice: 20 lock-step steps cover an ARX selection (about 18 ms) ten times over; a model changes over minutes", lo=0.1),
     Param("wait_for_identification", False, "", "lock-step runs: take step k only once the identification node has processed every group's states up to k - 1 - model_apply_delay_s and every model it published of them is in (/identification/progress), so a run as fast as possible does not depend on how fast the identifier is; never in real time", "issue 31: the graph equals in-process with online models"),
+    Param("underspeed_band_pu", 0.05, "pu", "a unit whose rotor is within this of omega_min has its P_ref headroom above its baseline scaled by (omega - omega_min) / band, to none at omega_min: the allocation asks support of the rotors that have kinetic energy to give, and none of those at their under-speed protection (where the plant withdraws it at once); 0: off", "GE WindINERTIA's under-speed withdrawal, as a bound (issue 33; docs/mpc.md)", lo=0.0, hi=0.5),
     Param("model_max_spectral_radius", 1.005, "", "a model whose A has an eigenvalue larger than this in modulus is rejected before it reaches the QP: every model the QP runs on is stable (an SDMD lift's constant observable has eigenvalue 1)", "wfc_ros.core.models.RHO_MAX, the identification's own limit; issue 32", lo=1.0),
 ), MPC_PARAMS)
 
@@ -514,7 +515,18 @@ class FarmController:
         base, p_hi = self._headroom(states, pm)
         v = self.v
         return omega, wind, base, pref, self.mpc.bounds(p_hi, v["p_ref_upper_bound"] == "p_avail_then_p_max",
-                                                        v["omega_upper_bound"])
+                                                        v["omega_upper_bound"], self._underspeed_cap(omega, base))
+
+    def _underspeed_cap(self, omega, base):
+        """Per unit, the P_ref cap of underspeed_band_pu: the baseline plus the headroom to
+        p_max scaled by (omega - omega_min) / band within the band; None when no unit is in it."""
+        band = self.v["underspeed_band_pu"]
+        if band <= 0.0:
+            return None
+        frac = np.clip((omega - self.mpc.om_min) / band, 0.0, 1.0)
+        if np.all(frac >= 1.0):
+            return None
+        return np.where(frac < 1.0, base + (self.mpc.p_max - base) * frac, np.inf)
 
     def _reserve(self, states: dict):
         """Per unit: the available power and the deloaded order (NaN where not published), and

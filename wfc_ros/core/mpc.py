@@ -203,6 +203,8 @@ class StepBounds(NamedTuple):
     p_short_pu: np.ndarray   # the upper bound of a block whose requirement p_hi_pu cannot deliver
                              # (p_hi_pu itself, or p_max: the kinetic energy beyond the reserve)
     omega_hi: np.ndarray     # bool: units whose predicted speed is kept below omega_max (eq. 27)
+    omega_lo: np.ndarray | None = None   # bool: units whose predicted speed is kept above omega_min
+                                         # (eq. 27; None: every unit)
 
 
 class _UnitMaps(NamedTuple):
@@ -450,13 +452,15 @@ class FarmMpc:
 
     # -- one control step ----------------------------------------------------------------
     def bounds(self, p_hi_pu=None, beyond_reserve: bool = False,
-               omega_upper_bound: str = "deloaded_units") -> StepBounds:
+               omega_upper_bound: str = "deloaded_units", p_cap_pu=None) -> StepBounds:
         """A step's bounds from the controller's modes. p_hi_pu: per-unit upper bounds (the
         available power of units that hold a reserve; inf or None: p_max), kept within [p_min,
         p_max]. beyond_reserve: a block whose requirement p_hi_pu cannot deliver is bounded by
         p_max instead (the rotors' kinetic energy beyond the reserve, as local droop draws it;
         eq. (27) guards omega_min). omega_upper_bound: where the upper side of eq. (27) holds:
-        deloaded_units (a finite p_hi_pu), all_units, none."""
+        deloaded_units (a finite p_hi_pu), all_units, none. p_cap_pu: a further cap on both upper
+        bounds per unit (the controller's under-speed headroom; inf or None: none); a capped unit
+        has no lower side of eq. (27): the cap keeps it from being asked support near omega_min."""
         if p_hi_pu is None:
             p_hi, held = self.p_max, np.zeros(self.n, bool)
         else:
@@ -464,7 +468,13 @@ class FarmMpc:
             held = np.isfinite(hi)
             p_hi = np.maximum(np.minimum(self.p_max, np.where(held, hi, self.p_max)), self.p_min)
         omega_hi = {"all_units": np.ones(self.n, bool), "none": np.zeros(self.n, bool)}.get(omega_upper_bound, held)
-        return StepBounds(p_hi, self.p_max if beyond_reserve else p_hi, omega_hi)
+        p_short = self.p_max if beyond_reserve else p_hi
+        omega_lo = None
+        if p_cap_pu is not None:    # a capped unit's omega_min is the cap's business, not eq. (27)'s
+            cap = np.maximum(np.asarray(p_cap_pu, float), self.p_min)
+            p_hi, p_short = np.minimum(p_hi, cap), np.minimum(p_short, cap)
+            omega_lo = ~np.isfinite(np.asarray(p_cap_pu, float))
+        return StepBounds(p_hi, p_short, omega_hi, omega_lo)
 
     def step(self, omega_pu, v_mps, p_mppt_pu, p_prev_pu, delta_f_hz, kdf_pu_per_hz,
              bounds: StepBounds | None = None) -> MpcResult:
@@ -563,6 +573,8 @@ class FarmMpc:
         fc = np.einsum("nck,nk->nc", st.Fc, z0) + st.fvc * vv[:, None]     # free response at the checks (N, nc)
         om = np.empty((self.n, 2, nc, 2))
         om[:, 0, :, 0] = (self.om_min[:, None] - fc)
+        if bounds.omega_lo is not None:
+            om[~bounds.omega_lo, 0, :, 0] = -np.inf
         om[:, 0, :, 1] = np.inf
         om[:, 1, :, 0] = -np.inf
         om[:, 1, :, 1] = np.where(bounds.omega_hi[:, None], self.om_max[:, None] - fc, np.inf)
