@@ -347,3 +347,31 @@ def test_the_available_power_order_allocation_on_a_known_input():
     # no available power published: the baselines order them
     p = available_power_order_allocation(base, np.full(3, np.nan), -1.0, 0.2, w, 0.1, 1.0)
     np.testing.assert_allclose(p, [1.0, 1.0, 0.3])
+
+
+def test_the_underspeed_band_caps_the_headroom_of_rotors_near_omega_min():
+    """underspeed_band_pu 0.05: a unit at omega_min + 0.02 keeps 0.4 of its headroom above its
+    MPPT order, one at omega_min none, one above the band all of it; the capped units have no
+    lower side of eq. (27); band 0 caps nothing. Two groups of two units, p_max 1.12."""
+    from wfc_ros.core.controller import CONTROLLER_PARAMS, FarmController, GroupState
+    states = {1: GroupState(np.array([0.72, 0.70]), np.full(2, 6.5), np.full(2, 0.2), np.full(2, 0.2),
+                            1.5, 0.1, 1.12, 0.7, 1.3),
+              2: GroupState(np.array([0.9, 1.0]), np.full(2, 8.0), np.full(2, 0.5), np.full(2, 0.5),
+                            1.5, 0.1, 1.12, 0.7, 1.3)}
+    ctrl = FarmController(validate({"group_ids": [1, 2]}, CONTROLLER_PARAMS, "t"))
+    ctrl._ensure_mpc(states)
+    *_, b = ctrl._inputs(states)
+    np.testing.assert_allclose(b.p_hi_pu, [0.2 + 0.92 * 0.4, 0.2, 1.12, 1.12])
+    np.testing.assert_allclose(b.p_short_pu, b.p_hi_pu)
+    np.testing.assert_array_equal(b.omega_lo, [False, False, True, True])
+    off = FarmController(validate({"group_ids": [1, 2], "underspeed_band_pu": 0.0}, CONTROLLER_PARAMS, "t"))
+    off._ensure_mpc(states)
+    *_, b0 = off._inputs(states)
+    np.testing.assert_allclose(b0.p_hi_pu, 1.12)
+    assert b0.omega_lo is None
+    # every rotor above the band: the bounds are what they were without the cap
+    import dataclasses
+    high = {g: dataclasses.replace(s, omega_r_pu=np.full(2, 0.9)) for g, s in states.items()}
+    *_, b1 = ctrl._inputs(high)
+    np.testing.assert_allclose(b1.p_hi_pu, 1.12)
+    assert b1.omega_lo is None

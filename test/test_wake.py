@@ -85,3 +85,19 @@ def test_a_layout_scenario_runs_per_turbine_and_its_waked_rows_run_slower():
     log = sim.run(2.0)
     w = np.array([log.group_array(g, "omega_r_pu")[0].mean() for g in sorted(log.groups)])
     assert np.all(w[1:] < w[0]) and 0.68 < w[1:].min() < 0.78
+
+
+@pytest.mark.graph
+def test_a_layout_scenario_runs_through_the_graph_with_a_central_baseline(tmp_path):
+    """The 80 turbines of Horns Rev as ten group nodes, the MPC node on its available-power-order
+    allocation (no models needed), 3 s through DDS; each group's units in the bag's log."""
+    import json
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "wfc_ros.tools.cli", "run", "--scenario",
+                        str(ROOT / "config" / "horns_rev_270_8mps.yaml"), "--policy", "available_power_order",
+                        "--duration", "3", "--no-bag", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["path"] == "ros-graph" and m["per_turbine"] and m["steps"] == 30
+    assert m["mpc"]["fallbacks"] == 0 and m["mpc"]["steps"] >= 29
+    assert m["units_below_omega_min_before_event"] >= 0 and "support_energy_10s_mj" in m
