@@ -1,6 +1,6 @@
 """MPC step latency, and the CasADi + IPOPT nonlinear MPC peer on the same scenario.
 
-    .venv/bin/python bench/bench_mpc.py [--seeds 3] [--no-graph] [--no-peer]
+    .venv/bin/python bench/bench_mpc.py [--seeds 3] [--no-graph] [--no-peer] [--waked]
 
 Rows:
   core, in-process   FarmMpc.step (vectors + OSQP solve) in the closed loop, horizon 100
@@ -9,6 +9,8 @@ Rows:
 for the 3 aggregated groups and for 150 individually modelled turbines (each with its own
 model in-process; in the graph the turbines of a group share the group's model).
 Goal (issue 4): p99 < 5 ms with 3 groups and < 50 ms with 150 turbines; the period is 100 ms.
+With --waked, the graph rows of Horns Rev 1's 80 turbines in their wakes (config/horns_rev_270_8mps.yaml,
+K_df 0.3, 5 % and 10 % events, seed 7); goal (issue 33): p99 <= 20 ms.
 The peer: bench/nmpc_casadi.py (needs `pip install -r requirements-bench.txt`).
 """
 import argparse
@@ -34,6 +36,7 @@ from wfc_ros.tools.history import history_models  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
 
 SCENARIO = ROOT / "config" / "paper_case.yaml"
+WAKED = ROOT / "config" / "horns_rev_270_8mps.yaml"
 
 
 def ms(x):
@@ -55,8 +58,8 @@ def core(per_turbine, seeds, kdf=0.2):
     return np.array(lat), metrics
 
 
-def graph(per_turbine, kdf=0.2):
-    sc = load_scenario(SCENARIO, {"per_turbine": per_turbine})
+def graph(per_turbine, kdf=0.2, scenario=SCENARIO, overrides=None):
+    sc = load_scenario(scenario, {"per_turbine": per_turbine, **(overrides or {})})
     with tempfile.TemporaryDirectory() as d:
         log = run_mpc_graph(sc, Path(d), kdf)
         st = log.mpc_status
@@ -85,6 +88,7 @@ def main():
     ap.add_argument("--seeds", type=int, default=3, help="closed-loop runs per in-process row")
     ap.add_argument("--no-graph", action="store_true")
     ap.add_argument("--no-peer", action="store_true")
+    ap.add_argument("--waked", action="store_true", help="also the 80 waked turbines of Horns Rev in the graph")
     a = ap.parse_args()
     rows = []
     lat3, m3 = core(False, a.seeds)
@@ -95,10 +99,14 @@ def main():
         for per, name in ((False, "3 groups"), (True, "150 turbines")):
             lat, fb = graph(per)
             rows.append((name, "node, ROS graph", lat, fb))
+    if a.waked:
+        for step in (0.05, 0.10):
+            lat, fb = graph(True, 0.3, WAKED, {"load_step_pu": step, "seed": 7})
+            rows.append((f"80 waked turbines, {100 * step:.0f} % event", "node, ROS graph", lat, fb))
     print("| farm | path | steps | median (ms) | p99 (ms) | max (ms) | fallbacks | goal p99 (ms) |")
     print("|---|---|---|---|---|---|---|---|")
     for name, path, lat, fb in rows:
-        goal = 5 if name == "3 groups" else 50
+        goal = 5 if name == "3 groups" else 20 if name.startswith("80 waked") else 50
         print(f"| {name} | {path} | {len(lat)} | {ms(np.median(lat))} | {ms(np.percentile(lat, 99))} | "
               f"{ms(lat.max())} | {fb} | {goal} |")
     print(f"\nmodel fitting on the 10 min history: 3 groups {np.mean([x[2] for x in m3]):.1f} s, "
