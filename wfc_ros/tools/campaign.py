@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from wfc_ros.core.stats import ci95
-from wfc_ros.tools.scenarios import CENTRAL_BASELINES, LOCAL_POLICIES, control_mode_of
+from wfc_ros.tools.scenarios import CENTRAL_BASELINES, LOCAL_POLICIES, central_settings, control_mode_of
 
 # mppt, droop, the adaptive local droops and the central baselines as `wfc run` takes them
 # (scenarios.RUN_POLICIES); reserve: MPPT holding the scenario's reserve
@@ -165,9 +165,7 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
             fit_s = 0.0
             if policy == "mpc" or policy in CENTRAL_BASELINES:
                 sc = mpc_scenario(sc, kdf)
-                source, mpc_values = scen["models"], scen["mpc"]
-                if policy in CENTRAL_BASELINES:   # the MPC node's allocation without its QP: no models
-                    source, mpc_values = "online", {**mpc_values, "policy": policy}
+                mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
                 key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
                 if key not in models and source == "pre-run":
                     tf = time.perf_counter()
@@ -203,10 +201,9 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
             sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
             sub.mkdir(parents=True, exist_ok=True)
             if policy == "mpc" or policy in CENTRAL_BASELINES:
-                base = policy in CENTRAL_BASELINES
-                log = run_mpc_graph(sc, sub, kdf, mpc_overrides={**scen["mpc"], **({"policy": policy} if base else {})},
-                                    history_s=spec["history_s"], fit_method=scen["fit_method"],
-                                    model_source="online" if base else scen["models"],
+                mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
+                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=mpc_values, history_s=spec["history_s"],
+                                    fit_method=scen["fit_method"], model_source=source,
                                     ident_overrides=scen["identification"])
                 status = log.mpc_status
             else:

@@ -90,7 +90,7 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
     (in-process); returns the metrics. models: the MPC's pre-run models when already fitted;
     model_source: pre-run or online (closed_loop.MODEL_SOURCES)."""
     from wfc_ros.core.metrics import run_metrics
-    from wfc_ros.tools.scenarios import CENTRAL_BASELINES
+    from wfc_ros.tools.scenarios import CENTRAL_BASELINES, central_settings
 
     mpc_values = mpc_values or {}
     out.mkdir(parents=True, exist_ok=True)
@@ -104,9 +104,8 @@ def run_policy(sc, scenario_path: Path, policy: str, out: Path, in_process: bool
 
     def progress(t, f):
         print(f"  sim t = {t:6.1f} s   f = {f:.3f} Hz", file=sys.stderr, flush=True)
-    if policy in CENTRAL_BASELINES:     # the MPC node's allocation without its QP: no models
-        mpc_values, model_source = {**mpc_values, "policy": policy}, "online"
     if policy == "mpc" or policy in CENTRAL_BASELINES:
+        mpc_values, model_source = central_settings(policy, mpc_values, model_source)
         from wfc_ros.tools.closed_loop import run_mpc_graph, run_mpc_in_process
         if models is None and model_source == "pre-run":
             print("  fitting SDMD models on 10 min of pre-run history ...", file=sys.stderr, flush=True)

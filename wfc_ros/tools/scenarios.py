@@ -36,6 +36,14 @@ def control_mode_of(policy: str) -> str:
     return policy if policy in LOCAL_POLICIES else "droop"
 
 
+def central_settings(policy: str, mpc_values: dict, model_source: str) -> tuple[dict, str]:
+    """(the MPC node's values, the model source) a central policy runs with: a central
+    baseline is the MPC node's allocation without its QP, so it takes no pre-run models."""
+    if policy in CENTRAL_BASELINES:
+        return {**mpc_values, "policy": policy}, "online"
+    return dict(mpc_values), model_source
+
+
 def default_scenario() -> Path:
     """The paper's case study, installed with the package (share/wfc_ros/config) or in the tree."""
     here = Path(__file__).resolve().parents[2] / "config" / "paper_case.yaml"
