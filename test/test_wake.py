@@ -58,15 +58,14 @@ def test_each_scenarios_recorded_winds_are_floriss_of_its_recorded_inputs(name):
     are in its wake."""
     import floris      # requirements-wake.txt: make test installs it
 
-    from sim_nodes.dfig import DfigParams
     from wfc_ros.tools.scenarios import load_scenario
-    from wfc_ros.tools.wake import load_layout, recorded_inputs, wake_winds
+    from wfc_ros.tools.wake import default_make, load_layout, recorded_inputs, wake_winds
     path = ROOT / "config" / name
     rec = recorded_inputs(path)
     assert (rec["direction_deg"], rec["speed_mps"]) == SCENARIOS[name]
     assert rec["floris_version"] == floris.__version__
     w = wake_winds(load_layout(LAYOUT), rec["direction_deg"], rec["speed_mps"], rec["turbulence_intensity_ambient"],
-                   DfigParams(), 1.5, 80.0)
+                   *default_make())
     sc = load_scenario(path)
     recorded = np.concatenate([g["wind_means_mps"] for g in sc.groups])
     np.testing.assert_allclose(recorded, w["wind_means_mps"], atol=6e-5)

@@ -489,9 +489,8 @@ def cmd_params(args) -> int:
 
 def cmd_wake(args) -> int:
     """Each turbine's mean wind in a layout from the wake model, into a per-turbine scenario."""
-    from sim_nodes.dfig import DfigParams
     from wfc_ros.ros.params_file import read_params_file
-    from wfc_ros.tools.wake import load_layout, scenario_text, shown_path, wake_winds
+    from wfc_ros.tools.wake import default_make, load_layout, scenario_text, shown_path, wake_winds
     try:
         layout = load_layout(args.layout)
         grid = read_params_file(args.grid_from).get("grid", {})
@@ -501,7 +500,7 @@ def cmd_wake(args) -> int:
         raise ParamError(f"--speed must be 3-25 m/s and --ti 0-0.5, got {args.speed} and {args.ti}")
     grid = {k: v for k, v in grid.items() if k != "group_ids"}
     grid.update(name_values(args.grid_set, "--grid-set"))
-    winds = wake_winds(layout, args.direction, args.speed, args.ti, DfigParams(), 1.5, 80.0)
+    winds = wake_winds(layout, args.direction, args.speed, args.ti, *default_make())
     title = (args.title or f"{layout['name']}, wind from {args.direction:g} deg at {args.speed:g} m/s "
              f"(ambient turbulence {args.ti:g}), grid of {shown_path(args.grid_from)}")
     Path(args.out).write_text(scenario_text(layout, winds, grid, title))

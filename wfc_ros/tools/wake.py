@@ -65,6 +65,15 @@ def rotor_diameter_m(params, rating_mw: float) -> float:
     return math.sqrt(4.0 * area / math.pi)
 
 
+def default_make() -> tuple:
+    """(DFIG data, rating [MW], hub height [m]) of the layout scenarios' make: the group
+    parameters' defaults (the GE 1.5 MW), as a scenario that sets none of them runs it."""
+    from sim_nodes.dfig import DfigParams
+    from sim_nodes.scenario import GROUP_NODE_PARAMS
+    return (DfigParams(), GROUP_NODE_PARAMS["turbine_rating_mw"].default,
+            GROUP_NODE_PARAMS["hub_height_m"].default)
+
+
 def thrust_from_power_coefficient(cp) -> np.ndarray:
     """Ct of the actuator disc with power coefficient cp: 4a(1-a)^2 = cp for a <= 1/3."""
     cp = np.clip(np.asarray(cp, float), 0.0, 16.0 / 27.0)
