@@ -213,3 +213,29 @@ def test_the_grid_ends_once_its_readers_caught_up_or_at_its_bound():
     # readers never caught up: the run ends at the bound (and the node says so)
     w = EndWait(finished=100.0, max_s=10.0, linger_s=0.5)
     assert w.decide(109.9, False) == "wait" and w.decide(110.1, False) == "timeout"
+
+
+def test_one_units_unfit_model_leaves_the_groups_other_units_in_the_qp():
+    """A group modelled per unit: a refused unit model puts that unit (not the group) on its
+    droop share, or keeps the unit's previous model; all refused is the group's refusal."""
+    c = _ctrl()
+    s = GroupState(np.ones(3), np.full(3, 9.0), np.full(3, 0.6), np.full(3, 0.6), 1.5, 0.1, 1.12, 0.7, 1.3)
+    assert c.add_model(1, [_model(), _model(1.5), _model()]) == ""
+    assert c.rejected_models[1].total == 1 and "unit 1 unstable A" in c.rejected_models[1].last_reason
+    c.add_state(1, 0, s)
+    assert [m is None for m in c.mpc.models] == [False, True, False]
+    c.add_tick(0, -0.1, None)
+    (step,) = c.take_steps()
+    assert not step.result.fallback and step.result.unmodelled == (1,) and step.droop_share_groups == [1]
+    # the unmodelled unit's droop share: K_df |df| in its own pu, on top of its P_MPPT
+    assert step.p_ref_pu[1][1] == pytest.approx(0.6 + c.v["kdf_pu_per_hz"] * 0.1, abs=1e-6)
+    # unit 0's new model refused: it keeps the one it has; unit 1 now has one
+    first = c.mpc.models[0]
+    assert c.add_model(1, [_model(1.5), _model(0.99), _model()], 0.0) == ""
+    for k in range(1, round(c.v["model_apply_delay_s"] / c.v["dt_s"]) + 3):   # until it is in the QP
+        c.add_state(1, k, s)
+        c.add_tick(k, -0.1, None)
+        list(c.take_steps())
+    assert c.mpc.models[0] is first and c.mpc.models[1] is not None
+    why = c.add_model(1, [_model(1.5)] * 3, 0.1)
+    assert why.startswith("all 3 unit models refused") and c.rejected_models[1].total == 3

@@ -132,6 +132,12 @@ def model_problem(models, dt_s: float, max_spectral_radius: float) -> str:
     return ""
 
 
+def _alpha_of(models) -> str:
+    """The alpha of a group's first model in the QP, for diagnostics ('-' without one)."""
+    m = next((m for m in models or () if m is not None), None)
+    return f"{m.header()['alpha']:.4g}" if m is not None else "-"
+
+
 def state_problem(state: "GroupState") -> str:
     """Why a group state must not be used ('' = usable)."""
     n = len(state.omega_r_pu)
@@ -268,12 +274,15 @@ class FarmController:
         in-process. Each model keeps its own step: a newer one that came before an older one's
         step does not hold the older one back. Returns why it was refused ('' = taken)."""
         models = list(models) if isinstance(models, (list, tuple)) else [models]
-        why = model_problem(models, self.v["dt_s"], self.v["model_max_spectral_radius"]) or self._unfit(gid, models)
-        if why:
+        whys = [model_problem([m], self.v["dt_s"], self.v["model_max_spectral_radius"]) or self._unfit(gid, [m])
+                for m in models]
+        if all(whys) or (len(models) == 1 and whys[0]):
+            why = whys[0] if len(models) == 1 else f"all {len(models)} unit models refused: unit 0 {whys[0]}"
             self.reject_model(gid, why)
             return why
+        models = self._keep_unit_models(gid, models, whys)
         self.models_accepted += 1
-        self.accepted.append((gid, float(stamp_s), [model_kinds.response_at(m) for m in models]))
+        self.accepted.append((gid, float(stamp_s), [model_kinds.response_at(m) for m in models if m is not None]))
         due = round((stamp_s + self.v["model_apply_delay_s"]) / self.v["dt_s"])
         if self.last_k is not None and due < self.last_k:
             self.models_late += 1      # it came after its step: used from the next one
@@ -281,6 +290,16 @@ class FarmController:
         if self.last_k is None:
             self.apply_models()
         return ""
+
+    def _keep_unit_models(self, gid: int, models: list, whys: list) -> list:
+        """One model per unit, some refused: each refused unit keeps the model it has in the QP
+        (None, its local droop share, if it has none); each refusal is counted."""
+        now = self.models.get(gid)
+        now = now if now is not None and len(now) == len(models) else [None] * len(models)
+        for i, why in enumerate(whys):
+            if why:
+                self.reject_model(gid, f"unit {i} {why}; {'previous model kept' if now[i] else 'droop share'}")
+        return [now[i] if why else m for i, (m, why) in enumerate(zip(models, whys))]
 
     def _take_due(self, gid: int) -> bool:
         """Move the newest of the group's pending models that is due (all of them before the
@@ -305,6 +324,8 @@ class FarmController:
         st = self.states[gid][max(self.states[gid])] if self.states.get(gid) else None
         h, wmin = (st.inertia_s, st.omega_min_pu) if st is not None else (0.0, 0.0)
         for m in models:
+            if m is None:   # a unit of a per-unit list without a model
+                continue
             why = model_kinds.unfit_for_control(m, h, wmin, rho_max=math.inf)   # stability: model_problem
             if why:
                 return f"unfit for control: {why}"
@@ -450,7 +471,7 @@ class FarmController:
             if ms and self.last_k is not None:
                 age_s = self.last_k * v["dt_s"] - self.model_stamp_s.get(g, 0.0)
             st = dg.model_status(bool(ms), age_s, model_max_age_s, rm.take(), rm.last_reason, waited,
-                                 v["model_warmup_s"], alpha=f"{ms[0].header()['alpha']:.4g}" if ms else "-")
+                                 v["model_warmup_s"], alpha=_alpha_of(ms))
             rs = self.rejected_states[g]
             n_bad = rs.take()
             if n_bad and st.level < dg.WARN:
@@ -484,10 +505,17 @@ class FarmController:
                            rho_dev_pu=np.where(held, v["rho_dev_reserve"], v["rho_dev"]))
         self.layout = layout
         for g in list(self.models):   # models taken before the group's inertia was known: checked now
-            why = self._unfit(g, self.models[g])
-            if why:
+            ms = self.models[g]
+            whys = [self._unfit(g, [m]) for m in ms]
+            if all(whys) or (len(ms) == 1 and whys[0]):
                 del self.models[g]
-                self.reject_model(g, why)
+                self.reject_model(g, whys[0] if len(ms) == 1 else
+                                  f"all {len(ms)} unit models refused: unit 0 {whys[0]}")
+            elif any(whys):
+                self.models[g] = [None if why else m for m, why in zip(ms, whys)]
+                for i, why in enumerate(whys):
+                    if why:
+                        self.reject_model(g, f"unit {i} {why}; droop share")
         for g in self.models:
             self._set_group_model(g)
         self.mpc.prepare()  # factorise now, outside the control loop, once a model is in
@@ -496,7 +524,10 @@ class FarmController:
         ms, units = self.models[g], self.unit_index[g]
         if len(ms) == len(units):
             for i, m in zip(units, ms):
-                self.mpc.set_model(i, m)
+                if m is None:
+                    self.mpc.clear_model(i)
+                else:
+                    self.mpc.set_model(i, m)
         else:  # the group's units share one model
             self.mpc.set_model(units, ms[0])
 
