@@ -13,6 +13,7 @@ PKG_STAMP  := $(VENV)/.stamp-pkg
 BENCH_STAMP := $(VENV)/.stamp-bench
 ANDES_STAMP := $(VENV)/.stamp-andes
 WAKE_STAMP := $(VENV)/.stamp-wake
+DASK_STAMP := $(VENV)/.stamp-dask
 
 .PHONY: setup setup-test run test test-fast bench clean
 
@@ -21,9 +22,9 @@ WAKE_STAMP := $(VENV)/.stamp-wake
 setup: $(PKG_STAMP)
 	@$(PY) -m compileall -q -j 2 $(VENV)/lib > /dev/null 2>&1 || true
 
-# the interfaces build and the ANDES and FLORIS wheels, side by side once the wheels are in
+# the interfaces build and the ANDES, FLORIS and Dask wheels, side by side once the wheels are in
 setup-test:
-	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP) $(WAKE_STAMP)
+	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP) $(WAKE_STAMP) $(DASK_STAMP)
 	@$(MAKE) --no-print-directory setup
 
 $(PY):
@@ -53,6 +54,12 @@ $(ANDES_STAMP): requirements-andes.txt $(DEPS_STAMP)
 # FLORIS, the wake model behind `wfc wake` (only it needs FLORIS; the tests check its winds)
 $(WAKE_STAMP): requirements-wake.txt $(ANDES_STAMP)
 	$(PY) -m pip install -q --no-compile -r requirements-wake.txt -c constraints.txt
+	touch $@
+
+# Dask distributed, behind `wfc campaign --scheduler` (only it needs Dask; the tests run a
+# LocalCluster); after FLORIS, so that one pip at a time writes the venv
+$(DASK_STAMP): requirements-dask.txt $(WAKE_STAMP)
+	$(PY) -m pip install -q --no-compile -r requirements-dask.txt -c constraints.txt
 	touch $@
 
 $(PKG_STAMP): $(MSG_STAMP) setup.py setup.cfg package.xml

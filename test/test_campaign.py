@@ -223,3 +223,67 @@ def test_every_shipped_spec_loads(spec):
     from wfc_ros.tools.campaign import load_spec
     s = load_spec(spec)
     assert s["scenarios"] and s["policies"]
+
+
+@pytest.mark.slow
+def test_a_local_dask_cluster_gives_the_same_campaign(campaign, tmp_path):
+    """--scheduler local:2 (a LocalCluster of two workers): campaign.json equals --jobs 2's
+    but for the timing fields and meta.scheduler, which says where it ran."""
+    pytest.importorskip("distributed")
+    from wfc_ros.tools.campaign import without_timing
+    _, res = campaign
+    r = wfc("campaign", SPEC, "--seeds", 2, "--scheduler", "local:2", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "runs: 6 done, 0 failed, 0 remaining" in r.stderr      # the progress bar's last line
+    dask = json.loads((tmp_path / "campaign.json").read_text())
+    assert dask["meta"]["scheduler"] == {"address": "local:2", "workers": 2}
+    assert dask["meta"]["jobs"] == res["meta"]["jobs"] == 2        # --jobs as given (its default here)
+    assert without_timing(dask) == without_timing(res)
+    assert json.dumps(dask["runs"]) != json.dumps(res["runs"])     # the timings differ, the rest is equal
+
+
+@pytest.mark.slow
+def test_a_failed_run_is_reported_and_loses_nothing_else(tmp_path):
+    """A scenario whose file is gone when its runs start (on a Dask worker, and in this
+    process): each of its runs is listed with its seed and reason, the other runs are kept."""
+    pytest.importorskip("distributed")
+    import shutil
+
+    from wfc_ros.tools.campaign import load_spec, run_campaign
+    shutil.copy(ROOT / "config" / "damped_grid.yaml", tmp_path / "gone.yaml")
+    (tmp_path / "spec.yaml").write_text(
+        "history_s: 120\npolicies: [droop]\nscenarios:\n"
+        "  ok: {file: " + str(ROOT / "config" / "damped_grid.yaml") + ", set: {duration_s: 3.0}}\n"
+        "  gone: {file: gone.yaml, set: {duration_s: 3.0}}\n")
+    spec = load_spec(tmp_path / "spec.yaml")
+    (tmp_path / "gone.yaml").unlink()
+    lines = []
+    for scheduler in ("local:2", None):
+        res = run_campaign(spec, [1, 2], tmp_path / str(scheduler).replace(":", "_"), jobs=1,
+                           scheduler=scheduler, progress=lines.append)
+        assert [(r["scenario"], r["seed"]) for r in res["runs"]] == [("ok", 1), ("ok", 2)]
+        assert [(f["scenario"], f["policy"], f["seed"]) for f in res["meta"]["failed"]] == \
+            [("gone", "droop", 1), ("gone", "droop", 2)]
+        assert all("gone.yaml" in f["reason"] for f in res["meta"]["failed"])
+        assert res["results"]["ok"]["droop"]["nadir_hz"]["n"] == 2
+    assert lines[-1].startswith("[campaign] seed") and "runs: 2 done, 2 failed, 0 remaining" in lines[-1]
+
+
+def test_bad_schedulers_are_refused_with_a_reason(tmp_path):
+    from wfc_ros.tools.executors import SchedulerError, parse_scheduler
+    for bad in ("local:0", "local:two", "tcp://host 1"):
+        with pytest.raises(SchedulerError, match="--scheduler"):
+            parse_scheduler(bad)
+    assert parse_scheduler("local:3") == ("local", 3)
+    assert parse_scheduler("tcp://10.0.0.5:8786") == ("tcp://10.0.0.5:8786", None)
+    r = wfc("campaign", SPEC, "--scheduler", "local:0", "--out", tmp_path)
+    assert r.returncode == 2 and "local:N needs N >= 1" in r.stderr
+    r = wfc("campaign", SPEC, "--graph", "--scheduler", "local:2", "--out", tmp_path)
+    assert r.returncode == 2 and "--scheduler is for the in-process runs" in r.stderr
+
+
+def test_an_unreachable_scheduler_says_so():
+    pytest.importorskip("distributed")
+    from wfc_ros.tools.executors import SchedulerError, dask_client
+    with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
+        dask_client("tcp://127.0.0.1:9", connect_timeout_s=2.0)

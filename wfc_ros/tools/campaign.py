@@ -14,8 +14,9 @@ gain. Policies:
 Each seed is one task: its runs share the SDMD models fitted on the pre-run history of each
 plant (a plant is the groups' parameters: the same for every scenario that differs only in its
 grid), so models are fitted once per seed and plant and reused across policies and events.
-Tasks run in parallel processes (``--jobs``); ``--graph`` runs every run through the ROS graph
-instead, one at a time.
+Tasks run in parallel processes (``--jobs``) or on a Dask cluster (``--scheduler``, see
+tools.executors); ``--graph`` runs every run through the ROS graph instead, one at a time. A
+run that fails is listed with its reason in meta.failed; the others are kept.
 """
 from __future__ import annotations
 
@@ -23,12 +24,12 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 
 from wfc_ros.core.stats import ci95
+from wfc_ros.tools.executors import Progress, SchedulerError, parse_scheduler, reason_of, run_seeds
 from wfc_ros.tools.scenarios import CENTRAL_BASELINES, LOCAL_POLICIES, central_settings, control_mode_of
 
 # mppt, droop, the adaptive local droops and the central baselines as `wfc run` takes them
@@ -157,34 +158,48 @@ def run_seed(spec: dict, seed: int) -> list[dict]:
     from wfc_ros.tools.history import cached_history_models
     from wfc_ros.tools.scenarios import mpc_scenario
 
-    kdf, rows, models = spec["kdf_pu_per_hz"], [], {}
+    kdf, models = spec["kdf_pu_per_hz"], {}
+
+    def one(name, scen, policy):
+        t0 = time.perf_counter()
+        sc = policy_scenario(scen, policy, seed, kdf)
+        fit_s = 0.0
+        if policy == "mpc" or policy in CENTRAL_BASELINES:
+            sc = mpc_scenario(sc, kdf)
+            mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
+            key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
+            if key not in models and source == "pre-run":
+                tf = time.perf_counter()
+                models[key] = cached_history_models(sc, spec["history_s"], method=scen["fit_method"])
+                fit_s = time.perf_counter() - tf
+            sim = FarmSim(sc)
+            sections = controller_sections(sc, kdf, source, scen["fit_method"], None, mpc_values,
+                                           scen["identification"])
+            ctrl = InProcessMpc(sim, models[key] if source == "pre-run" else None, kdf,
+                                *in_process_values(sections))
+            tr = time.perf_counter()
+            log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.status
+            extra = {"model_responses_10s": ctrl.accepted_responses()}
+        else:
+            tr = time.perf_counter()
+            log, status, extra = FarmSim(sc).run(sc.grid["duration_s"]), None, None
+        run_s = time.perf_counter() - tr
+        return _row(name, policy, seed, log, status, extra, fit_s=fit_s, run_s=run_s,
+                    wall_s=time.perf_counter() - t0)
+
+    return _each_run(spec, seed, one)
+
+
+def _each_run(spec: dict, seed: int, one) -> list[dict]:
+    """one(name, scenario, policy) of every run of the seed; a run that raises becomes
+    {scenario, policy, seed, failed: reason} and the seed's other runs go on."""
+    rows = []
     for name, scen in spec["scenarios"].items():
         for policy in spec["policies"]:
-            t0 = time.perf_counter()
-            sc = policy_scenario(scen, policy, seed, kdf)
-            fit_s = 0.0
-            if policy == "mpc" or policy in CENTRAL_BASELINES:
-                sc = mpc_scenario(sc, kdf)
-                mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
-                key = json.dumps([sc.groups, scen["fit_method"]], sort_keys=True, default=str)
-                if key not in models and source == "pre-run":
-                    tf = time.perf_counter()
-                    models[key] = cached_history_models(sc, spec["history_s"], method=scen["fit_method"])
-                    fit_s = time.perf_counter() - tf
-                sim = FarmSim(sc)
-                sections = controller_sections(sc, kdf, source, scen["fit_method"], None, mpc_values,
-                                               scen["identification"])
-                ctrl = InProcessMpc(sim, models[key] if source == "pre-run" else None, kdf,
-                                    *in_process_values(sections))
-                tr = time.perf_counter()
-                log, status = sim.run(sc.grid["duration_s"], ctrl), ctrl.status
-                extra = {"model_responses_10s": ctrl.accepted_responses()}
-            else:
-                tr = time.perf_counter()
-                log, status, extra = FarmSim(sc).run(sc.grid["duration_s"]), None, None
-            run_s = time.perf_counter() - tr
-            rows.append(_row(name, policy, seed, log, status, extra, fit_s=fit_s, run_s=run_s,
-                             wall_s=time.perf_counter() - t0))
+            try:
+                rows.append(one(name, scen, policy))
+            except Exception as e:   # noqa: BLE001 - reported with its run; nothing else is lost
+                rows.append({"scenario": name, "policy": policy, "seed": seed, "failed": reason_of(e)})
     return rows
 
 
@@ -193,24 +208,25 @@ def run_seed_graph(spec: dict, seed: int, out: Path) -> list[dict]:
     from wfc_ros.tools.closed_loop import run_mpc_graph
     from wfc_ros.tools.graph import collect_run
 
-    kdf, rows = spec["kdf_pu_per_hz"], []
-    for name, scen in spec["scenarios"].items():
-        for policy in spec["policies"]:
-            t0 = time.perf_counter()
-            sc = policy_scenario(scen, policy, seed, kdf)
-            sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
-            sub.mkdir(parents=True, exist_ok=True)
-            if policy == "mpc" or policy in CENTRAL_BASELINES:
-                mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
-                log = run_mpc_graph(sc, sub, kdf, mpc_overrides=mpc_values, history_s=spec["history_s"],
-                                    fit_method=scen["fit_method"], model_source=source,
-                                    ident_overrides=scen["identification"])
-                status = log.mpc_status
-            else:
-                log, status = collect_run(sc, sub), None
-            wall = time.perf_counter() - t0
-            rows.append(_row(name, policy, seed, log, status, fit_s=0.0, run_s=wall, wall_s=wall))
-    return rows
+    kdf = spec["kdf_pu_per_hz"]
+
+    def one(name, scen, policy):
+        t0 = time.perf_counter()
+        sc = policy_scenario(scen, policy, seed, kdf)
+        sub = out / "graph_runs" / f"{name}_{policy}_seed{seed}"
+        sub.mkdir(parents=True, exist_ok=True)
+        if policy == "mpc" or policy in CENTRAL_BASELINES:
+            mpc_values, source = central_settings(policy, scen["mpc"], scen["models"])
+            log = run_mpc_graph(sc, sub, kdf, mpc_overrides=mpc_values, history_s=spec["history_s"],
+                                fit_method=scen["fit_method"], model_source=source,
+                                ident_overrides=scen["identification"])
+            status = log.mpc_status
+        else:
+            log, status = collect_run(sc, sub), None
+        wall = time.perf_counter() - t0
+        return _row(name, policy, seed, log, status, fit_s=0.0, run_s=wall, wall_s=wall)
+
+    return _each_run(spec, seed, one)
 
 
 PAIRS = (("mpc", "droop"), ("droop", "reserve"), ("mpc", "reserve"))   # paired.<scenario>.<a>_vs_<b>
@@ -367,35 +383,60 @@ def box_plots(rows: list[dict], spec: dict, out: Path) -> list[Path]:
 
 
 def run_campaign(spec: dict, seeds: list[int], out: Path, jobs: int = 1, graph: bool = False,
-                 progress=None) -> dict:
+                 progress=None, scheduler: str | None = None) -> dict:
+    """Every run of the spec over the seeds (in-process: in this process, --jobs processes or
+    on a Dask scheduler; or through the graph, one at a time). A run that fails is listed in
+    meta.failed with its reason and left out of the statistics; the others are kept."""
+    from functools import partial
+
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     rows: list[dict] = []
-    say = progress or (lambda msg: None)
-    total = len(seeds)
-    if graph:
-        for i, s in enumerate(seeds):
-            rows += run_seed_graph(spec, s, out)
-            say(f"[campaign] seed {s} done ({i + 1}/{total}, graph, {time.perf_counter() - t0:.0f} s)")
-    elif jobs <= 1:
-        for i, s in enumerate(seeds):
-            rows += run_seed(spec, s)
-            say(f"[campaign] seed {s} done ({i + 1}/{total}, {time.perf_counter() - t0:.0f} s)")
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(run_seed, spec, s): s for s in seeds}
-            for i, fut in enumerate(as_completed(futures)):
-                rows += fut.result()
-                say(f"[campaign] seed {futures[fut]} done ({i + 1}/{total}, {time.perf_counter() - t0:.0f} s)")
+    failed: list[dict] = []
+    bar = Progress(len(seeds), len(spec["scenarios"]) * len(spec["policies"]), progress)
+    fn = partial(_graph_task, out=out) if graph else run_seed
+    info: dict = {}
+    for seed, got, error in run_seeds(fn, spec, seeds, 1 if graph else jobs, None if graph else scheduler, info):
+        if error:
+            failed.append({"scenario": None, "policy": None, "seed": seed, "reason": error})
+            bar.update(seed, [(None, None, error)])
+            continue
+        bad = [r for r in got if "failed" in r]
+        failed += [{"scenario": r["scenario"], "policy": r["policy"], "seed": seed, "reason": r["failed"]} for r in bad]
+        rows += [r for r in got if "failed" not in r]
+        bar.update(seed, [(r["scenario"], r["policy"], r["failed"]) for r in bad])
     rows.sort(key=lambda r: (list(spec["scenarios"]).index(r["scenario"]), r["policy"], r["seed"]))
+    failed.sort(key=lambda f: (f["seed"], str(f["scenario"]), str(f["policy"])))
     meta = {"seeds": len(seeds), "seed_list": list(seeds), "path": "ros-graph" if graph else "in-process",
             "jobs": 1 if graph else jobs, "wall_s": time.perf_counter() - t0,
-            "fit_s_total": float(sum(r["fit_s"] for r in rows)), "spec": spec}
+            "fit_s_total": float(sum(r["fit_s"] for r in rows)), "spec": spec, "failed": failed}
+    if info:
+        meta["scheduler"] = info
     res = {**summarise(rows, spec), "meta": meta, "runs": rows}
     (out / "campaign.json").write_text(json.dumps(res, indent=1, default=float) + "\n")
     (out / "campaign.md").write_text(markdown(res, spec, meta))
     box_plots(rows, spec, out)
     return res
+
+
+# the fields of campaign.json that time the work (meta, and each run) or say where it ran:
+# everything else is the same wherever the runs ran (--jobs, --scheduler)
+TIMING_FIELDS = {"meta": ("wall_s", "fit_s_total", "scheduler", "jobs"), "runs": ("wall_s", "fit_s", "run_s")}
+
+
+def without_timing(res: dict) -> str:
+    """campaign.json without TIMING_FIELDS, as canonical JSON: equal wherever the runs ran."""
+    x = json.loads(json.dumps(res, default=float))
+    for k in TIMING_FIELDS["meta"]:
+        x["meta"].pop(k, None)
+    for run in x["runs"]:
+        for k in TIMING_FIELDS["runs"]:
+            run.pop(k, None)
+    return json.dumps(x, sort_keys=True)
+
+
+def _graph_task(spec: dict, seed: int, out: Path) -> list[dict]:
+    return run_seed_graph(spec, seed, out)
 
 
 def main(args) -> int:
@@ -410,9 +451,27 @@ def main(args) -> int:
     if args.jobs < 1:
         print("wfc campaign: --jobs must be at least 1", file=sys.stderr)
         return 2
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None:
+        if args.graph:
+            print("wfc campaign: --graph runs the graph here, one run at a time; --scheduler is for "
+                  "the in-process runs", file=sys.stderr)
+            return 2
+        try:
+            parse_scheduler(scheduler)
+        except SchedulerError as e:
+            print(f"wfc campaign: {e}", file=sys.stderr)
+            return 2
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    res = run_campaign(spec, seeds, Path(args.out), args.jobs, args.graph,
-                       progress=lambda msg: print(msg, file=sys.stderr, flush=True))
-    print(f"campaign: {len(res['runs'])} runs over {len(seeds)} seeds in {res['meta']['wall_s']:.0f} s "
-          f"-> {Path(args.out) / 'campaign.json'}")
-    return 0
+    try:
+        res = run_campaign(spec, seeds, Path(args.out), args.jobs, args.graph, scheduler=scheduler)
+    except SchedulerError as e:   # no dask, an unreachable scheduler, no workers
+        print(f"wfc campaign: {e}", file=sys.stderr)
+        return 2
+    failed = res["meta"]["failed"]
+    print(f"campaign: {len(res['runs'])} runs over {len(seeds)} seeds in {res['meta']['wall_s']:.0f} s, "
+          f"{len(failed)} failed -> {Path(args.out) / 'campaign.json'}")
+    for f in failed:
+        what = f"seed {f['seed']}" + (f" {f['scenario']}/{f['policy']}" if f["scenario"] else "")
+        print(f"wfc campaign: {what} failed: {f['reason']}", file=sys.stderr)
+    return 1 if failed else 0

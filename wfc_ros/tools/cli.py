@@ -563,6 +563,9 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--first-seed", type=int, default=1, help="first seed (default 1)")
     cp.add_argument("--jobs", type=int, default=2, help="parallel processes for the in-process runs (default 2)")
     cp.add_argument("--graph", action="store_true", help="run every run through the ROS graph, one at a time")
+    cp.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run the in-process runs on a Dask cluster: its scheduler's address (tcp://HOST:8786), "
+                         "or local:N for a LocalCluster of N worker processes here (needs requirements-dask.txt)")
     cp.add_argument("--out", required=True, help="output directory")
     cp.set_defaults(func=lambda a: __import__("wfc_ros.tools.campaign", fromlist=["main"]).main(a))
     t1 = sub.add_parser("table1", help="Table I: SDMD vs EDMD-101 prediction on random scenarios")
