@@ -1,7 +1,7 @@
 """The central QP's step against the number of individually modelled turbines, and where its
 time goes (the measurement a decomposition would start from).
 
-    python bench/bench_scale.py [--turbines 150 500 1000 2000] [--steps 40] [--json FILE]
+    python bench/bench_scale.py [--turbines 150 500 1000 2000] [--steps 40] [--json FILE] [--plot FILE.png]
 
 The farm: N turbines, each with its own pre-run SDMD model: the 150 models of the paper's case
 per turbine (seed 1, the model cache), the k-th turbine taking model k mod 150 and that turbine's
@@ -92,6 +92,7 @@ def main():
     ap.add_argument("--turbines", type=int, nargs="+", default=[150, 500, 1000, 2000])
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--json", help="write the figures here (sizes.<N>.{median_ms, p99_ms, max_diff_pu})")
+    ap.add_argument("--plot", help="the scaling curve: step median and p99 against N, log-log (PNG)")
     a = ap.parse_args()
     ms, omega, wind, pm = paper_turbines()
     values = {k: p.default for k, p in CONTROLLER_PARAMS.items()}
@@ -116,6 +117,29 @@ def main():
         print(f"\nfitted exponent of the median: N^{np.polyfit(np.log(ns), np.log(med), 1)[0]:.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"sizes": sizes, "decomposed": None}, indent=1) + "\n")
+    if a.plot:
+        plot(sizes, a.plot)
+
+
+def plot(sizes: dict, path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
+    ns = [int(n) for n in sizes]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for key, label in (("median_ms", "step median"), ("p99_ms", "step p99")):
+        ax.loglog(ns, [sizes[str(n)][key] for n in ns], "o-", label=f"central OSQP, {label}")
+    ax.axhline(100.0, color="k", lw=0.8, ls="--", label="control period (100 ms)")
+    ax.axhline(20.0, color="r", lw=0.8, ls=":", label="goal at 1000 turbines (20 ms)")
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xlabel("turbines, each with its own model")
+    ax.set_ylabel("FarmMpc.step (ms)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":
