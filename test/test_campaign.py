@@ -287,3 +287,39 @@ def test_an_unreachable_scheduler_says_so():
     from wfc_ros.tools.executors import SchedulerError, dask_client
     with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
         dask_client("tcp://127.0.0.1:9", connect_timeout_s=2.0)
+
+
+@pytest.mark.slow
+def test_a_scheduler_at_an_address_runs_the_seeds(tmp_path):
+    """--scheduler tcp://HOST:PORT: a `dask scheduler` and a `dask worker` of their own, as on a
+    cluster; every process started here is stopped."""
+    pytest.importorskip("distributed")
+    import socket
+    from pathlib import Path
+    dask_cli = Path(sys.executable).parent / "dask"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("history_s: 120\npolicies: [droop]\nscenarios:\n"
+                    "  ok: {file: config/damped_grid.yaml, set: {duration_s: 3.0}}\n")
+    procs = [subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([str(dask_cli), "worker", address, "--nworkers", "1", "--nthreads", "1",
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        r = wfc("campaign", spec, "--seeds", 2, "--scheduler", address, "--out", tmp_path / "out", timeout=300)
+        assert r.returncode == 0, r.stderr[-3000:]
+        res = json.loads((tmp_path / "out" / "campaign.json").read_text())
+        assert res["meta"]["scheduler"] == {"address": address, "workers": 1}
+        assert [r["seed"] for r in res["runs"]] == [1, 2] and res["meta"]["failed"] == []
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
