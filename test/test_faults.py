@@ -239,3 +239,17 @@ def test_one_units_unfit_model_leaves_the_groups_other_units_in_the_qp():
     assert c.mpc.models[0] is first and c.mpc.models[1] is not None
     why = c.add_model(1, [_model(1.5)] * 3, 0.1)
     assert why.startswith("all 3 unit models refused") and c.rejected_models[1].total == 3
+
+
+def test_a_unit_model_beyond_its_inertia_is_refused_alone_once_the_inertia_is_known():
+    """Per-unit models taken before any state (the inertia unknown) are checked again when the
+    QP is built: only the unit whose response is beyond its inertia goes to its droop share."""
+    c = _ctrl()
+    fast = _model()
+    fast.B[0, 0] = -0.5          # 0.5 pu/pu after one step: beyond e t / (2 H omega_min) at H 4 s
+    assert c.add_model(1, [_model(), fast, _model()]) == ""          # no inertia yet: taken
+    s = GroupState(np.ones(3), np.full(3, 9.0), np.full(3, 0.6), np.full(3, 0.6), 1.5, 0.1, 1.12, 0.7, 1.3,
+                   inertia_s=4.0)
+    c.add_state(1, 0, s)
+    assert [m is None for m in c.mpc.models] == [False, True, False]
+    assert "unit 1 unfit for control: response -0.5 pu/pu" in c.rejected_models[1].last_reason

@@ -132,6 +132,14 @@ def model_problem(models, dt_s: float, max_spectral_radius: float) -> str:
     return ""
 
 
+def _group_refusal(whys: list) -> str:
+    """Why a group's model(s) are refused as a whole ('' = some usable): its one model's
+    reason, or every unit model's refused (whys: one reason per model, '' = usable)."""
+    if len(whys) == 1 or not all(whys):
+        return whys[0] if len(whys) == 1 else ""
+    return f"all {len(whys)} unit models refused: unit 0 {whys[0]}"
+
+
 def _alpha_of(models) -> str:
     """The alpha of a group's first model in the QP, for diagnostics ('-' without one)."""
     m = next((m for m in models or () if m is not None), None)
@@ -276,11 +284,11 @@ class FarmController:
         models = list(models) if isinstance(models, (list, tuple)) else [models]
         whys = [model_problem([m], self.v["dt_s"], self.v["model_max_spectral_radius"]) or self._unfit(gid, [m])
                 for m in models]
-        if all(whys) or (len(models) == 1 and whys[0]):
-            why = whys[0] if len(models) == 1 else f"all {len(models)} unit models refused: unit 0 {whys[0]}"
+        why = _group_refusal(whys)
+        if why:
             self.reject_model(gid, why)
             return why
-        models = self._keep_unit_models(gid, models, whys)
+        models = self._keep_unit_models(gid, models, whys, self.models.get(gid))
         self.models_accepted += 1
         self.accepted.append((gid, float(stamp_s), [model_kinds.response_at(m) for m in models if m is not None]))
         due = round((stamp_s + self.v["model_apply_delay_s"]) / self.v["dt_s"])
@@ -291,11 +299,11 @@ class FarmController:
             self.apply_models()
         return ""
 
-    def _keep_unit_models(self, gid: int, models: list, whys: list) -> list:
-        """One model per unit, some refused: each refused unit keeps the model it has in the QP
-        (None, its local droop share, if it has none); each refusal is counted."""
-        now = self.models.get(gid)
-        now = now if now is not None and len(now) == len(models) else [None] * len(models)
+    def _keep_unit_models(self, gid: int, models: list, whys: list, previous) -> list:
+        """One model per unit, some refused (whys): each refused unit keeps its model of
+        ``previous`` (the group's models in the QP), or None, its local droop share, without
+        one; each refusal is counted."""
+        now = previous if previous is not None and len(previous) == len(models) else [None] * len(models)
         for i, why in enumerate(whys):
             if why:
                 self.reject_model(gid, f"unit {i} {why}; {'previous model kept' if now[i] else 'droop share'}")
@@ -505,17 +513,13 @@ class FarmController:
                            rho_dev_pu=np.where(held, v["rho_dev_reserve"], v["rho_dev"]))
         self.layout = layout
         for g in list(self.models):   # models taken before the group's inertia was known: checked now
-            ms = self.models[g]
-            whys = [self._unfit(g, [m]) for m in ms]
-            if all(whys) or (len(ms) == 1 and whys[0]):
+            whys = [self._unfit(g, [m]) for m in self.models[g]]
+            why = _group_refusal(whys)
+            if why:
                 del self.models[g]
-                self.reject_model(g, whys[0] if len(ms) == 1 else
-                                  f"all {len(ms)} unit models refused: unit 0 {whys[0]}")
+                self.reject_model(g, why)
             elif any(whys):
-                self.models[g] = [None if why else m for m, why in zip(ms, whys)]
-                for i, why in enumerate(whys):
-                    if why:
-                        self.reject_model(g, f"unit {i} {why}; droop share")
+                self.models[g] = self._keep_unit_models(g, self.models[g], whys, None)
         for g in self.models:
             self._set_group_model(g)
         self.mpc.prepare()  # factorise now, outside the control loop, once a model is in

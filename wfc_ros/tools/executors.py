@@ -19,7 +19,7 @@ class SchedulerError(ValueError):
 
 
 def reason_of(exc: BaseException) -> str:
-    """A failed seed's reason: the exception and where it was raised."""
+    """A failed run's or seed's reason: the exception and where it was raised."""
     tb = traceback.extract_tb(exc.__traceback__)
     where = f" (at {tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno})" if tb else ""
     return f"{type(exc).__name__}: {exc}{where}"
