@@ -30,6 +30,7 @@ setup(
             "mpc_node = wfc_ros.ros.mpc_node:main",
             "recorder_node = wfc_ros.ros.recorder_node:main",
             "fault_node = wfc_ros.ros.fault_node:main",
+            "view_node = wfc_ros.ros.view_node:main",
         ],
     },
 )

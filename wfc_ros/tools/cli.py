@@ -428,8 +428,13 @@ def cmd_up(args) -> int:
     from wfc_ros.tools.graph import plan_graph, up
     out = Path(args.out) if args.out else Path("runs") / time.strftime("up_%Y%m%d_%H%M%S", time.gmtime())
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    if args.view is not None and not 0 <= args.view <= 65535:
+        raise ParamError(f"--view {args.view}: a port is 0-65535")
     plan = plan_graph(Path(args.scenario), out, args.policy, bag=not args.no_bag,
-                      history=not args.no_history and args.models == "pre-run", log=log)
+                      history=not args.no_history and args.models == "pre-run", log=log, view_port=args.view)
+    if args.view is not None:
+        log(f"wfc up: the live view on ws://127.0.0.1:{args.view} (Foxglove: Open connection, Foxglove "
+            "WebSocket; layout docs/foxglove/wfc_layout.json)")
     log(f"wfc up: {args.scenario} -> {out} (policy {plan.policy}, "
         f"{'until Ctrl-C' if not plan.duration_s else f'{plan.duration_s:g} s of sim time'})")
     if args.max_restarts < 0 or args.restart_backoff <= 0:
@@ -643,6 +648,8 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--policy", choices=("mppt", "droop", "mpc"), help="the MPC node's policy (default: the "
                                                                     "scenario's mpc section, else mpc)")
     u.add_argument("--no-bag", action="store_true", help="do not start the recorder")
+    u.add_argument("--view", type=int, nargs="?", const=8765, metavar="PORT",
+                   help="also serve the graph's topics to the Foxglove app (WebSocket, localhost, port 8765)")
     u.add_argument("--max-restarts", type=int, default=3,
                    help="restarts of each controller-side node (mpc, identification, recorder) that dies (3; 0: none)")
     from wfc_ros.tools.graph import RESTART_BACKOFF_S

@@ -40,6 +40,7 @@ NODE_MODULES = {
     "identification": "wfc_ros.ros.identification_node",
     "mpc": "wfc_ros.ros.mpc_node",
     "recorder": "wfc_ros.ros.recorder_node",
+    "view": "wfc_ros.ros.view_node",
 }
 
 
@@ -135,8 +136,8 @@ def startup_counts(n_groups: int, nodes, grid_observers: int = 0, state_observer
     and the recorder (+ ``state_observers``) read its state. `wfc up`, `wfc run` and the launch
     file all take their counts from here."""
     nodes = set(nodes)
-    grid = n_groups + len(nodes & {"mpc", "recorder"}) + grid_observers
-    group = 1 + len(nodes & {"identification", "mpc", "recorder"}) + state_observers
+    grid = n_groups + len(nodes & {"mpc", "recorder", "view"}) + grid_observers
+    group = 1 + len(nodes & {"identification", "mpc", "recorder", "view"}) + state_observers
     return grid, group
 
 
@@ -354,8 +355,9 @@ def node_schemas() -> dict:
     from wfc_ros.core.controller import MPC_NODE_PARAMS
     from wfc_ros.ros.recorder_node import RECORDER_PARAMS
     from wfc_ros.ros.fault_node import FAULT_NODE_PARAMS
+    from wfc_ros.ros.view_node import VIEW_PARAMS
     return {"grid": GRID_NODE_PARAMS, "turbine_group_<id>": GROUP_NODE_PARAMS, "identification": IDENT_NODE_PARAMS,
-            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS, "fault": FAULT_NODE_PARAMS}
+            "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS, "fault": FAULT_NODE_PARAMS, "view": VIEW_PARAMS}
 
 
 @dataclass
@@ -371,8 +373,9 @@ class Plan:
 
 
 def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: bool = True,
-               history: bool = True, log=print) -> Plan:
-    """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad)."""
+               history: bool = True, log=print, view_port: int | None = None) -> Plan:
+    """Validate every section of the scenario and write OUT/params.yaml (ParamError if bad).
+    view_port: also start the view node (the Foxglove WebSocket server) on this port."""
     from wfc_ros.tools.scenarios import mpc_scenario, waits_for_identification
 
     sections = read_params_file(scenario_path)
@@ -422,6 +425,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
             raise ParamError(f"{bag_dir} exists: choose another --out, or remove it")
         ctrl["recorder"]["bag_path"] = str(bag_dir)
         nodes["recorder"] = NODE_MODULES["recorder"]
+    if view_port is not None:
+        nodes["view"] = NODE_MODULES["view"]
     nodes["grid"] = NODE_MODULES["grid"]
     grid_min, group_min = startup_counts(len(gids), nodes, grid_observers=1)  # + the monitor
     out_sections["grid"]["min_subscribers"] = grid_min
@@ -435,6 +440,8 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
     for name in CONTROLLER_NODES:
         if name in nodes:
             out_sections[name] = ctrl[name]
+    if view_port is not None:
+        out_sections["view"] = {"port": int(view_port), "group_ids": gids, "kdf_pu_per_hz": mpc["kdf_pu_per_hz"]}
     pf = out / "params.yaml"
     write_params_file(pf, out_sections)
     record_first = mpc_topics(gids) if bag and mpc["autostart"] else []

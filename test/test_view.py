@@ -1,0 +1,175 @@
+"""The live view (issue 35): `wfc up --view PORT` serves the graph's topics to a Foxglove client
+over the Foxglove WebSocket protocol; what a client decodes equals the bag of the same run."""
+import json
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from conftest import PAPER_CASE, ROOT
+
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class FoxgloveClient:
+    """A Foxglove WebSocket protocol client (its public spec, ws-protocol): server info and
+    channel advertisements in, subscriptions out, binary message data in."""
+
+    def __init__(self, port: int, timeout_s: float = 60.0):
+        from websockets.sync.client import connect
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=2,
+                                  legacy=True)
+                break
+            except OSError:
+                if time.monotonic() > end:
+                    raise
+                time.sleep(0.2)
+        self.info, self.channels, self.messages = None, {}, {}
+        self.subs = {}
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                frame = self.ws.recv(timeout=0.2)
+            except TimeoutError:
+                continue
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg["op"] == "serverInfo":
+                    self.info = msg
+                elif msg["op"] == "advertise":
+                    self.channels.update({c["topic"]: c for c in msg["channels"]})
+            elif frame[0] == 0x01:   # message data: op, subscription id, log time, payload
+                sub, _ = struct.unpack_from("<IQ", frame, 1)
+                self.messages.setdefault(self.subs[sub], []).append(bytes(frame[13:]))
+
+    def subscribe(self, *topics) -> None:
+        subs = []
+        for topic in topics:
+            sid = len(self.subs) + 1
+            self.subs[sid] = topic
+            subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+    def decode(self, topic: str) -> list:
+        """The topic's messages, decoded with the schema its channel advertised."""
+        from mcap.records import Schema
+        from mcap_ros2.decoder import DecoderFactory
+        ch = self.channels[topic]
+        schema = Schema(id=1, name=ch["schemaName"], encoding=ch["schemaEncoding"], data=ch["schema"].encode())
+        dec = DecoderFactory().decoder_for(ch["encoding"], schema)
+        return [dec(m) for m in self.messages.get(topic, [])]
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+def decoded(bag, topic: str) -> list:
+    from rclpy.serialization import deserialize_message
+    from wfc_ros.ros.bag import message_class
+    return [deserialize_message(m.data, message_class(m.type)) for m in bag.messages if m.topic == topic]
+
+
+@pytest.mark.graph
+@pytest.mark.realtime
+def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    from wfc_ros.ros.bag import read_bag
+    doc = yaml.safe_load(PAPER_CASE.read_text())
+    doc["grid"]["ros__parameters"].update(duration_s=6.0, real_time=True)
+    sc = tmp_path / "sc.yaml"
+    sc.write_text(yaml.safe_dump(doc))
+    port, out = free_port(), tmp_path / "run"
+    up = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "up", str(sc), "--view", str(port),
+                           "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          cwd=ROOT, start_new_session=True)
+    try:
+        c = FoxgloveClient(port)
+        c.pump(1.0)
+        assert c.info is not None and c.info["op"] == "serverInfo"
+        wanted = {"/grid/state", "/farm/group_1/state", "/farm/group_1/p_ref", "/farm/group_3/p_ref",
+                  "/mpc/status", "/diagnostics", "/view/farm_response", "/view/group_1/rotor_speed"}
+        assert wanted <= set(c.channels), sorted(c.channels)
+        assert layout_topics() <= set(c.channels)      # the shipped layout finds every topic it names
+        assert c.channels["/grid/state"]["schemaEncoding"] == "ros2msg"
+        c.subscribe("/grid/state", "/farm/group_1/p_ref", "/view/farm_response")
+        c.pump(1.5)
+        c.close()                                  # a client that leaves and comes back mid-run
+        c = FoxgloveClient(port)
+        c.pump(0.5)
+        c.subscribe("/grid/state", "/farm/group_1/p_ref", "/view/farm_response")
+        c.pump(2.0)
+        grid, p_ref = c.decode("/grid/state"), c.decode("/farm/group_1/p_ref")
+        response = [json.loads(m) for m in c.messages.get("/view/farm_response", [])]
+        c.close()
+        _, err = up.communicate(timeout=120)
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.wait()
+    assert up.returncode == 0, err[-3000:]
+    assert len(grid) >= 5 and len(p_ref) >= 5 and len(response) >= 5
+    bag = read_bag(out / "bag")
+    key = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)  # noqa: E731
+    recorded = {key(m): m for m in decoded(bag, "/grid/state")}
+    for m in grid:
+        r = recorded[key(m)]
+        assert (m.frequency_hz, m.delta_f_hz, m.step) == (r.frequency_hz, r.delta_f_hz, r.step)
+    recorded = {key(m): m for m in decoded(bag, "/farm/group_1/p_ref")}
+    for m in p_ref:
+        assert list(m.p_ref_pu) == list(recorded[key(m)].p_ref_pu)
+    # the paper case: 3 groups of 50 GE 1.5 MW turbines, K_df 0.2 pu/Hz
+    assert all(r["groups"] == 3 for r in response[1:])
+    assert all(r["required_mw"] == pytest.approx(-0.2 * r["delta_f_hz"] * 225.0) for r in response[1:])
+    s = json.loads((out / "up_summary.json").read_text())
+    assert s["mpc_fallbacks_seen"] == 0                # the clients did not disturb the loop
+
+
+def test_the_derived_channels_law_on_a_known_input():
+    from wfc_ros.core.view import farm_response, group_power_mw, rotor_speed
+    w, support = group_power_mw(75.0, [0.62, 0.60], [0.60, 0.60])       # two units of 75 MW
+    assert w == 150.0 and support == pytest.approx(1.5)
+    r = farm_response(12.5, 49.9, -0.1, 0.2, {1: (w, support), 2: (75.0, 0.5)})
+    assert r["required_mw"] == pytest.approx(0.2 * 0.1 * 225.0) and r["delivered_mw"] == pytest.approx(2.0)
+    s = rotor_speed(1.0, [0.8, 1.0, 1.2], 0.7, 1.3)
+    assert (s["omega_lowest_pu"], s["omega_highest_pu"], s["omega_mean_pu"]) == (0.8, 1.2, pytest.approx(1.0))
+
+
+def layout_topics() -> set:
+    """Every topic the shipped layout's panels name (a message path's topic part)."""
+    layout = json.loads((ROOT / "docs" / "foxglove" / "wfc_layout.json").read_text())
+    named = set()
+
+    def walk(x):
+        if isinstance(x, dict):
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+        elif isinstance(x, str) and x.startswith("/"):
+            named.add(x.split(".")[0])
+    walk(layout["configById"])
+    return named
+
+
+def test_the_shipped_layout_names_only_served_topics():
+    from wfc_ros.ros.view_node import served_topics
+    served = {t for t, _, _ in served_topics([1, 2, 3])} | {"/view/farm_response"} | \
+        {f"/view/group_{g}/rotor_speed" for g in (1, 2, 3)}
+    assert layout_topics() and layout_topics() <= served, sorted(layout_topics() - served)

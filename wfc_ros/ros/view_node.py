@@ -1,0 +1,118 @@
+"""View node: the graph's topics, live, to the Foxglove app through the Foxglove SDK's WebSocket
+server (ws://127.0.0.1:8765 by default).
+
+Served: /grid/state, /farm/group_<id>/state and /p_ref of every group, /mpc/status and
+/diagnostics, each as the CDR bytes DDS delivers (subscribed raw, never decoded) with its ROS 2
+message definition (schema encoding ros2msg): what the bags record, so one layout opens both.
+Derived, as JSON with a JSON Schema (wfc_ros.core.view): /view/farm_response (the farm's
+delivered power against the droop requirement -K_df delta_f W) and /view/group_<id>/rotor_speed
+(the group's rotor speeds against omega_min and omega_max). A message goes out only while a
+client subscribes to its channel (Channel.has_sinks); the derived ones decode their topics only
+then. The server has no authentication: binding another address than localhost is logged as a
+warning. Run:
+  ros2 run wfc_ros view_node --ros-args -p group_ids:=[1,2,3] -p port:=8765
+"""
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from wfc_ros.core import diagnostics as dg
+from wfc_ros.core import view
+from wfc_ros.core.params import Param, ParamError, spec
+from wfc_ros.ros.bag import message_class, ros2msg_schema
+from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
+
+NODE_NAME = "view"
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+VIEW_PARAMS = spec((
+    Param("host", "127.0.0.1", "", "address the WebSocket server binds (it has no authentication: keep it local)",
+          "Foxglove SDK default"),
+    Param("port", 8765, "", "WebSocket port (0: any free port, logged)", "Foxglove SDK default", lo=0, hi=65535),
+    Param("group_ids", [1, 2, 3], "", "turbine groups whose topics are served", "paper case study"),
+    Param("kdf_pu_per_hz", 0.2, "pu/Hz", "K_df of the requirement on /view/farm_response", "paper IV.A", lo=0.0),
+))
+
+
+def served_topics(group_ids) -> list[tuple[str, str, object]]:
+    """(topic, type, QoS) of every topic the view serves."""
+    out = [("/grid/state", "msg_schemas/msg/GridState", QOS_DATA)]
+    for g in group_ids:
+        out += [(f"/farm/group_{g}/state", "msg_schemas/msg/TurbineGroupState", QOS_DATA),
+                (f"/farm/group_{g}/p_ref", "msg_schemas/msg/PowerCommand", QOS_COMMAND)]
+    out += [("/mpc/status", "msg_schemas/msg/MpcStatus", QOS_DATA),
+            ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS)]
+    return out
+
+
+def stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+class ViewNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        import foxglove
+        self.values = v = declare_params(self, VIEW_PARAMS, lambda new: "restart the view to change it")
+        if v["host"] not in LOCAL_HOSTS:
+            self.get_logger().warning(f"the view binds {v['host']}: its WebSocket server has no authentication; "
+                                      "anyone who reaches the port sees the graph's topics")
+        try:
+            self.server = foxglove.start_server(name="wfc_ros", host=v["host"], port=v["port"])
+        except Exception as exc:   # noqa: BLE001 - the SDK raises its own error type
+            raise ParamError(f"node '{self.get_name()}': cannot serve on {v['host']}:{v['port']}: {exc}") from None
+        self.port = self.server.port
+        self.channels, self.subs, self.sent = {}, [], 0
+        for topic, type_name, qos in served_topics(v["group_ids"]):
+            schema = foxglove.Schema(name=type_name.replace("/msg/", "/"), encoding="ros2msg",
+                                     data=ros2msg_schema(type_name).encode())
+            self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+            self.subs.append(self.create_subscription(
+                message_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True))
+        self.response = foxglove.Channel("/view/farm_response", schema=view.FARM_RESPONSE_SCHEMA)
+        self.speeds = {g: foxglove.Channel(f"/view/group_{g}/rotor_speed", schema=view.ROTOR_SPEED_SCHEMA)
+                       for g in v["group_ids"]}
+        self.farm = view.FarmView(v["kdf_pu_per_hz"])
+        from msg_schemas.msg import GridState, TurbineGroupState
+        self._types = {"grid": GridState, "group": TurbineGroupState}
+        self.diag = Diagnostics(self, self.diagnostics, hardware_id="view")
+        self.get_logger().info(f"serving {len(self.channels)} topics on ws://{v['host']}:{self.port} "
+                               "(open it in Foxglove: Open connection, Foxglove WebSocket)")
+
+    def on_message(self, topic: str, data: bytes) -> None:
+        ch = self.channels[topic]
+        if topic == "/grid/state":
+            if self.response.has_sinks():
+                m = deserialize_message(data, self._types["grid"])
+                self.response.log(self.farm.on_grid(stamp_ns(m) * 1e-9, m.frequency_hz, m.delta_f_hz),
+                                  log_time=stamp_ns(m))
+        elif topic.endswith("/state"):
+            g = int(topic.split("/")[2].removeprefix("group_"))
+            if self.response.has_sinks() or self.speeds[g].has_sinks():
+                m = deserialize_message(data, self._types["group"])
+                self.farm.on_group(g, m.rated_power_mw, m.p_e_pu, m.p_mppt_pu)
+                if self.speeds[g].has_sinks():
+                    self.speeds[g].log(view.rotor_speed(stamp_ns(m) * 1e-9, m.omega_r_pu, m.omega_min_pu,
+                                                        m.omega_max_pu), log_time=stamp_ns(m))
+        if ch.has_sinks():
+            ch.log(bytes(data))
+            self.sent += 1
+
+    def diagnostics(self) -> list:
+        values = {"port": self.port, "host": self.values["host"], "messages_sent": self.sent}
+        return [("server", dg.Status(dg.OK, f"serving on port {self.port}", values))]
+
+    def destroy_node(self):
+        self.server.stop()
+        return super().destroy_node()
+
+
+def main(argv=None):
+    sys.exit(run_node(lambda a: ViewNode(), NODE_NAME, VIEW_PARAMS, argv))
+
+
+if __name__ == "__main__":
+    main()
