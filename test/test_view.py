@@ -40,13 +40,18 @@ class FoxgloveClient:
         self.info, self.channels, self.messages = None, {}, {}
         self.subs = {}
 
-    def pump(self, seconds: float) -> None:
+    def pump(self, seconds: float, until=None) -> None:
+        """Read for ``seconds``, or until ``until()`` holds or the server closes (the graph or
+        the replay ended)."""
+        from websockets.exceptions import ConnectionClosed
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        while time.monotonic() < end and not (until and until()):
             try:
                 frame = self.ws.recv(timeout=0.2)
             except TimeoutError:
                 continue
+            except ConnectionClosed:
+                return
             if isinstance(frame, str):
                 msg = json.loads(frame)
                 if msg["op"] == "serverInfo":
@@ -108,12 +113,12 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
         assert layout_topics() <= set(c.channels)      # the shipped layout finds every topic it names
         assert c.channels["/grid/state"]["schemaEncoding"] == "ros2msg"
         c.subscribe("/grid/state", "/farm/group_1/p_ref", "/view/farm_response")
-        c.pump(1.5)
+        c.pump(60.0, until=lambda: len(c.messages.get("/grid/state", [])) >= 5)    # the graph is stepping
         c.close()                                  # a client that leaves and comes back mid-run
         c = FoxgloveClient(port)
         c.pump(0.5)
         c.subscribe("/grid/state", "/farm/group_1/p_ref", "/view/farm_response")
-        c.pump(2.0)
+        c.pump(30.0, until=lambda: len(c.messages.get("/grid/state", [])) >= 15)
         grid, p_ref = c.decode("/grid/state"), c.decode("/farm/group_1/p_ref")
         response = [json.loads(m) for m in c.messages.get("/view/farm_response", [])]
         c.close()
@@ -173,3 +178,41 @@ def test_the_shipped_layout_names_only_served_topics():
     served = {t for t, _, _ in served_topics([1, 2, 3])} | {"/view/farm_response"} | \
         {f"/view/group_{g}/rotor_speed" for g in (1, 2, 3)}
     assert layout_topics() and layout_topics() <= served, sorted(layout_topics() - served)
+
+
+@pytest.mark.graph
+@pytest.mark.realtime
+def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
+    """`wfc replay BAG --view PORT`: the bag's topics through the same server, as recorded."""
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    from wfc_ros.ros.bag import read_bag
+    bag_dir = ROOT / "bags" / "mpc_kdf0.2"
+    port = free_port()
+    rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(bag_dir), "--view", str(port),
+                           "--rate", "2", "--wait-for-subscribers", "3"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
+    try:
+        c = FoxgloveClient(port)
+        c.pump(0.5)
+        assert layout_topics() <= set(c.channels)
+        c.subscribe("/grid/state", "/farm/group_2/p_ref", "/view/group_2/rotor_speed")
+        c.pump(8.0)
+        grid, p_ref = c.decode("/grid/state"), c.decode("/farm/group_2/p_ref")
+        speeds = [json.loads(m) for m in c.messages.get("/view/group_2/rotor_speed", [])]
+        c.close()
+        _, err = rp.communicate(timeout=60)
+    finally:
+        if rp.poll() is None:
+            rp.kill()
+            rp.wait()
+    assert rp.returncode == 0, err[-3000:]
+    bag = read_bag(bag_dir)
+    key = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)  # noqa: E731
+    recorded = {key(m): m for m in decoded(bag, "/grid/state")}
+    assert len(grid) >= 50 and all(m.frequency_hz == recorded[key(m)].frequency_hz for m in grid)
+    recorded = {key(m): m for m in decoded(bag, "/farm/group_2/p_ref")}
+    assert len(p_ref) >= 50 and all(list(m.p_ref_pu) == list(recorded[key(m)].p_ref_pu) for m in p_ref)
+    # these bags were recorded before TurbineGroupState had inertia_s: the view forwards their
+    # bytes but cannot decode them for the derived channel, and goes on serving the rest
+    assert speeds == []

@@ -23,7 +23,7 @@ from wfc_ros.core import diagnostics as dg
 from wfc_ros.core import view
 from wfc_ros.core.params import Param, ParamError, spec
 from wfc_ros.ros.bag import message_class, ros2msg_schema
-from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
+from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
 
 NODE_NAME = "view"
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
@@ -42,7 +42,7 @@ def served_topics(group_ids) -> list[tuple[str, str, object]]:
     out = [("/grid/state", "msg_schemas/msg/GridState", QOS_DATA)]
     for g in group_ids:
         out += [(f"/farm/group_{g}/state", "msg_schemas/msg/TurbineGroupState", QOS_DATA),
-                (f"/farm/group_{g}/p_ref", "msg_schemas/msg/PowerCommand", QOS_COMMAND)]
+                (f"/farm/group_{g}/p_ref", "msg_schemas/msg/PowerCommand", QOS_DATA)]   # no deadline: a replay has none
     out += [("/mpc/status", "msg_schemas/msg/MpcStatus", QOS_DATA),
             ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS)]
     return out
@@ -66,6 +66,7 @@ class ViewNode(Node):
             raise ParamError(f"node '{self.get_name()}': cannot serve on {v['host']}:{v['port']}: {exc}") from None
         self.port = self.server.port
         self.channels, self.subs, self.sent = {}, [], 0
+        self.undecoded, self.undecoded_reason, self.increase = 0, "", dg.Increase()
         for topic, type_name, qos in served_topics(v["group_ids"]):
             schema = foxglove.Schema(name=type_name.replace("/msg/", "/"), encoding="ros2msg",
                                      data=ros2msg_schema(type_name).encode())
@@ -84,6 +85,17 @@ class ViewNode(Node):
 
     def on_message(self, topic: str, data: bytes) -> None:
         ch = self.channels[topic]
+        if ch.has_sinks():
+            ch.log(bytes(data))
+            self.sent += 1
+        try:
+            self.derive(topic, data)
+        except Exception as exc:   # noqa: BLE001 - bytes of another definition (an old bag): counted, skipped
+            self.undecoded += 1
+            self.undecoded_reason = f"{topic}: {exc}"
+
+    def derive(self, topic: str, data: bytes) -> None:
+        """The derived channels, from the topics they need, while a client subscribes to them."""
         if topic == "/grid/state":
             if self.response.has_sinks():
                 m = deserialize_message(data, self._types["grid"])
@@ -97,12 +109,14 @@ class ViewNode(Node):
                 if self.speeds[g].has_sinks():
                     self.speeds[g].log(view.rotor_speed(stamp_ns(m) * 1e-9, m.omega_r_pu, m.omega_min_pu,
                                                         m.omega_max_pu), log_time=stamp_ns(m))
-        if ch.has_sinks():
-            ch.log(bytes(data))
-            self.sent += 1
 
     def diagnostics(self) -> list:
-        values = {"port": self.port, "host": self.values["host"], "messages_sent": self.sent}
+        values = {"port": self.port, "host": self.values["host"], "messages_sent": self.sent,
+                  "messages_not_decoded": self.undecoded}
+        new = self.increase.take(undecoded=self.undecoded)["undecoded"]
+        if new:
+            return [("server", dg.Status(dg.WARN, f"{new} message(s) not decoded for the derived channels: "
+                                                  f"{self.undecoded_reason}", values))]
         return [("server", dg.Status(dg.OK, f"serving on port {self.port}", values))]
 
     def destroy_node(self):

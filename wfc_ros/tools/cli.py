@@ -397,14 +397,21 @@ def cmd_replay(args) -> int:
     """Republish a bag on its original topics with its original timing."""
     from wfc_ros.ros.bag import BagError
     from wfc_ros.ros.replay import replay
+    log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    view = None
     try:
+        if args.view is not None:
+            from wfc_ros.tools.graph import start_view
+            view = start_view(args.bag, args.view, log)
         n = replay(args.bag, args.rate, args.start, set(args.topics) if args.topics else None, args.loop,
-                   not args.no_clock, wait_subscribers_s=args.wait_for_subscribers,
-                   log=lambda s: print(s, file=sys.stderr))
+                   not args.no_clock, wait_subscribers_s=args.wait_for_subscribers, log=log)
     except (BagError, ValueError) as exc:
         raise ParamError(str(exc)) from None
     except KeyboardInterrupt:
         return 0
+    finally:
+        if view is not None:
+            view.stop()
     print(f"replayed {n} messages from {args.bag}")
     return 0
 
@@ -631,6 +638,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--wait-for-subscribers", type=float, default=2.0, metavar="S",
                     help="wait up to S seconds for every known subscriber of the replayed topics to match "
                          "before the first message [default 2]")
+    rp.add_argument("--view", type=int, nargs="?", const=8765, metavar="PORT",
+                    help="serve the replayed topics to the Foxglove app (the live view's server, localhost:8765)")
     rp.set_defaults(func=cmd_replay)
     ch = sub.add_parser("chaos", help="fault-injection campaign: the graph without a fault, then once per fault "
                                       "(kills, a stalled MPC, hostile writers, garbage inputs, a bad model)")

@@ -360,6 +360,35 @@ def node_schemas() -> dict:
             "mpc": MPC_NODE_PARAMS, "recorder": RECORDER_PARAMS, "fault": FAULT_NODE_PARAMS, "view": VIEW_PARAMS}
 
 
+def start_view(bag_path, port: int, log=print, timeout_s: float = 30.0) -> "Children":
+    """The view node as a child process, for the groups of the bag's topics, serving on
+    ``port`` (it accepts connections when this returns); stop() the returned Children."""
+    import socket
+    import tempfile
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.ros.params_file import write_params_file
+    if not 0 <= int(port) <= 65535:
+        raise ValueError(f"--view {port}: a port is 0-65535")
+    gids = sorted({int(m.group(1)) for t in read_bag(bag_path).topics()
+                   if (m := re.fullmatch(r"/farm/group_(\d+)/state", t))})
+    d = Path(tempfile.mkdtemp(prefix="wfc_view_"))
+    write_params_file(d / "view.yaml", {"view": {"port": int(port), "group_ids": gids or [1]}})
+    ch = Children(d / "logs")
+    ch.start("view", node_command(NODE_MODULES["view"], str(d / "view.yaml"), "view"))
+    end = time.monotonic() + timeout_s
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", int(port)), timeout=0.5).close()
+            break
+        except OSError:
+            if ch.dead() or time.monotonic() > end:
+                ch.stop()
+                raise ValueError(f"the view did not serve on port {port} (its log: {d / 'logs'})") from None
+            time.sleep(0.1)
+    log(f"wfc replay: the view on ws://127.0.0.1:{port} (groups {gids}); layout docs/foxglove/wfc_layout.json")
+    return ch
+
+
 @dataclass
 class Plan:
     """What `wfc up` starts: node name -> module, and the params file they all read."""
