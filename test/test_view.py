@@ -83,10 +83,16 @@ class FoxgloveClient:
         self.ws.close()
 
 
-def decoded(bag, topic: str) -> list:
+def stamp(m) -> tuple:
+    return m.header.stamp.sec, m.header.stamp.nanosec
+
+
+def recorded(bag_dir, topic: str) -> dict:
+    """The bag's messages of ``topic``, decoded, by header stamp."""
     from rclpy.serialization import deserialize_message
-    from wfc_ros.ros.bag import message_class
-    return [deserialize_message(m.data, message_class(m.type)) for m in bag.messages if m.topic == topic]
+    from wfc_ros.ros.bag import message_class, read_bag
+    return {stamp(x): x for x in (deserialize_message(m.data, message_class(m.type))
+                                  for m in read_bag(bag_dir).messages if m.topic == topic)}
 
 
 @pytest.mark.graph
@@ -94,7 +100,6 @@ def decoded(bag, topic: str) -> list:
 def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
     pytest.importorskip("foxglove")
     pytest.importorskip("websockets")
-    from wfc_ros.ros.bag import read_bag
     doc = yaml.safe_load(PAPER_CASE.read_text())
     doc["grid"]["ros__parameters"].update(duration_s=6.0, real_time=True)
     sc = tmp_path / "sc.yaml"
@@ -129,15 +134,12 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
             up.wait()
     assert up.returncode == 0, err[-3000:]
     assert len(grid) >= 5 and len(p_ref) >= 5 and len(response) >= 5
-    bag = read_bag(out / "bag")
-    key = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)  # noqa: E731
-    recorded = {key(m): m for m in decoded(bag, "/grid/state")}
+    bag = recorded(out / "bag", "/grid/state")
     for m in grid:
-        r = recorded[key(m)]
+        r = bag[stamp(m)]
         assert (m.frequency_hz, m.delta_f_hz, m.step) == (r.frequency_hz, r.delta_f_hz, r.step)
-    recorded = {key(m): m for m in decoded(bag, "/farm/group_1/p_ref")}
-    for m in p_ref:
-        assert list(m.p_ref_pu) == list(recorded[key(m)].p_ref_pu)
+    bag = recorded(out / "bag", "/farm/group_1/p_ref")
+    assert all(list(m.p_ref_pu) == list(bag[stamp(m)].p_ref_pu) for m in p_ref)
     # the paper case: 3 groups of 50 GE 1.5 MW turbines, K_df 0.2 pu/Hz
     assert all(r["groups"] == 3 for r in response[1:])
     assert all(r["required_mw"] == pytest.approx(-0.2 * r["delta_f_hz"] * 225.0) for r in response[1:])
@@ -186,7 +188,6 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
     """`wfc replay BAG --view PORT`: the bag's topics through the same server, as recorded."""
     pytest.importorskip("foxglove")
     pytest.importorskip("websockets")
-    from wfc_ros.ros.bag import read_bag
     bag_dir = ROOT / "bags" / "mpc_kdf0.2"
     port = free_port()
     rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(bag_dir), "--view", str(port),
@@ -207,12 +208,10 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
             rp.kill()
             rp.wait()
     assert rp.returncode == 0, err[-3000:]
-    bag = read_bag(bag_dir)
-    key = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)  # noqa: E731
-    recorded = {key(m): m for m in decoded(bag, "/grid/state")}
-    assert len(grid) >= 50 and all(m.frequency_hz == recorded[key(m)].frequency_hz for m in grid)
-    recorded = {key(m): m for m in decoded(bag, "/farm/group_2/p_ref")}
-    assert len(p_ref) >= 50 and all(list(m.p_ref_pu) == list(recorded[key(m)].p_ref_pu) for m in p_ref)
+    bag = recorded(bag_dir, "/grid/state")
+    assert len(grid) >= 50 and all(m.frequency_hz == bag[stamp(m)].frequency_hz for m in grid)
+    bag = recorded(bag_dir, "/farm/group_2/p_ref")
+    assert len(p_ref) >= 50 and all(list(m.p_ref_pu) == list(bag[stamp(m)].p_ref_pu) for m in p_ref)
     # these bags were recorded before TurbineGroupState had inertia_s: the view forwards their
     # bytes but cannot decode them for the derived channel, and goes on serving the rest
     assert speeds == []
