@@ -1,7 +1,7 @@
 """End-to-end latency: a frequency sample published by one process to the resulting P_ref
 received by another, through the identification and MPC nodes.
 
-    .venv/bin/python bench/bench_e2e.py [--seeds 3] [--steps 100] [--farms 3 150] [--thread-priority N]
+    .venv/bin/python bench/bench_e2e.py [--seeds 3] [--steps 100] [--farms 3 150] [--thread-priority N] [--view]
 
 Besides the identification and MPC nodes: bench/e2e_source.py is the plant (farm and grid
 simulated in real time, 10 Hz of wall time); it publishes the group states of step k, then
@@ -15,6 +15,9 @@ apart; the statistics are over the other samples. Each row: `--seeds` runs of th
 The MPC node runs with its default thread_priority (SCHED_FIFO 50) unless --thread-priority
 says otherwise; the table's header line says what its process actually ran under.
 Goal (issue 6): p99 < 20 ms with 150 turbines.
+With --view, the MPC policy three ways instead, in the same run: without the view node (the
+peer), with it and no client, and with a Foxglove WebSocket client subscribed to every channel
+it serves (the live view, issue 35: within noise of the peer).
 """
 import argparse
 import json
@@ -40,6 +43,7 @@ from wfc_ros.ros.params_file import write_params_file  # noqa: E402
 SCENARIO = ROOT / "config" / "paper_case.yaml"
 FIRST: list = []  # latency of each run's first sample [s]
 SCHEDULING: set = set()  # how the MPC node's process was scheduled, over the runs
+FRAMES: list = []  # frames the view's client received, per run
 
 
 def scheduling(pid: int) -> str:
@@ -57,8 +61,62 @@ def models(per_turbine: bool, seed: int, out: Path):
     return [paths[g][0] for g in gids], gids
 
 
+class ViewClient:
+    """A Foxglove WebSocket client in a thread: subscribes to every advertised channel and
+    reads until stopped (what the Foxglove app does with a layout open)."""
+
+    def __init__(self, port: int):
+        import threading
+        self.port, self.frames, self.stop_event = port, 0, threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self):
+        from websockets.sync.client import connect
+        while not self.stop_event.is_set():
+            try:
+                ws = connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                             open_timeout=2, legacy=True)
+                break
+            except OSError:
+                time.sleep(0.1)
+        else:
+            return
+        subscribed = set()
+        while not self.stop_event.is_set():
+            try:
+                frame = ws.recv(timeout=0.1)
+            except TimeoutError:
+                continue
+            except Exception:   # noqa: BLE001 - the server went away
+                return
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg.get("op") == "advertise":
+                    new = [c["id"] for c in msg["channels"] if c["id"] not in subscribed]
+                    subscribed.update(new)
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in new]}))
+            else:
+                self.frames += 1
+        ws.close()
+
+    def close(self) -> int:
+        self.stop_event.set()
+        self.thread.join(timeout=5)
+        return self.frames
+
+
+def free_port() -> int:
+    import socket
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        return sk.getsockname()[1]
+
+
 def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy: str, work: Path,
-            mpc_extra: dict):
+            mpc_extra: dict, view: str = ""):
+    """view: '' (no view node), 'idle' (the view node, no client) or 'client' (one subscribed
+    to everything)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -67,9 +125,12 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
     from msg_schemas.msg import MpcStatus, PowerCommand
     from wfc_ros.ros.node_util import QOS_COMMAND, QOS_DATA
 
-    pf = work / f"params_{policy}.yaml"
+    tag = f"{policy}{'_view_' + view if view else ''}"
+    pf = work / f"params_{tag}.yaml"
+    port = free_port()
     write_params_file(pf, {"identification": {"group_ids": gids, "initial_model_files": model_files},
-                           "mpc": {"group_ids": gids, "autostart": True, "policy": policy, **mpc_extra}})
+                           "mpc": {"group_ids": gids, "autostart": True, "policy": policy, **mpc_extra},
+                           "view": {"group_ids": gids, "port": port}})
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("e2e_receiver", context=ctx)
@@ -85,11 +146,27 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
         (m.solve_time_s, m.step_time_s, m.iterations, m.fallback, m.step)), QOS_DATA)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    sent_file = work / f"sent_{policy}.json"
+    sent_file = work / f"sent_{tag}.json"
+    client = None
     try:
-        with Children(work / f"logs_{policy}") as ch:
+        with Children(work / f"logs_{tag}") as ch:
             ch.start("identification", node_command(NODE_MODULES["identification"], str(pf), "identification"))
             mpc = ch.start("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))
+            if view:
+                ch.start("view", node_command(NODE_MODULES["view"], str(pf), "view"))
+                import socket
+                end = time.monotonic() + 30
+                while time.monotonic() < end:            # its server is up
+                    try:
+                        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                        break
+                    except OSError:
+                        ex.spin_once(timeout_sec=0.05)
+                if view == "client":
+                    client = ViewClient(port)
+                    end = time.monotonic() + 30          # the view reads /grid/state for it
+                    while node.count_subscribers("/grid/state") < 2 and time.monotonic() < end:
+                        ex.spin_once(timeout_sec=0.05)
             end = time.monotonic() + 60
             while node.count_publishers(f"/farm/group_{gids[0]}/p_ref") < 1 and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
@@ -103,7 +180,9 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
             while time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.01)
             if src.returncode != 0:
-                raise RuntimeError((work / f"logs_{policy}" / "source.log").read_text()[-2000:])
+                raise RuntimeError((work / f"logs_{tag}" / "source.log").read_text()[-2000:])
+            if client is not None:
+                FRAMES.append(client.close())
     finally:
         ex.shutdown()
         node.destroy_node()
@@ -130,8 +209,12 @@ def main():
     ap.add_argument("--farms", nargs="+", default=["3", "150"], help="which farms: 3 (groups) and/or 150 (turbines)")
     ap.add_argument("--thread-priority", type=int, default=None,
                     help="the MPC node's thread_priority (default: the node's, SCHED_FIFO 50; 0 = SCHED_OTHER)")
+    ap.add_argument("--view", action="store_true",
+                    help="the MPC without the view node, with it idle, and with a client subscribed to everything")
     a = ap.parse_args()
     mpc_extra = {} if a.thread_priority is None else {"thread_priority": a.thread_priority}
+    if a.view:
+        return main_view(a, mpc_extra)
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for per, name in [x for x in ((False, "3 groups"), (True, "150 turbines")) if name_key(x[1]) in a.farms]:
@@ -176,6 +259,37 @@ def main():
         if len(fb):
             print(f"\n{name}, policy mpc: fallbacks at steps {fb[:, 4].astype(int).tolist()} "
                   f"(OSQP iterations {fb[:, 2].astype(int).tolist()})")
+
+
+VIEWS = (("", "no view (the peer)"), ("idle", "view node, no client"), ("client", "view node, a client on every channel"))
+
+
+def main_view(a, mpc_extra) -> None:
+    """The MPC policy's end-to-end latency without the view, with it idle, with a client."""
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for per, name in [x for x in ((False, "3 groups"), (True, "150 turbines")) if name_key(x[1]) in a.farms]:
+            res = {v: [] for v, _ in VIEWS}
+            for seed in range(1, a.seeds + 1):
+                work = Path(d) / f"{name.replace(' ', '_')}_seed{seed}"
+                work.mkdir()
+                files, gids = models(per, seed, work)
+                for r, (v, label) in enumerate(VIEWS if seed % 2 else VIEWS[::-1]):   # alternate the order
+                    print(f"[e2e] {name}, seed {seed}: {label} ...", file=sys.stderr, flush=True)
+                    lat, lost, st, late = measure(per, a.steps, seed, files, gids, "mpc", work, mpc_extra, v)
+                    res[v].append((lat, lost, int(st[:, 3].sum()) if len(st) else 0))
+            rows.append((name, res))
+    ms = lambda x: f"{x * 1e3:.2f}"  # noqa: E731
+    print(f"\n{a.seeds} runs per row of {a.steps} samples; the client received {sum(FRAMES)} frames in all\n")
+    print("| farm | view | samples | lost | median (ms) | p99 (ms) | p99 ratio vs no view | MPC fallbacks |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, res in rows:
+        cat = {v: np.concatenate([x[0] for x in runs]) for v, runs in res.items()}
+        peer99 = np.percentile(cat[""], 99)
+        for v, label in VIEWS:
+            lat = cat[v]
+            print(f"| {name} | {label} | {len(lat)} | {sum(x[1] for x in res[v])} | {ms(np.median(lat))} | "
+                  f"{ms(np.percentile(lat, 99))} | {np.percentile(lat, 99) / peer99:.2f} | {sum(x[2] for x in res[v])} |")
 
 
 if __name__ == "__main__":

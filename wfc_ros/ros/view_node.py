@@ -6,9 +6,9 @@ Served: /grid/state, /farm/group_<id>/state and /p_ref of every group, /mpc/stat
 message definition (schema encoding ros2msg): what the bags record, so one layout opens both.
 Derived, as JSON with a JSON Schema (wfc_ros.core.view): /view/farm_response (the farm's
 delivered power against the droop requirement -K_df delta_f W) and /view/group_<id>/rotor_speed
-(the group's rotor speeds against omega_min and omega_max). A message goes out only while a
-client subscribes to its channel (Channel.has_sinks); the derived ones decode their topics only
-then. The server has no authentication: binding another address than localhost is logged as a
+(the group's rotor speeds against omega_min and omega_max). The node subscribes to a topic only
+while a client watches its channel or a derived channel made from it (checked every 0.1 s), so
+with no client the graph has no reader more; the derived channels decode only then. The server has no authentication: binding another address than localhost is logged as a
 warning. Run:
   ros2 run wfc_ros view_node --ros-args -p group_ids:=[1,2,3] -p port:=8765
 """
@@ -26,6 +26,7 @@ from wfc_ros.ros.bag import message_class, ros2msg_schema
 from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
 
 NODE_NAME = "view"
+SUBSCRIBE_PERIOD_S = 0.1   # how often the DDS subscriptions follow what the clients watch
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 VIEW_PARAMS = spec((
@@ -65,23 +66,42 @@ class ViewNode(Node):
         except Exception as exc:   # noqa: BLE001 - the SDK raises its own error type
             raise ParamError(f"node '{self.get_name()}': cannot serve on {v['host']}:{v['port']}: {exc}") from None
         self.port = self.server.port
-        self.channels, self.subs, self.sent = {}, [], 0
+        self.channels, self.subs, self.sent = {}, {}, 0
         self.undecoded, self.undecoded_reason, self.increase = 0, "", dg.Increase()
-        for topic, type_name, qos in served_topics(v["group_ids"]):
+        self.topics = {t: (type_name, qos) for t, type_name, qos in served_topics(v["group_ids"])}
+        for topic, (type_name, _) in self.topics.items():
             schema = foxglove.Schema(name=type_name.replace("/msg/", "/"), encoding="ros2msg",
                                      data=ros2msg_schema(type_name).encode())
             self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
-            self.subs.append(self.create_subscription(
-                message_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True))
         self.response = foxglove.Channel("/view/farm_response", schema=view.FARM_RESPONSE_SCHEMA)
         self.speeds = {g: foxglove.Channel(f"/view/group_{g}/rotor_speed", schema=view.ROTOR_SPEED_SCHEMA)
                        for g in v["group_ids"]}
+        # DDS subscriptions only for what a client watches: with none, the graph has no reader more
+        self.create_timer(SUBSCRIBE_PERIOD_S, self.follow_clients)
         self.farm = view.FarmView(v["kdf_pu_per_hz"])
         from msg_schemas.msg import GridState, TurbineGroupState
         self._types = {"grid": GridState, "group": TurbineGroupState}
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="view")
         self.get_logger().info(f"serving {len(self.channels)} topics on ws://{v['host']}:{self.port} "
                                "(open it in Foxglove: Open connection, Foxglove WebSocket)")
+
+    def needed(self) -> set:
+        """The topics some client's channel needs now: its own, or a derived channel's sources."""
+        out = {t for t, ch in self.channels.items() if ch.has_sinks()}
+        if self.response.has_sinks():
+            out |= {t for t in self.topics if t == "/grid/state" or t.endswith("/state")}
+        out |= {f"/farm/group_{g}/state" for g, ch in self.speeds.items() if ch.has_sinks()}
+        return out
+
+    def follow_clients(self) -> None:
+        """Subscribe to the topics clients watch, and drop the others."""
+        need = self.needed()
+        for topic in need - set(self.subs):
+            type_name, qos = self.topics[topic]
+            self.subs[topic] = self.create_subscription(
+                message_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
+        for topic in set(self.subs) - need:
+            self.destroy_subscription(self.subs.pop(topic))
 
     def on_message(self, topic: str, data: bytes) -> None:
         ch = self.channels[topic]
@@ -112,6 +132,7 @@ class ViewNode(Node):
 
     def diagnostics(self) -> list:
         values = {"port": self.port, "host": self.values["host"], "messages_sent": self.sent,
+                  "topics_subscribed": len(self.subs),
                   "messages_not_decoded": self.undecoded}
         new = self.increase.take(undecoded=self.undecoded)["undecoded"]
         if new:

@@ -136,8 +136,8 @@ def startup_counts(n_groups: int, nodes, grid_observers: int = 0, state_observer
     and the recorder (+ ``state_observers``) read its state. `wfc up`, `wfc run` and the launch
     file all take their counts from here."""
     nodes = set(nodes)
-    grid = n_groups + len(nodes & {"mpc", "recorder", "view"}) + grid_observers
-    group = 1 + len(nodes & {"identification", "mpc", "recorder", "view"}) + state_observers
+    grid = n_groups + len(nodes & {"mpc", "recorder"}) + grid_observers
+    group = 1 + len(nodes & {"identification", "mpc", "recorder"}) + state_observers
     return grid, group
 
 
