@@ -62,8 +62,8 @@ def models(per_turbine: bool, seed: int, out: Path):
 
 
 class ViewClient:
-    """A Foxglove WebSocket client in a thread: subscribes to every advertised channel and
-    reads until stopped (what the Foxglove app does with a layout open)."""
+    """A Foxglove WebSocket client in a thread, subscribed to every channel the view advertises
+    (what the Foxglove app does with the layout open); it counts what it receives."""
 
     def __init__(self, port: int):
         import threading
@@ -72,33 +72,12 @@ class ViewClient:
         self.thread.start()
 
     def run(self):
-        from websockets.sync.client import connect
-        while not self.stop_event.is_set():
-            try:
-                ws = connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                             open_timeout=2, legacy=True)
-                break
-            except OSError:
-                time.sleep(0.1)
-        else:
-            return
-        subscribed = set()
-        while not self.stop_event.is_set():
-            try:
-                frame = ws.recv(timeout=0.1)
-            except TimeoutError:
-                continue
-            except Exception:   # noqa: BLE001 - the server went away
-                return
-            if isinstance(frame, str):
-                msg = json.loads(frame)
-                if msg.get("op") == "advertise":
-                    new = [c["id"] for c in msg["channels"] if c["id"] not in subscribed]
-                    subscribed.update(new)
-                    ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in new]}))
-            else:
-                self.frames += 1
-        ws.close()
+        from wfc_ros.tools.view_client import FoxgloveClient
+        c = FoxgloveClient(self.port, keep=False)
+        while not self.stop_event.is_set() and c.pump(0.1):
+            c.subscribe()          # whatever is advertised and not yet subscribed
+        self.frames = c.received
+        c.close()
 
     def close(self) -> int:
         self.stop_event.set()

@@ -2,85 +2,19 @@
 over the Foxglove WebSocket protocol; what a client decodes equals the bag of the same run."""
 import json
 import socket
-import struct
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
 
 from conftest import PAPER_CASE, ROOT
-
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
-
+from wfc_ros.tools.view_client import FoxgloveClient
 
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-class FoxgloveClient:
-    """A Foxglove WebSocket protocol client (its public spec, ws-protocol): server info and
-    channel advertisements in, subscriptions out, binary message data in."""
-
-    def __init__(self, port: int, timeout_s: float = 60.0):
-        from websockets.sync.client import connect
-        end = time.monotonic() + timeout_s
-        while True:
-            try:
-                self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=2,
-                                  legacy=True)
-                break
-            except OSError:
-                if time.monotonic() > end:
-                    raise
-                time.sleep(0.2)
-        self.info, self.channels, self.messages = None, {}, {}
-        self.subs = {}
-
-    def pump(self, seconds: float, until=None) -> None:
-        """Read for ``seconds``, or until ``until()`` holds or the server closes (the graph or
-        the replay ended)."""
-        from websockets.exceptions import ConnectionClosed
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and not (until and until()):
-            try:
-                frame = self.ws.recv(timeout=0.2)
-            except TimeoutError:
-                continue
-            except ConnectionClosed:
-                return
-            if isinstance(frame, str):
-                msg = json.loads(frame)
-                if msg["op"] == "serverInfo":
-                    self.info = msg
-                elif msg["op"] == "advertise":
-                    self.channels.update({c["topic"]: c for c in msg["channels"]})
-            elif frame[0] == 0x01:   # message data: op, subscription id, log time, payload
-                sub, _ = struct.unpack_from("<IQ", frame, 1)
-                self.messages.setdefault(self.subs[sub], []).append(bytes(frame[13:]))
-
-    def subscribe(self, *topics) -> None:
-        subs = []
-        for topic in topics:
-            sid = len(self.subs) + 1
-            self.subs[sid] = topic
-            subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-
-    def decode(self, topic: str) -> list:
-        """The topic's messages, decoded with the schema its channel advertised."""
-        from mcap.records import Schema
-        from mcap_ros2.decoder import DecoderFactory
-        ch = self.channels[topic]
-        schema = Schema(id=1, name=ch["schemaName"], encoding=ch["schemaEncoding"], data=ch["schema"].encode())
-        dec = DecoderFactory().decoder_for(ch["encoding"], schema)
-        return [dec(m) for m in self.messages.get(topic, [])]
-
-    def close(self) -> None:
-        self.ws.close()
 
 
 def stamp(m) -> tuple:
@@ -125,7 +59,7 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
         c.subscribe("/grid/state", "/farm/group_1/p_ref", "/view/farm_response")
         c.pump(30.0, until=lambda: len(c.messages.get("/grid/state", [])) >= 15)
         grid, p_ref = c.decode("/grid/state"), c.decode("/farm/group_1/p_ref")
-        response = [json.loads(m) for m in c.messages.get("/view/farm_response", [])]
+        response = c.decode("/view/farm_response")
         c.close()
         _, err = up.communicate(timeout=120)
     finally:
@@ -200,7 +134,7 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
         c.subscribe("/grid/state", "/farm/group_2/p_ref", "/view/group_2/rotor_speed")
         c.pump(8.0)
         grid, p_ref = c.decode("/grid/state"), c.decode("/farm/group_2/p_ref")
-        speeds = [json.loads(m) for m in c.messages.get("/view/group_2/rotor_speed", [])]
+        speeds = c.decode("/view/group_2/rotor_speed")
         c.close()
         _, err = rp.communicate(timeout=60)
     finally:

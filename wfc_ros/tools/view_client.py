@@ -1,0 +1,80 @@
+"""A client of the Foxglove WebSocket protocol (its public spec, foxglove/ws-protocol), for the
+view's tests and benchmarks: server info and channel advertisements in, subscriptions out,
+binary message data in. It speaks what the Foxglove app speaks to `view_node`."""
+from __future__ import annotations
+
+import json
+import struct
+import time
+
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+MESSAGE_DATA = 0x01   # binary frame: op, uint32 subscription id, uint64 log time, payload
+
+
+class FoxgloveClient:
+    def __init__(self, port: int, host: str = "127.0.0.1", timeout_s: float = 60.0, keep: bool = True):
+        """Connect (retrying until ``timeout_s``: the server may still be starting). keep:
+        store each message's payload (else only count them)."""
+        from websockets.sync.client import connect
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.ws = connect(f"ws://{host}:{port}", subprotocols=SUBPROTOCOLS, open_timeout=2, legacy=True)
+                break
+            except OSError:
+                if time.monotonic() > end:
+                    raise
+                time.sleep(0.2)
+        self.keep = keep
+        self.info, self.channels, self.messages, self.subs, self.received = None, {}, {}, {}, 0
+
+    def pump(self, seconds: float, until=None) -> bool:
+        """Read for ``seconds``, or until ``until()`` holds; False once the server has closed."""
+        from websockets.exceptions import ConnectionClosed
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until and until()):
+            try:
+                frame = self.ws.recv(timeout=0.1)
+            except TimeoutError:
+                continue
+            except ConnectionClosed:
+                return False
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg["op"] == "serverInfo":
+                    self.info = msg
+                elif msg["op"] == "advertise":
+                    self.channels.update({c["topic"]: c for c in msg["channels"]})
+            elif frame[0] == MESSAGE_DATA:
+                self.received += 1
+                if self.keep:
+                    sub, _ = struct.unpack_from("<IQ", frame, 1)
+                    self.messages.setdefault(self.subs[sub], []).append(bytes(frame[13:]))
+        return True
+
+    def subscribe(self, *topics) -> None:
+        """Subscribe to these advertised topics (all of them not yet subscribed, without any)."""
+        topics = topics or [t for t in self.channels if t not in self.subs.values()]
+        subs = []
+        for topic in topics:
+            sid = len(self.subs) + 1
+            self.subs[sid] = topic
+            subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
+        if subs:
+            self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+    def decode(self, topic: str) -> list:
+        """The topic's kept messages, decoded with the schema its channel advertised (CDR with a
+        ros2msg schema; JSON)."""
+        ch = self.channels[topic]
+        raw = self.messages.get(topic, [])
+        if ch["encoding"] == "json":
+            return [json.loads(m) for m in raw]
+        from mcap.records import Schema
+        from mcap_ros2.decoder import DecoderFactory
+        schema = Schema(id=1, name=ch["schemaName"], encoding=ch["schemaEncoding"], data=ch["schema"].encode())
+        dec = DecoderFactory().decoder_for(ch["encoding"], schema)
+        return [dec(m) for m in raw]
+
+    def close(self) -> None:
+        self.ws.close()
