@@ -133,14 +133,8 @@ def measure(per_turbine: bool, steps: int, seed: int, model_files, gids, policy:
             mpc = ch.start("mpc", node_command(NODE_MODULES["mpc"], str(pf), "mpc"))
             if view:
                 ch.start("view", node_command(NODE_MODULES["view"], str(pf), "view"))
-                import socket
-                end = time.monotonic() + 30
-                while time.monotonic() < end:            # its server is up
-                    try:
-                        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-                        break
-                    except OSError:
-                        ex.spin_once(timeout_sec=0.05)
+                from wfc_ros.tools.view_client import wait_for_port
+                wait_for_port(port, 30.0, idle=lambda: ex.spin_once(timeout_sec=0.05))   # its server is up
                 if view == "client":
                     client = ViewClient(port)
                     end = time.monotonic() + 30          # the view reads /grid/state for it

@@ -3,6 +3,7 @@ over the Foxglove WebSocket protocol; what a client decodes equals the bag of th
 import json
 import socket
 import subprocess
+from contextlib import contextmanager
 import sys
 
 import pytest
@@ -15,6 +16,19 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+@contextmanager
+def wfc_process(*args):
+    """`wfc ARGS` as a child, killed on the way out if it is still running."""
+    proc = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def stamp(m) -> tuple:
@@ -39,10 +53,7 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
     sc = tmp_path / "sc.yaml"
     sc.write_text(yaml.safe_dump(doc))
     port, out = free_port(), tmp_path / "run"
-    up = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "up", str(sc), "--view", str(port),
-                           "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          cwd=ROOT, start_new_session=True)
-    try:
+    with wfc_process("up", sc, "--view", port, "--out", out) as up:
         c = FoxgloveClient(port)
         c.pump(1.0)
         assert c.info is not None and c.info["op"] == "serverInfo"
@@ -62,10 +73,6 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
         response = c.decode("/view/farm_response")
         c.close()
         _, err = up.communicate(timeout=120)
-    finally:
-        if up.poll() is None:
-            up.kill()
-            up.wait()
     assert up.returncode == 0, err[-3000:]
     assert len(grid) >= 5 and len(p_ref) >= 5 and len(response) >= 5
     bag = recorded(out / "bag", "/grid/state")
@@ -124,10 +131,7 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
     pytest.importorskip("websockets")
     bag_dir = ROOT / "bags" / "mpc_kdf0.2"
     port = free_port()
-    rp = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.cli", "replay", str(bag_dir), "--view", str(port),
-                           "--rate", "2", "--wait-for-subscribers", "3"], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
-    try:
+    with wfc_process("replay", bag_dir, "--view", port, "--rate", 2, "--wait-for-subscribers", 3) as rp:
         c = FoxgloveClient(port)
         c.pump(0.5)
         assert layout_topics() <= set(c.channels)
@@ -137,10 +141,6 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
         speeds = c.decode("/view/group_2/rotor_speed")
         c.close()
         _, err = rp.communicate(timeout=60)
-    finally:
-        if rp.poll() is None:
-            rp.kill()
-            rp.wait()
     assert rp.returncode == 0, err[-3000:]
     bag = recorded(bag_dir, "/grid/state")
     assert len(grid) >= 50 and all(m.frequency_hz == bag[stamp(m)].frequency_hz for m in grid)

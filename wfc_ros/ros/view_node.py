@@ -89,7 +89,7 @@ class ViewNode(Node):
         """The topics some client's channel needs now: its own, or a derived channel's sources."""
         out = {t for t, ch in self.channels.items() if ch.has_sinks()}
         if self.response.has_sinks():
-            out |= {t for t in self.topics if t == "/grid/state" or t.endswith("/state")}
+            out |= {t for t in self.topics if t.endswith("/state")}   # the grid's and every group's
         out |= {f"/farm/group_{g}/state" for g, ch in self.speeds.items() if ch.has_sinks()}
         return out
 

@@ -394,7 +394,7 @@ def run_campaign(spec: dict, seeds: list[int], out: Path, jobs: int = 1, graph: 
     rows: list[dict] = []
     failed: list[dict] = []
     bar = Progress(len(seeds), len(spec["scenarios"]) * len(spec["policies"]), progress)
-    fn = partial(_graph_task, out=out) if graph else run_seed
+    fn = partial(run_seed_graph, out=out) if graph else run_seed
     info: dict = {}
     for seed, got, error in run_seeds(fn, spec, seeds, 1 if graph else jobs, None if graph else scheduler, info):
         if error:
@@ -433,10 +433,6 @@ def without_timing(res: dict) -> str:
         for k in TIMING_FIELDS["runs"]:
             run.pop(k, None)
     return json.dumps(x, sort_keys=True)
-
-
-def _graph_task(spec: dict, seed: int, out: Path) -> list[dict]:
-    return run_seed_graph(spec, seed, out)
 
 
 def main(args) -> int:

@@ -363,9 +363,9 @@ def node_schemas() -> dict:
 def start_view(bag_path, port: int, log=print, timeout_s: float = 30.0) -> "Children":
     """The view node as a child process, for the groups of the bag's topics, serving on
     ``port`` (it accepts connections when this returns); stop() the returned Children."""
-    import socket
     import tempfile
     from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools.view_client import wait_for_port
     from wfc_ros.ros.params_file import write_params_file
     if not 0 <= int(port) <= 65535:
         raise ValueError(f"--view {port}: a port is 0-65535")
@@ -375,16 +375,9 @@ def start_view(bag_path, port: int, log=print, timeout_s: float = 30.0) -> "Chil
     write_params_file(d / "view.yaml", {"view": {"port": int(port), "group_ids": gids or [1]}})
     ch = Children(d / "logs")
     ch.start("view", node_command(NODE_MODULES["view"], str(d / "view.yaml"), "view"))
-    end = time.monotonic() + timeout_s
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", int(port)), timeout=0.5).close()
-            break
-        except OSError:
-            if ch.dead() or time.monotonic() > end:
-                ch.stop()
-                raise ValueError(f"the view did not serve on port {port} (its log: {d / 'logs'})") from None
-            time.sleep(0.1)
+    if not wait_for_port(port, timeout_s, alive=lambda: not ch.dead()):
+        ch.stop()
+        raise ValueError(f"the view did not serve on port {port} (its log: {d / 'logs'})")
     log(f"wfc replay: the view on ws://127.0.0.1:{port} (groups {gids}); layout docs/foxglove/wfc_layout.json")
     return ch
 

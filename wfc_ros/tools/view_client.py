@@ -11,6 +11,22 @@ SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01   # binary frame: op, uint32 subscription id, uint64 log time, payload
 
 
+def wait_for_port(port: int, timeout_s: float, host: str = "127.0.0.1", alive=None, idle=None) -> bool:
+    """True once ``host:port`` accepts a connection within ``timeout_s``; False at the timeout
+    or when ``alive()`` says the server's process is gone. idle(): called between attempts."""
+    import socket
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            socket.create_connection((host, int(port)), timeout=0.5).close()
+            return True
+        except OSError:
+            if alive is not None and not alive():
+                return False
+            (idle or (lambda: time.sleep(0.1)))()
+    return False
+
+
 class FoxgloveClient:
     def __init__(self, port: int, host: str = "127.0.0.1", timeout_s: float = 60.0, keep: bool = True):
         """Connect (retrying until ``timeout_s``: the server may still be starting). keep:
