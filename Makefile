@@ -14,18 +14,27 @@ BENCH_STAMP := $(VENV)/.stamp-bench
 ANDES_STAMP := $(VENV)/.stamp-andes
 WAKE_STAMP := $(VENV)/.stamp-wake
 DASK_STAMP := $(VENV)/.stamp-dask
+COMPILE_STAMP := $(VENV)/.stamp-compile
 
 .PHONY: setup setup-test run test test-fast bench clean
 
-# compileall skips what is compiled already; some wheels ship files that are not Python to
-# compile (templates), which pip skips the same way
-setup: $(PKG_STAMP)
-	@$(PY) -m compileall -q -j 2 $(VENV)/lib > /dev/null 2>&1 || true
+# compileall skips what is compiled already, and the wheels' own test folders, which nothing
+# imports; some wheels ship files that are not Python to compile (templates), which pip skips
+# the same way
+COMPILE := $(PY) -m compileall -q -j 2 -x '/tests?/' $(VENV)/lib > /dev/null 2>&1 || true
 
-# the interfaces build and the ANDES, FLORIS and Dask wheels, side by side once the wheels are in
+setup: $(PKG_STAMP)
+	@$(COMPILE)
+
+# the interfaces build beside the ANDES, FLORIS and Dask wheels and their byte-compiling, once
+# the main wheels are in
 setup-test:
-	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(ANDES_STAMP) $(WAKE_STAMP) $(DASK_STAMP)
+	@$(MAKE) --no-print-directory --output-sync=target -j2 $(PKG_STAMP) $(COMPILE_STAMP)
 	@$(MAKE) --no-print-directory setup
+
+$(COMPILE_STAMP): $(DASK_STAMP)
+	@$(COMPILE)
+	touch $@
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)

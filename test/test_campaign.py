@@ -72,27 +72,34 @@ def test_the_reserve_and_the_mpc_in_the_runs(campaign):
     assert r["droop"]["energy_not_produced_mwh"]["mean"] > 0
 
 
-def test_bad_specs_and_arguments(tmp_path):
-    r = wfc("campaign", tmp_path / "missing.yaml", "--out", tmp_path)
+def wfc_here(capsys, *args):
+    """The CLI in this process, for checks that refuse before anything runs: (exit code, stderr)."""
+    from wfc_ros.tools.cli import main
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:   # argparse's own refusals
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
+def test_bad_specs_and_arguments(tmp_path, capsys, monkeypatch):
+    r = wfc("campaign", tmp_path / "missing.yaml", "--out", tmp_path)   # the entry point, once
     assert r.returncode == 2 and "cannot read the spec" in r.stderr
+    monkeypatch.chdir(ROOT)
     bad = tmp_path / "bad.yaml"
-    bad.write_text("policies: [mppt, fuzzy]\nscenarios: {a: {file: config/paper_case.yaml}}\n")
-    r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "unknown policies ['fuzzy']" in r.stderr
-    bad.write_text("scenarios: {a: {file: config/nope.yaml}}\n")
-    r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "no file config/nope.yaml" in r.stderr
-    bad.write_text("scenarios: {a: {file: config/paper_case.yaml, mpc: {rho_dev: -1}}}\n")
-    r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "rho_dev" in r.stderr
-    r = wfc("campaign", SPEC, "--seeds", 0, "--out", tmp_path)
-    assert r.returncode == 2 and "--seeds" in r.stderr
-    bad.write_text("scenarios: {a: {file: config/paper_case.yaml}}\ncompare: [[a, b]]\n")
-    r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "compare: each entry is a pair of scenario names" in r.stderr
-    bad.write_text("scenarios: {a: {file: config/paper_case.yaml, fit_method: newton}}\n")
-    r = wfc("campaign", bad, "--out", tmp_path)
-    assert r.returncode == 2 and "fit_method 'newton'; known: ['paper', 'multistep', 'arx']" in r.stderr
+    for text, expect in [
+            ("policies: [mppt, fuzzy]\nscenarios: {a: {file: config/paper_case.yaml}}\n", "unknown policies ['fuzzy']"),
+            ("scenarios: {a: {file: config/nope.yaml}}\n", "no file config/nope.yaml"),
+            ("scenarios: {a: {file: config/paper_case.yaml, mpc: {rho_dev: -1}}}\n", "rho_dev"),
+            ("scenarios: {a: {file: config/paper_case.yaml}}\ncompare: [[a, b]]\n",
+             "compare: each entry is a pair of scenario names"),
+            ("scenarios: {a: {file: config/paper_case.yaml, fit_method: newton}}\n",
+             "fit_method 'newton'; known: ['paper', 'multistep', 'arx']")]:
+        bad.write_text(text)
+        code, err = wfc_here(capsys, "campaign", bad, "--out", tmp_path)
+        assert code == 2 and expect in err, (text, err)
+    code, err = wfc_here(capsys, "campaign", SPEC, "--seeds", 0, "--out", tmp_path)
+    assert code == 2 and "--seeds" in err
 
 
 @pytest.mark.slow
@@ -102,7 +109,9 @@ def test_a_scenarios_fit_method_chooses_the_mpcs_models(tmp_path, monkeypatch):
     import wfc_ros.tools.history as history
     from wfc_ros.tools.campaign import load_spec, run_seed
     spec = tmp_path / "spec.yaml"
-    body = ("file: config/damped_grid.yaml, reserve_pu: 0.1, mpc: {rho_dev: 30.0}, "
+    # the identity of ls and ls_again is the models', not the machine's: the MPC's wall-clock
+    # budget at its upper bound, so that a loaded core's late solve is no fallback
+    body = ("file: config/damped_grid.yaml, reserve_pu: 0.1, mpc: {rho_dev: 30.0, time_budget_s: 1.0}, "
             "set: {load_step_pu: 0.05, duration_s: 15.0}")
     spec.write_text(f"history_s: 120\npolicies: [mpc]\nscenarios:\n  ls: {{{body}}}\n"
                     f"  ms: {{{body}, fit_method: multistep}}\n  ls_again: {{{body}}}\n")

@@ -20,7 +20,9 @@ def models():
 
 
 def make(models, n=3, **over):
-    v = validate(over, SCHEMA, "test")
+    # the QP's answer, not this machine's speed: the wall-clock budget at its upper bound (a
+    # loaded CI core can take over the default 50 ms for a first solve); its own test sets it
+    v = validate({"time_budget_s": 1.0, **over}, SCHEMA, "test")
     mpc = FarmMpc(np.full(n, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
     for i in range(n):
         mpc.set_model(i, models[i % len(models)])

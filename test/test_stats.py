@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats as sst
 
-from wfc_ros.core.stats import ci95, half_width, paired_ci95, welch_ci95
+from wfc_ros.core.stats import ci95, half_width, mean_half_width, paired_ci95, welch_ci95
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,10 +36,17 @@ def test_paired_and_welch_intervals_against_scipy():
 
 
 def test_no_other_interval_rule_in_the_tree():
-    """No campaign, bench script or experiment computes its own normal-approximation interval."""
+    """No campaign, bench script or experiment computes its own normal-approximation interval,
+    nor defines a ci95 of its own beside the one in wfc_ros/core/stats.py."""
     hits = []
     for folder in ("wfc_ros", "sim_nodes", "bench", "experiments"):
         for f in (ROOT / folder).rglob("*.py"):
-            if re.search(r"1\.96\s*\*", f.read_text()):
+            text = f.read_text()
+            if re.search(r"1\.96\s*\*", text) or (re.search(r"def \w*ci95\(", text) and f.name != "stats.py"):
                 hits.append(str(f.relative_to(ROOT)))
     assert hits == []
+
+
+def test_mean_and_half_width_for_the_tables():
+    x = [1.0, 2.0, 4.0, 3.0, 0.5]
+    assert mean_half_width(x) == (pytest.approx(2.1), pytest.approx(half_width(x)))

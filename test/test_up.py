@@ -117,8 +117,7 @@ def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     assert sum(m.topic == "/farm/group_2/p_ref" for m in b.messages) == n_status >= n_grid - 1
 
 
-@pytest.mark.graph
-@pytest.mark.realtime
+@pytest.mark.graph   # not realtime: the exit code and the report, however long the start takes
 def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 0.0, "real_time": True})
@@ -140,8 +139,7 @@ def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
     assert (out / "bag" / "metadata.yaml").exists()
 
 
-@pytest.mark.graph
-@pytest.mark.realtime
+@pytest.mark.graph   # not realtime: the reason and the exit code, however long the failures take
 def test_a_node_that_fails_to_start_is_reported_with_its_reason(tmp_path):
     out = tmp_path / "run"
     # a grid that runs until stopped: the run ends at the node's last failure (about 12 s to fail

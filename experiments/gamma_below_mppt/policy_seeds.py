@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
-from wfc_ros.core.stats import half_width  # noqa: E402
+from wfc_ros.core.stats import mean_half_width  # noqa: E402
 from wfc_ros.core.metrics import run_metrics  # noqa: E402
 from wfc_ros.tools.cli import name_values  # noqa: E402
 from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
@@ -29,12 +29,6 @@ from wfc_ros.tools.history import history_models  # noqa: E402
 from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
 
 KEYS = ("nadir_hz", "rotor_speed_distortion_pu_per_s", "rotor_speed_distortion_detrended_pu_per_s")
-
-
-def ci95(x):
-    """(mean, half width of the Student-t 95 % interval)."""
-    x = np.asarray(x, float)
-    return x.mean(), half_width(x)
 
 
 def main():
@@ -77,16 +71,16 @@ def main():
     print("|---|---|---|---|---|---|")
     for pol, rows in res.items():
         r = np.array(rows)
-        (n, nh), (g, gh), (d, dh) = (ci95(r[:, i]) for i in range(3))
-        (pg, pgh), (pd, pdh) = ci95(r[:, 1] - base[:, 1]), ci95(r[:, 2] - base[:, 2])
+        (n, nh), (g, gh), (d, dh) = (mean_half_width(r[:, i]) for i in range(3))
+        (pg, pgh), (pd, pdh) = mean_half_width(r[:, 1] - base[:, 1]), mean_half_width(r[:, 2] - base[:, 2])
         print(f"| {pol} | {n:.3f} +/- {nh:.3f} | {g:.3e} +/- {gh:.1e} | {pg:+.2e} +/- {pgh:.1e} | "
               f"{d:.3e} +/- {dh:.1e} | {pd:+.2e} +/- {pdh:.1e} |")
     if a.nmpc:
-        dm, dh = ci95(np.array(res["mpc"])[:, 1] - np.array(res["nmpc"])[:, 1])
+        dm, dh = mean_half_width(np.array(res["mpc"])[:, 1] - np.array(res["nmpc"])[:, 1])
         print(f"\nSDMD MPC gamma - peer's, paired: {dm:+.2e} +/- {dh:.1e} pu/s "
               f"({100 * dm / np.mean(np.array(res['nmpc'])[:, 1]):+.1f} % of the peer's)")
     if a.fit_method:
-        dm, dh = ci95(np.array(res[f"mpc_{a.fit_method}"])[:, 1] - np.array(res["mpc"])[:, 1])
+        dm, dh = mean_half_width(np.array(res[f"mpc_{a.fit_method}"])[:, 1] - np.array(res["mpc"])[:, 1])
         print(f"\nMPC on {a.fit_method} models - MPC on the default models, gamma paired: {dm:+.2e} +/- {dh:.1e} pu/s")
 
 

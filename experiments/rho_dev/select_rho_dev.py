@@ -16,17 +16,11 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from sim_nodes.farm import FarmSim  # noqa: E402
-from wfc_ros.core.stats import half_width  # noqa: E402
+from wfc_ros.core.stats import mean_half_width  # noqa: E402
 from wfc_ros.core.metrics import mpc_summary, run_metrics  # noqa: E402
 from wfc_ros.tools.closed_loop import InProcessMpc  # noqa: E402
 from wfc_ros.tools.history import history_models  # noqa: E402
 from wfc_ros.tools.scenarios import load_scenario, mpc_scenario  # noqa: E402
-
-
-def ci95(x):
-    """(mean, half width of the Student-t 95 % interval)."""
-    x = np.asarray(x, float)
-    return x.mean(), half_width(x)
 
 
 def main():
@@ -63,8 +57,8 @@ def main():
     print("|---|---|---|---|---|---|---|")
     for r, v in rows.items():
         v = np.array(v, float)
-        (g, gh), (d, dh), (n, nh) = ci95(v[:, 0]), ci95(v[:, 1]), ci95(v[:, 2])
-        pd, ph = ci95(v[:, 0] - ref[:, 0]) if ref is not None else (float("nan"), float("nan"))
+        (g, gh), (d, dh), (n, nh) = mean_half_width(v[:, 0]), mean_half_width(v[:, 1]), mean_half_width(v[:, 2])
+        pd, ph = mean_half_width(v[:, 0] - ref[:, 0]) if ref is not None else (float("nan"), float("nan"))
         print(f"| {r:g} | {g:.4e} +/- {gh:.1e} | {pd:+.2e} +/- {ph:.1e} | {d:.4e} +/- {dh:.1e} | "
               f"{n:.3f} +/- {nh:.3f} | {np.nanmean(v[:, 4]):.2f} | {int(v[:, 3].sum())} |")
 

@@ -20,6 +20,12 @@ def half_width(x) -> float:
     return float(stats.t.ppf(0.5 + LEVEL / 2, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
 
 
+def mean_half_width(x) -> tuple[float, float]:
+    """(mean, half width of the Student-t interval), for tables that print mean ± half width."""
+    x = np.asarray(x, float)
+    return float(np.mean(x)), half_width(x)
+
+
 def ci95(x) -> tuple[float, list | None]:
     """Mean and Student-t 95 % interval [lo, hi] (None with fewer than two values)."""
     x = np.asarray(x, float)
