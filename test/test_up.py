@@ -55,6 +55,8 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
     assert s["bag_topics"]["/grid/state"]["count"] == 21
     assert s["bag_topics"]["/farm/group_1/p_ref"]["count"] == 21
     assert s["bag_topics"]["/diagnostics"]["count"] >= 7  # every node, at least once
+    # beside the bag, the live view's derived channels, for the Foxglove layout
+    assert s["view_channels"]["/view/farm_response"] == 21 and (out / "bag" / "view_channels.mcap").exists()
     assert set(s["health"]) == {"grid", "turbine_group_1", "turbine_group_2", "turbine_group_3",
                                 "identification", "mpc", "recorder"}
     # each node got its parameters from the one params file

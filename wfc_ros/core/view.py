@@ -45,8 +45,33 @@ def farm_response(t_s: float, frequency_hz: float, delta_f_hz: float, kdf_pu_per
             "nadir_hz": float(nadir_hz), "band_low_hz": BAND_HZ[0], "band_high_hz": BAND_HZ[1]}
 
 
+RESPONSE_TOPIC = "/view/farm_response"
+
+
+def rotor_speed_topic(group_id: int) -> str:
+    return f"/view/group_{group_id}/rotor_speed"
+
+
+def stamp_ns(msg) -> int:
+    """A message's header stamp [ns] (any object with header.stamp.sec and .nanosec)."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _group_of(topic: str) -> int | None:
+    parts = topic.split("/")   # /farm/group_<id>/state
+    if len(parts) == 4 and parts[1] == "farm" and parts[2].startswith("group_") and parts[3] == "state":
+        return int(parts[2].removeprefix("group_"))
+    return None
+
+
+def _everything(channel: str) -> bool:
+    return True
+
+
 class FarmView:
-    """The derived channels' state: each group's latest (W, support), and the nadir so far."""
+    """The derived channels' state: each group's latest (W, support), and the nadir so far.
+    The live view and a bag's view_channels.mcap feed it the same messages in the same order
+    (``derive``), so both show the same values."""
 
     def __init__(self, kdf_pu_per_hz: float):
         self.kdf = float(kdf_pu_per_hz)
@@ -59,6 +84,29 @@ class FarmView:
     def on_grid(self, t_s: float, frequency_hz: float, delta_f_hz: float) -> dict:
         self.nadir_hz = min(self.nadir_hz, float(frequency_hz))
         return farm_response(t_s, frequency_hz, delta_f_hz, self.kdf, self.groups, self.nadir_hz)
+
+    def uses(self, topic: str, wanted=_everything) -> bool:
+        """Whether a message of ``topic`` feeds a derived channel that ``wanted(channel)``."""
+        if topic == "/grid/state":
+            return wanted(RESPONSE_TOPIC)
+        g = _group_of(topic)
+        return g is not None and (wanted(RESPONSE_TOPIC) or wanted(rotor_speed_topic(g)))
+
+    def derive(self, topic: str, msg, wanted=_everything) -> list:
+        """[(channel, payload, log time [ns])] that a decoded GridState or TurbineGroupState of
+        ``topic`` gives the wanted channels: a grid sample gives the farm's response from each
+        group's latest state; a group state updates it and gives that group's rotor speeds."""
+        if not self.uses(topic, wanted):
+            return []
+        t_ns = stamp_ns(msg)
+        if topic == "/grid/state":
+            return [(RESPONSE_TOPIC, self.on_grid(t_ns * 1e-9, msg.frequency_hz, msg.delta_f_hz), t_ns)]
+        g = _group_of(topic)
+        self.on_group(g, msg.rated_power_mw, msg.p_e_pu, msg.p_mppt_pu)
+        if not wanted(rotor_speed_topic(g)):
+            return []
+        return [(rotor_speed_topic(g), rotor_speed(t_ns * 1e-9, msg.omega_r_pu, msg.omega_min_pu, msg.omega_max_pu),
+                 t_ns)]
 
 
 def rotor_speed(t_s: float, omega_r_pu, omega_min_pu: float, omega_max_pu: float) -> dict:

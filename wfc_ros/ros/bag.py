@@ -215,6 +215,9 @@ def _previous_splits(path: Path) -> dict:
 
 
 # -- reading --------------------------------------------------------------------------------
+VIEW_CHANNELS_FILE = "view_channels.mcap"   # the live view's derived channels beside a bag (bag_tools)
+
+
 class BagError(ValueError):
     pass
 
@@ -272,7 +275,7 @@ def _locate(bag: Path, problems: list) -> tuple[list, dict | None]:
             problems.append(f"{meta_file}: malformed ({exc!r}); using the .mcap files in {bag}")
     elif not meta_file.exists():
         problems.append(f"{bag}: no metadata.yaml; reading the .mcap files directly")
-    found = sorted(bag.glob("*.mcap"), key=lambda f: (len(f.name), f.name))
+    found = sorted((f for f in bag.glob("*.mcap") if f.name != VIEW_CHANNELS_FILE), key=lambda f: (len(f.name), f.name))
     if not found:
         raise BagError(f"{bag}: no .mcap file")
     return found, meta
@@ -328,18 +331,24 @@ def _read_split(f: Path, schemas: dict, msgs: list, problems: list) -> None:
 
 
 def deserialize(msg: BagMessage):
-    """The rclpy message object of a CDR record (needs the type importable). A record of a type
-    that has had fields appended since (msg_schemas/README.md: fields are added at the end,
-    never renamed) is short of them: it is read with zeros after it, so that the added
-    fields come back as 0, empty arrays and empty strings."""
+    """The rclpy message object of a CDR record (needs the type importable); decode_cdr."""
+    return decode_cdr(msg.data, msg.type)
+
+
+def decode_cdr(data: bytes, type_name: str):
+    """The rclpy message object of CDR bytes of ``type_name``. A record of a type that has had
+    fields appended since (msg_schemas/README.md: fields are added at the end, never renamed)
+    is short of them: it is read with zeros after it, so that the added fields come back as
+    0, empty arrays and empty strings."""
     from rclpy.serialization import deserialize_message
-    cls = message_class(msg.type)
+    cls = message_class(type_name)
+    data = bytes(data)
     try:
-        return deserialize_message(msg.data, cls)
+        return deserialize_message(data, cls)
     except Exception as exc:  # noqa: BLE001 - rclpy's RMWError
         for pad in range(8, 8 * (APPENDED_FIELDS_MAX + 2), 8):
             try:
-                return deserialize_message(msg.data + bytes(pad), cls)
+                return deserialize_message(data + bytes(pad), cls)
             except Exception:  # noqa: BLE001
                 continue
         raise exc

@@ -17,12 +17,11 @@ from __future__ import annotations
 import sys
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core import view
 from wfc_ros.core.params import Param, ParamError, spec
-from wfc_ros.ros.bag import message_class, ros2msg_schema
+from wfc_ros.ros.bag import decode_cdr, message_class, ros2msg_schema
 from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
 
 NODE_NAME = "view"
@@ -49,10 +48,6 @@ def served_topics(group_ids) -> list[tuple[str, str, object]]:
     return out
 
 
-def stamp_ns(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 class ViewNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -73,14 +68,14 @@ class ViewNode(Node):
             schema = foxglove.Schema(name=type_name.replace("/msg/", "/"), encoding="ros2msg",
                                      data=ros2msg_schema(type_name).encode())
             self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
-        self.response = foxglove.Channel("/view/farm_response", schema=view.FARM_RESPONSE_SCHEMA)
-        self.speeds = {g: foxglove.Channel(f"/view/group_{g}/rotor_speed", schema=view.ROTOR_SPEED_SCHEMA)
+        self.response = foxglove.Channel(view.RESPONSE_TOPIC, schema=view.FARM_RESPONSE_SCHEMA)
+        self.speeds = {g: foxglove.Channel(view.rotor_speed_topic(g), schema=view.ROTOR_SPEED_SCHEMA)
                        for g in v["group_ids"]}
+        self.derived = {view.RESPONSE_TOPIC: self.response,
+                        **{view.rotor_speed_topic(g): ch for g, ch in self.speeds.items()}}
         # DDS subscriptions only for what a client watches: with none, the graph has no reader more
         self.create_timer(SUBSCRIBE_PERIOD_S, self.follow_clients)
         self.farm = view.FarmView(v["kdf_pu_per_hz"])
-        from msg_schemas.msg import GridState, TurbineGroupState
-        self._types = {"grid": GridState, "group": TurbineGroupState}
         self.diag = Diagnostics(self, self.diagnostics, hardware_id="view")
         self.get_logger().info(f"serving {len(self.channels)} topics on ws://{v['host']}:{self.port} "
                                "(open it in Foxglove: Open connection, Foxglove WebSocket)")
@@ -116,19 +111,12 @@ class ViewNode(Node):
 
     def derive(self, topic: str, data: bytes) -> None:
         """The derived channels, from the topics they need, while a client subscribes to them."""
-        if topic == "/grid/state":
-            if self.response.has_sinks():
-                m = deserialize_message(data, self._types["grid"])
-                self.response.log(self.farm.on_grid(stamp_ns(m) * 1e-9, m.frequency_hz, m.delta_f_hz),
-                                  log_time=stamp_ns(m))
-        elif topic.endswith("/state"):
-            g = int(topic.split("/")[2].removeprefix("group_"))
-            if self.response.has_sinks() or self.speeds[g].has_sinks():
-                m = deserialize_message(data, self._types["group"])
-                self.farm.on_group(g, m.rated_power_mw, m.p_e_pu, m.p_mppt_pu)
-                if self.speeds[g].has_sinks():
-                    self.speeds[g].log(view.rotor_speed(stamp_ns(m) * 1e-9, m.omega_r_pu, m.omega_min_pu,
-                                                        m.omega_max_pu), log_time=stamp_ns(m))
+        if self.farm.uses(topic, self.watched):
+            for channel, payload, t_ns in self.farm.derive(topic, decode_cdr(data, self.topics[topic][0]), self.watched):
+                self.derived[channel].log(payload, log_time=t_ns)
+
+    def watched(self, channel: str) -> bool:
+        return self.derived[channel].has_sinks()
 
     def diagnostics(self) -> list:
         values = {"port": self.port, "host": self.values["host"], "messages_sent": self.sent,

@@ -1,4 +1,5 @@
-"""Offline analysis of recorded bags (no DDS): info, metrics, plots, CSV export."""
+"""Offline analysis of recorded bags (no DDS): info, metrics, plots, CSV export, and the live
+view's derived channels written beside a bag."""
 from __future__ import annotations
 
 import csv
@@ -7,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfc_ros.ros.bag import BagContents, deserialize
+from wfc_ros.ros.bag import VIEW_CHANNELS_FILE, BagContents, deserialize
 
 GRID_TYPE = "msg_schemas/msg/GridState"
 GROUP_TYPE = "msg_schemas/msg/TurbineGroupState"
@@ -15,7 +16,8 @@ STATUS_TYPE = "msg_schemas/msg/MpcStatus"
 
 
 def info(bag: BagContents) -> dict:
-    f = sorted(Path(bag.path).glob("*.mcap")) if Path(bag.path).is_dir() else [Path(bag.path)]
+    f = (sorted(p for p in Path(bag.path).glob("*.mcap") if p.name != VIEW_CHANNELS_FILE) if Path(bag.path).is_dir()
+         else [Path(bag.path)])
     topics = bag.topics()
     t0 = min((t["first_ns"] for t in topics.values()), default=0)
     t1 = max((t["last_ns"] for t in topics.values()), default=0)
@@ -45,6 +47,53 @@ def _decoded(bag: BagContents, type_name: str):
         if m.type == type_name:
             out.append((m.topic, deserialize(m)))
     return out
+
+
+def bag_kdf(bag: BagContents) -> float | None:
+    """The K_df the bag's MPC ran with (its first /mpc/status), or None without one."""
+    first = next((m for m in bag.messages if m.type == STATUS_TYPE), None)
+    return float(deserialize(first).kdf_pu_per_hz) if first is not None else None
+
+
+def write_view_channels(bag: BagContents, kdf_pu_per_hz: float | None = None, out: Path | None = None) -> dict:
+    """The live view's derived channels (/view/farm_response, /view/group_<id>/rotor_speed) of
+    a recorded run, computed as the view computes them (wfc_ros.core.view.FarmView, fed the
+    bag's grid and group states in log-time order), written as JSON with their JSON Schemas to
+    ``out`` (default: view_channels.mcap in the bag's directory). Opened in Foxglove together
+    with the bag, the shipped layout shows a recording as it shows the live graph. K_df: the
+    bag's MPC's, else ``kdf_pu_per_hz`` (ValueError if neither). Returns the file, K_df and
+    each channel's message count."""
+    from mcap.writer import CompressionType, Writer
+    from wfc_ros.core import view
+    kdf = bag_kdf(bag)
+    source = "the bag's /mpc/status"
+    if kdf is None:
+        if kdf_pu_per_hz is None:
+            raise ValueError(f"{bag.path}: no /mpc/status to take K_df from: give it (--kdf)")
+        kdf, source = float(kdf_pu_per_hz), "given"
+    path = Path(bag.path)
+    out = Path(out) if out is not None else (path if path.is_dir() else path.parent) / VIEW_CHANNELS_FILE
+    farm = view.FarmView(kdf)
+    states = sorted((m for m in bag.messages if m.type in (GRID_TYPE, GROUP_TYPE)), key=lambda m: m.log_time_ns)
+    schemas = {view.RESPONSE_TOPIC: view.FARM_RESPONSE_SCHEMA}
+    counts: dict = {}
+    tmp = out.with_suffix(".mcap.tmp")
+    with open(tmp, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD)
+        w.start(profile="", library="wfc_ros")
+        ids = {}
+        for m in states:
+            for channel, payload, t_ns in farm.derive(m.topic, deserialize(m)):
+                if channel not in ids:
+                    schema = schemas.get(channel, view.ROTOR_SPEED_SCHEMA)
+                    sid = w.register_schema(name=schema["title"], encoding="jsonschema",
+                                            data=json.dumps(schema).encode())
+                    ids[channel] = w.register_channel(topic=channel, message_encoding="json", schema_id=sid)
+                w.add_message(ids[channel], log_time=t_ns, data=json.dumps(payload).encode(), publish_time=t_ns)
+                counts[channel] = counts.get(channel, 0) + 1
+        w.finish()
+    tmp.replace(out)
+    return {"file": str(out), "kdf_pu_per_hz": kdf, "kdf_from": source, "channels": dict(sorted(counts.items()))}
 
 
 LOAD_JUMP_SHARE = 5e-3        # of the initial load: frequency dependence alone moves it far less per step
@@ -84,8 +133,7 @@ def run_log(bag: BagContents, keep=None):
     k_end = max(k for k in steps if all(k in g for g in groups.values()))
     log = log_from_messages(dt, grid, groups, k_end)
     log.event_time_s = event_time_s([grid[k] for k in range(k_end + 1)], dt)
-    first = next((m for m in bag.messages if m.type == STATUS_TYPE), None)
-    log.kdf_pu_per_hz = float(deserialize(first).kdf_pu_per_hz) if first is not None else None
+    log.kdf_pu_per_hz = bag_kdf(bag)
     return log
 
 

@@ -367,7 +367,7 @@ def _identify_arx(args, w, p, v, segments: int, rejected: dict, pitch=None) -> i
 
 
 def cmd_bag(args) -> int:
-    """wfc bag info|metrics|plot|export BAG."""
+    """wfc bag info|metrics|plot|export|view-channels BAG."""
     from wfc_ros.tools import bag_tools
     from wfc_ros.ros.bag import BagError, read_bag
     try:
@@ -385,6 +385,10 @@ def cmd_bag(args) -> int:
         elif args.bag_command == "plot":
             files = bag_tools.plot(b, Path(args.out))
             print(f"wrote {', '.join(files)} into {args.out}")
+        elif args.bag_command == "view-channels":
+            if args.kdf is not None and not args.kdf >= 0.0:
+                raise ValueError(f"--kdf {args.kdf}: K_df is at least 0")
+            print(json.dumps(bag_tools.write_view_channels(b, args.kdf, args.out), indent=1))
     except ValueError as exc:
         raise ParamError(str(exc)) from None
     finally:
@@ -622,11 +626,17 @@ def build_parser() -> argparse.ArgumentParser:
     for name, hlp in (("info", "topics, types, counts, duration, size (JSON)"),
                       ("metrics", "nadir, gamma, droop tracking, MPC latency and fallbacks (JSON)"),
                       ("plot", "frequency, farm power, rotor speed per group (PNG)"),
-                      ("export", "one CSV per topic")):
+                      ("export", "one CSV per topic"),
+                      ("view-channels", "the live view's derived channels beside the bag (view_channels.mcap), "
+                                        "for the Foxglove layout")):
         b = bsub.add_parser(name, help=hlp)
         b.add_argument("bag", help="bag directory (metadata.yaml + .mcap) or .mcap file")
         if name in ("plot", "export"):
             b.add_argument("--out", required=True, help="output directory")
+        if name == "view-channels":
+            b.add_argument("--kdf", type=float, help="K_df [pu/Hz] of the requirement, for a bag without "
+                                                     "/mpc/status (a bag with one uses its MPC's)")
+            b.add_argument("--out", help="file to write [default: view_channels.mcap in the bag directory]")
         b.set_defaults(func=cmd_bag)
     rp = sub.add_parser("replay", help="republish a bag on its original topics, with its timing")
     rp.add_argument("bag", help="bag directory or .mcap file")

@@ -392,6 +392,7 @@ class Plan:
     duration_s: float = 0.0
     bag_dir: Path | None = None
     record_first: list = field(default_factory=list)  # the recorder reads these before the grid starts
+    kdf_pu_per_hz: float = 0.2                          # the requirement of the bag's derived view channels
 
 
 def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: bool = True,
@@ -467,7 +468,7 @@ def plan_graph(scenario_path: Path, out: Path, policy: str | None = None, bag: b
     pf = out / "params.yaml"
     write_params_file(pf, out_sections)
     record_first = mpc_topics(gids) if bag and mpc["autostart"] else []
-    return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], bag_dir, record_first)
+    return Plan(out, pf, nodes, mpc["policy"], sc.grid["duration_s"], bag_dir, record_first, mpc["kdf_pu_per_hz"])
 
 
 class Monitor:
@@ -659,7 +660,7 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
                "restart_to_first_command_s": first_status_after, "teardown_bounded": bounded,
                "bag": str(plan.bag_dir) if plan.bag_dir else None}
     if plan.bag_dir is not None and (plan.bag_dir / "metadata.yaml").exists():
-        summary.update(bag_summary(plan.bag_dir))
+        summary.update(bag_summary(plan.bag_dir, plan.kdf_pu_per_hz))
     (plan.out / "up_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     log(f"done (exit code {code}): {mon.grid_count} grid samples, {mon.steps} MPC steps"
         + (f"; bag {plan.bag_dir} ({summary.get('bag_messages', 0)} messages)" if plan.bag_dir else ""))
@@ -667,7 +668,9 @@ def up(plan: Plan, log=None, max_restarts: int = MAX_RESTARTS, restart_backoff_s
     return code
 
 
-def bag_summary(bag_dir: Path) -> dict:
+def bag_summary(bag_dir: Path, kdf_pu_per_hz: float) -> dict:
+    """The recorded bag's counts and metrics, and its derived view channels written beside it
+    (view_channels.mcap: the Foxglove layout opens the recording as it opens the live graph)."""
     from wfc_ros.tools import bag_tools
     from wfc_ros.ros.bag import BagError, read_bag
     try:
@@ -677,6 +680,10 @@ def bag_summary(bag_dir: Path) -> dict:
     out = {"bag_messages": len(b.messages),
            "bag_topics": bag_tools.info(b)["topics"],
            "bag_problems": b.problems}
+    try:
+        out["view_channels"] = bag_tools.write_view_channels(b, kdf_pu_per_hz)["channels"]
+    except (OSError, ValueError) as exc:
+        out["bag_problems"] = [*b.problems, f"view channels not written: {exc}"]
     try:
         m = bag_tools.metrics(b)
         out.update(nadir_hz=m["nadir_hz"], rotor_speed_distortion_pu_per_s=m["rotor_speed_distortion_pu_per_s"])
