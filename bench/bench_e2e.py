@@ -17,7 +17,8 @@ says otherwise; the table's header line says what its process actually ran under
 Goal (issue 6): p99 < 20 ms with 150 turbines.
 With --view, the MPC policy three ways instead, in the same run: without the view node (the
 peer), with it and no client, and with a Foxglove WebSocket client subscribed to every channel
-it serves (the live view, issue 35: within noise of the peer).
+it serves, in its own process as the Foxglove app is (the live view, issue 35: within noise of
+the peer).
 """
 import argparse
 import json
@@ -62,27 +63,18 @@ def models(per_turbine: bool, seed: int, out: Path):
 
 
 class ViewClient:
-    """A Foxglove WebSocket client in a thread, subscribed to every channel the view advertises
-    (what the Foxglove app does with the layout open); it counts what it receives."""
+    """A Foxglove WebSocket client in its own process (as the Foxglove app is), subscribed to
+    every channel the view advertises; close() returns the frames it received."""
 
     def __init__(self, port: int):
-        import threading
-        self.port, self.frames, self.stop_event = port, 0, threading.Event()
-        self.thread = threading.Thread(target=self.run, daemon=True)
-        self.thread.start()
-
-    def run(self):
-        from wfc_ros.tools.view_client import FoxgloveClient
-        c = FoxgloveClient(self.port, keep=False)
-        while not self.stop_event.is_set() and c.pump(0.1):
-            c.subscribe()          # whatever is advertised and not yet subscribed
-        self.frames = c.received
-        c.close()
+        import subprocess
+        self.proc = subprocess.Popen([sys.executable, "-m", "wfc_ros.tools.view_client", str(port)],
+                                     stdout=subprocess.PIPE, text=True, cwd=ROOT)
 
     def close(self) -> int:
-        self.stop_event.set()
-        self.thread.join(timeout=5)
-        return self.frames
+        self.proc.terminate()
+        out, _ = self.proc.communicate(timeout=10)
+        return int(out.strip() or 0)
 
 
 def free_port() -> int:
@@ -254,15 +246,21 @@ def main_view(a, mpc_extra) -> None:
             rows.append((name, res))
     ms = lambda x: f"{x * 1e3:.2f}"  # noqa: E731
     print(f"\n{a.seeds} runs per row of {a.steps} samples; the client received {sum(FRAMES)} frames in all\n")
-    print("| farm | view | samples | lost | median (ms) | p99 (ms) | p99 ratio vs no view | MPC fallbacks |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("The spread of one configuration from run to run (its runs' medians and p99s, lowest to "
+          "highest) is the noise a difference between rows is judged against.\n")
+    print("| farm | view | samples | lost | median (ms) | runs' medians (ms) | p99 (ms) | runs' p99s (ms) | "
+          "p99 ratio vs no view | MPC fallbacks |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, res in rows:
         cat = {v: np.concatenate([x[0] for x in runs]) for v, runs in res.items()}
         peer99 = np.percentile(cat[""], 99)
         for v, label in VIEWS:
             lat = cat[v]
+            meds = [np.median(x[0]) for x in res[v]]
+            p99s = [np.percentile(x[0], 99) for x in res[v]]
             print(f"| {name} | {label} | {len(lat)} | {sum(x[1] for x in res[v])} | {ms(np.median(lat))} | "
-                  f"{ms(np.percentile(lat, 99))} | {np.percentile(lat, 99) / peer99:.2f} | {sum(x[2] for x in res[v])} |")
+                  f"{ms(min(meds))}-{ms(max(meds))} | {ms(np.percentile(lat, 99))} | {ms(min(p99s))}-{ms(max(p99s))} | "
+                  f"{np.percentile(lat, 99) / peer99:.2f} | {sum(x[2] for x in res[v])} |")
 
 
 if __name__ == "__main__":

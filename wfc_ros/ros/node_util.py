@@ -201,6 +201,24 @@ def set_thread_priority(priority: int) -> tuple[bool, str]:
     return True, f"SCHED_FIFO {priority}"
 
 
+def set_niceness(niceness: int) -> int:
+    """Raise every thread of this process to at least ``niceness`` (0..19; Linux keeps a nice
+    value per thread, and threads started later inherit their creator's), like `renice` on
+    the process; returns the calling thread's value after it. A process that is nicer already
+    is left as it is."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]  # no /proc: the calling thread only
+    for tid in tids:
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) < niceness:
+                os.setpriority(os.PRIO_PROCESS, tid, niceness)
+        except (ProcessLookupError, PermissionError):
+            continue  # a thread that ended meanwhile
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
 def node_name_from_argv(argv, default: str) -> str:
     """The node name after a `-r __node:=NAME` remap, as rcl resolves it."""
     name = default

@@ -17,12 +17,13 @@ from __future__ import annotations
 import sys
 
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from wfc_ros.core import diagnostics as dg
 from wfc_ros.core import view
 from wfc_ros.core.params import Param, ParamError, spec
 from wfc_ros.ros.bag import decode_cdr, message_class, ros2msg_schema
-from wfc_ros.ros.node_util import QOS_DATA, QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node
+from wfc_ros.ros.node_util import QOS_DIAGNOSTICS, Diagnostics, declare_params, run_node, set_niceness
 
 NODE_NAME = "view"
 SUBSCRIBE_PERIOD_S = 0.1   # how often the DDS subscriptions follow what the clients watch
@@ -34,16 +35,22 @@ VIEW_PARAMS = spec((
     Param("port", 8765, "", "WebSocket port (0: any free port, logged)", "Foxglove SDK default", lo=0, hi=65535),
     Param("group_ids", [1, 2, 3], "", "turbine groups whose topics are served", "paper case study"),
     Param("kdf_pu_per_hz", 0.2, "pu/Hz", "K_df of the requirement on /view/farm_response", "paper IV.A", lo=0.0),
+    Param("niceness", 10, "", "nice value of the view's process: it yields the CPU to the control loop's nodes "
+          "(0: as they run)", "a display, off the control path", lo=0, hi=19),
 ))
+# What the view reads: best effort, a short queue. A display may drop a sample; a reliable
+# reader would have every publisher of the loop keep and resend for it.
+QOS_VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def served_topics(group_ids) -> list[tuple[str, str, object]]:
     """(topic, type, QoS) of every topic the view serves."""
-    out = [("/grid/state", "msg_schemas/msg/GridState", QOS_DATA)]
+    out = [("/grid/state", "msg_schemas/msg/GridState", QOS_VIEW)]
     for g in group_ids:
-        out += [(f"/farm/group_{g}/state", "msg_schemas/msg/TurbineGroupState", QOS_DATA),
-                (f"/farm/group_{g}/p_ref", "msg_schemas/msg/PowerCommand", QOS_DATA)]   # no deadline: a replay has none
-    out += [("/mpc/status", "msg_schemas/msg/MpcStatus", QOS_DATA),
+        out += [(f"/farm/group_{g}/state", "msg_schemas/msg/TurbineGroupState", QOS_VIEW),
+                (f"/farm/group_{g}/p_ref", "msg_schemas/msg/PowerCommand", QOS_VIEW)]   # no deadline: a replay has none
+    out += [("/mpc/status", "msg_schemas/msg/MpcStatus", QOS_VIEW),
             ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS)]
     return out
 
@@ -134,7 +141,12 @@ class ViewNode(Node):
 
 
 def main(argv=None):
-    sys.exit(run_node(lambda a: ViewNode(), NODE_NAME, VIEW_PARAMS, argv))
+    def make(_argv):
+        node = ViewNode()
+        # the node's executable only: a view built inside another process leaves that one alone
+        node.get_logger().info(f"niceness {set_niceness(node.values['niceness'])}")
+        return node
+    sys.exit(run_node(make, NODE_NAME, VIEW_PARAMS, argv))
 
 
 if __name__ == "__main__":

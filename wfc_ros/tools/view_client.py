@@ -94,3 +94,21 @@ class FoxgloveClient:
 
     def close(self) -> None:
         self.ws.close()
+
+
+def watch_everything(port: int, stop=lambda: False) -> int:
+    """What the Foxglove app does with the layout open: subscribe to every channel advertised,
+    read until the server closes or ``stop()``; returns the message frames received."""
+    c = FoxgloveClient(port, keep=False)
+    while not stop() and c.pump(0.1):
+        c.subscribe()          # whatever is advertised and not yet subscribed
+    c.close()
+    return c.received
+
+
+if __name__ == "__main__":   # python -m wfc_ros.tools.view_client PORT: a client in its own process
+    import signal
+    import sys
+    stopped = []
+    signal.signal(signal.SIGTERM, lambda *a: stopped.append(True))
+    print(watch_everything(int(sys.argv[1]), lambda: bool(stopped)), flush=True)
