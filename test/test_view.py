@@ -243,3 +243,16 @@ def test_a_replayed_bag_goes_to_the_same_view(tmp_path):
         m = bag[(int(r["t_s"]), round((r["t_s"] - int(r["t_s"])) * 1e9))]
         assert r["omega_lowest_pu"] == min(m.omega_r_pu) and r["omega_highest_pu"] == max(m.omega_r_pu)
         assert (r["omega_min_pu"], r["omega_max_pu"]) == (m.omega_min_pu, m.omega_max_pu)
+
+
+def test_niceness_reaches_every_thread_of_the_process_and_never_lowers_it():
+    code = ("import os, threading, time\n"
+            "from wfc_ros.ros.node_util import set_niceness\n"
+            "t = threading.Thread(target=time.sleep, args=(2,), daemon=True); t.start()\n"
+            "base = os.getpriority(os.PRIO_PROCESS, 0)\n"
+            "a = set_niceness(7); b = set_niceness(3)\n"
+            "print(max(base, 7), a, b, sorted({os.getpriority(os.PRIO_PROCESS, int(x)) for x in os.listdir('/proc/self/task')}))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 0, r.stderr
+    want, a, b, threads = r.stdout.split(None, 3)
+    assert a == b == want and threads == f"[{want}]\n"    # 3 < 7: the second call lowers nothing

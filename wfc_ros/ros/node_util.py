@@ -178,6 +178,14 @@ def apply_thread_priority(node, priority: int) -> str:
     return scheduling
 
 
+def _thread_ids() -> list[int]:
+    """This process's threads (0, the calling thread only, without /proc)."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
 def set_thread_priority(priority: int) -> tuple[bool, str]:
     """Put every thread of this process (the executor's, which runs the callbacks and the QP
     step, and the middleware's; threads started later inherit it) under SCHED_FIFO at
@@ -185,11 +193,7 @@ def set_thread_priority(priority: int) -> tuple[bool, str]:
     controller_manager has the same thread_priority. Returns (applied, what the threads run under)."""
     if priority <= 0:
         return False, "SCHED_OTHER (thread_priority 0)"
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]  # no /proc: the calling thread only
-    for tid in tids:
+    for tid in _thread_ids():
         try:
             # children this process starts go back to SCHED_OTHER
             os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
@@ -206,11 +210,7 @@ def set_niceness(niceness: int) -> int:
     value per thread, and threads started later inherit their creator's), like `renice` on
     the process; returns the calling thread's value after it. A process that is nicer already
     is left as it is."""
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]  # no /proc: the calling thread only
-    for tid in tids:
+    for tid in _thread_ids():
         try:
             if os.getpriority(os.PRIO_PROCESS, tid) < niceness:
                 os.setpriority(os.PRIO_PROCESS, tid, niceness)
