@@ -189,7 +189,7 @@ def test_each_shipped_bag_opens_in_the_layout_with_its_view_channels(tmp_path, n
     b = read_bag(bag_dir)
     res = write_view_channels(b, 0.2, tmp_path / "v.mcap")
     shipped, now = view_channels(bag_dir / "view_channels.mcap"), view_channels(tmp_path / "v.mcap")
-    assert shipped == now and {t: len(v) for t, v in now.items()} == res["channels"]
+    assert shipped == now and {t: len(v) for t, v in now.items()} == res["channels"] and res["messages_not_decoded"] == 0
     # a local policy's run has no central command: only its P_ref and MPC panels stay empty
     central = {"/mpc/status"} | {f"/farm/group_{g}/p_ref" for g in (1, 2, 3)}
     assert layout_topics() <= set(b.topics()) | set(now) | (central if name != "mpc_kdf0.2" else set())
@@ -200,6 +200,19 @@ def test_each_shipped_bag_opens_in_the_layout_with_its_view_channels(tmp_path, n
     assert rated == 225.0
     assert all(r["required_mw"] == pytest.approx(-0.2 * r["delta_f_hz"] * rated) for r in now["/view/farm_response"][3:])
     assert now["/view/farm_response"][-1]["nadir_hz"] == min(r["frequency_hz"] for r in now["/view/farm_response"])
+
+
+def test_a_state_that_does_not_decode_is_skipped_and_counted(tmp_path):
+    from wfc_ros.ros.bag import read_bag
+    from wfc_ros.tools.bag_tools import write_view_channels
+    b = read_bag(ROOT / "bags" / "mpc_kdf0.2")
+    whole = write_view_channels(b, out=tmp_path / "a.mcap")
+    k = next(i for i, m in enumerate(b.messages) if m.topic == "/farm/group_2/state")
+    b.messages[k].data = b"\x00\x01\x00\x00garbage"
+    res = write_view_channels(b, out=tmp_path / "b.mcap")
+    assert res["messages_not_decoded"] == 1
+    assert res["channels"]["/view/group_2/rotor_speed"] == whole["channels"]["/view/group_2/rotor_speed"] - 1
+    assert res["channels"]["/view/farm_response"] == whole["channels"]["/view/farm_response"]
 
 
 def test_view_channels_of_a_bag_without_its_k_df_or_a_bad_one_are_refused(tmp_path, capsys):

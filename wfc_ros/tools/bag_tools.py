@@ -61,8 +61,9 @@ def write_view_channels(bag: BagContents, kdf_pu_per_hz: float | None = None, ou
     bag's grid and group states in log-time order), written as JSON with their JSON Schemas to
     ``out`` (default: view_channels.mcap in the bag's directory). Opened in Foxglove together
     with the bag, the shipped layout shows a recording as it shows the live graph. K_df: the
-    bag's MPC's, else ``kdf_pu_per_hz`` (ValueError if neither). Returns the file, K_df and
-    each channel's message count."""
+    bag's MPC's, else ``kdf_pu_per_hz`` (ValueError if neither). A state that does not decode
+    is skipped and counted. Returns the file, K_df, each channel's message count and the
+    states not decoded."""
     from mcap.writer import CompressionType, Writer
     from wfc_ros.core import view
     kdf = bag_kdf(bag)
@@ -77,13 +78,19 @@ def write_view_channels(bag: BagContents, kdf_pu_per_hz: float | None = None, ou
     states = sorted((m for m in bag.messages if m.type in (GRID_TYPE, GROUP_TYPE)), key=lambda m: m.log_time_ns)
     schemas = {view.RESPONSE_TOPIC: view.FARM_RESPONSE_SCHEMA}
     counts: dict = {}
+    undecoded = 0
     tmp = out.with_suffix(".mcap.tmp")
     with open(tmp, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
         w.start(profile="", library="wfc_ros")
         ids = {}
         for m in states:
-            for channel, payload, t_ns in farm.derive(m.topic, deserialize(m)):
+            try:
+                msg = deserialize(m)
+            except Exception:  # noqa: BLE001 - rclpy's RMWError: bytes of no known definition, skipped and counted
+                undecoded += 1
+                continue
+            for channel, payload, t_ns in farm.derive(m.topic, msg):
                 if channel not in ids:
                     schema = schemas.get(channel, view.ROTOR_SPEED_SCHEMA)
                     sid = w.register_schema(name=schema["title"], encoding="jsonschema",
@@ -93,7 +100,8 @@ def write_view_channels(bag: BagContents, kdf_pu_per_hz: float | None = None, ou
                 counts[channel] = counts.get(channel, 0) + 1
         w.finish()
     tmp.replace(out)
-    return {"file": str(out), "kdf_pu_per_hz": kdf, "kdf_from": source, "channels": dict(sorted(counts.items()))}
+    return {"file": str(out), "kdf_pu_per_hz": kdf, "kdf_from": source, "channels": dict(sorted(counts.items())),
+            "messages_not_decoded": undecoded}
 
 
 LOAD_JUMP_SHARE = 5e-3        # of the initial load: frequency dependence alone moves it far less per step
