@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult, droop_allocation
+from wfc_ros.core.mpc import MPC_PARAMS, FarmMpc, MpcResult, Objective, droop_allocation
 from wfc_ros.core.params import spec, validate
 from wfc_ros.core.sdmd import SdmdModel, fit
 from wfc_ros.tools.table1 import draw_scenarios, simulate
@@ -19,10 +19,13 @@ def models():
     return out, meas
 
 
+# the QP's answer, not this machine's speed: the wall-clock budget at its upper bound (a loaded
+# core can take over the default 50 ms for a first solve); its own test sets it
+QP_ONLY = {"time_budget_s": 1.0}
+
+
 def make(models, n=3, **over):
-    # the QP's answer, not this machine's speed: the wall-clock budget at its upper bound (a
-    # loaded CI core can take over the default 50 ms for a first solve); its own test sets it
-    v = validate({"time_budget_s": 1.0, **over}, SCHEMA, "test")
+    v = validate({**QP_ONLY, **over}, SCHEMA, "test")
     mpc = FarmMpc(np.full(n, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
     for i in range(n):
         mpc.set_model(i, models[i % len(models)])
@@ -64,7 +67,7 @@ def test_requirement_beyond_the_bounds_is_saturated_and_reported(models):
 
 def test_a_unit_without_a_model_gets_its_droop_share_while_the_others_are_optimised(models):
     ms, meas = models
-    v = validate({}, SCHEMA, "test")
+    v = validate(QP_ONLY, SCHEMA, "test")
     mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
     w, vv, pm, pp = measurement(meas)
     r = mpc.step(w, vv, pm, pp, -0.2, 0.2)
@@ -123,7 +126,7 @@ def test_support_goes_where_rotor_speed_moves_least(models):
     base = ms[0]
     stiff = SdmdModel(base.A.copy(), base.B.copy(), base.observables, base.alpha)
     stiff.B[:, 0] *= 0.25
-    v = validate({}, SCHEMA, "test")
+    v = validate(QP_ONLY, SCHEMA, "test")
     mpc = FarmMpc(np.full(2, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, v)
     mpc.set_model(0, base)
     mpc.set_model(1, stiff)
@@ -158,7 +161,7 @@ def test_vectorised_lift_matches_the_library():
 def test_units_sharing_a_model_get_the_same_matrices(models):
     ms, meas = models
     a = make(ms, n=6)            # one set_model call per unit
-    b = FarmMpc(np.full(6, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, SCHEMA, "test"))
+    b = FarmMpc(np.full(6, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate(QP_ONLY, SCHEMA, "test"))
     b.set_model([0, 3], ms[0])   # group calls only
     b.set_model(range(1, 6, 3), ms[1])
     b.set_model(np.array([2, 5]), ms[2])
@@ -203,7 +206,7 @@ def test_the_over_speed_bound_applies_where_omega_upper_bound_says(models):
     w, v, pm, pp = measurement(meas)
 
     def run(mode, om_max, p_hi=None):
-        mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, om_max, 0.045, validate({}, SCHEMA, "test"))
+        mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, om_max, 0.045, validate(QP_ONLY, SCHEMA, "test"))
         for i in range(3):
             mpc.set_model(i, ms[i])
         # over-frequency: P down, rotors speed up
@@ -227,22 +230,40 @@ def test_the_over_speed_bound_applies_where_omega_upper_bound_says(models):
     assert np.all(over_res[1:] > 0.02) and np.all(s_res[1:] < 1e-9)
 
 
-def test_the_cost_split_adds_up_to_the_objective(models):
-    """cost_terms (eq. 22, rho_move, rho_dev, slack) at the solution equal OSQP's objective
-    plus the constant terms it leaves out (those of omega_0, the previous P_ref and P_MPPT)."""
+@pytest.mark.parametrize("rho_baseline", [0.0, 0.5])
+def test_the_cost_split_adds_up_to_the_objective(models, rho_baseline):
+    """cost_terms (eq. 22, rho_move, rho_dev, slack, and the baseline term when rho_baseline
+    weighs it) at the solution equal OSQP's objective plus the constant terms it leaves out
+    (those of omega_0, the previous P_ref and P_MPPT)."""
     ms, meas = models
-    mpc = make(ms)
+    mpc = make(ms, rho_baseline=rho_baseline)
     w, v, pm, pp = measurement(meas)
+    for k in range(50):   # a history whose MPPT orders follow the speed at 1.5 pu/pu
+        mpc.mppt_slope.update(w + 0.01 * np.sin(k / 3.0), pm + 0.015 * np.sin(k / 3.0))
     r = mpc.step(w, v, pm, pp, -0.1, 0.2)
     c = r.cost_terms
-    assert all(x >= -1e-9 for x in c.values()) and c["omega"] > 0 and c["dev"] > 0
-    # the constant OSQP drops: omega term's free part, rho_move pp^2 and rho_dev sum len pm^2
+    assert all(c[k] >= -1e-9 for k in Objective.TERMS) and c["omega"] > 0 and c["dev"] > 0
+    assert ("baseline" in c) is (rho_baseline > 0)
+    # the constant OSQP drops: omega term's free part, rho_move pp^2 and rho_dev sum len pm^2,
+    # the baseline term's free part
     z = r._prediction
     P0 = np.zeros_like(z[5])
     free = MpcResult(r.p_ref_pu, r.status, 0, 0.0, 0.0, 0.0, "", False, _prediction=(*z[:5], P0),
-                     _costs=(mpc.objective, w, pp, pm, np.zeros(len(w)))).cost_terms
+                     _costs=(*r._costs[:5], r._costs[5])).cost_terms
     total = sum(c.values())
-    assert total == pytest.approx(r.objective + free["omega"] + free["move"] + free["dev"], rel=1e-6)
+    constant = free["omega"] + free["move"] + free["dev"] + free.get("baseline", 0.0)
+    assert total == pytest.approx(r.objective + constant, rel=1e-6)
+
+
+def test_the_mppt_slope_is_the_orders_regression_on_the_speed_and_zero_until_the_speed_moves():
+    from wfc_ros.core.mpc import MpptSlope
+    s = MpptSlope(3)
+    for k in range(400):
+        w = np.array([1.0 + 0.02 * np.sin(k / 5.0), 1.2, 0.9 + 0.01 * np.cos(k / 7.0)])
+        got = s.update(w, np.array([0.5 + 1.4 * (w[0] - 1.0), 1.0, 0.3 - 2.0 * (w[2] - 0.9)]))
+    assert got[0] == pytest.approx(1.4, rel=1e-6)      # the order follows the speed
+    assert got[1] == 0.0                               # held at rated: nothing to tell
+    assert got[2] == 0.0                               # a negative slope is not an MPPT law: clipped
 
 
 def test_headroom_bounds_p_ref_and_saturates_when_the_reserve_runs_out(models):
@@ -302,7 +323,7 @@ def test_an_arx_unit_is_predicted_from_its_own_delays_beside_sdmd_units(models):
     w, p = simulate(sc)
     v = sc.v_mps[:, 0]
     arx = fit_arx(w[:, 0], p[:, 0], v, 5)
-    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate({}, SCHEMA, "test"))
+    mpc = FarmMpc(np.full(3, 75.0), 0.1, 1.12, 0.7, 1.3, 0.045, validate(QP_ONLY, SCHEMA, "test"))
     mpc.set_model(0, arx)
     for i in (1, 2):
         mpc.set_model(i, ms[i])

@@ -77,6 +77,7 @@ MPC_PARAMS = (
     Param("rho_move", 1e-2, "1/pu^2", "regularisation on P_ref moves (strict convexity, conditioning)", "our choice", lo=0.0),
     Param("rho_dev", 3.0, "1/(pu^2 step)", "regularisation on P_ref - P_MPPT per step: a unique split among units the models cannot tell apart", "development seeds 2-6 (bench/select_rho_dev.py, docs/results.md): 3 ties with 1 on gamma and polishes every 150-turbine step (bench/qp_conditioning.py)", lo=0.0),
     Param("rho_dev_reserve", 30.0, "1/(pu^2 step)", "rho_dev of a unit that holds a reserve (its P_ref - deloaded order)", "development seeds 2-6 of the damped grid with a 10 % reserve (bench/select_rho_dev.py, docs/results.md): the lowest mean gamma of 1, 3, 10, 30, 100; 3 gives 25 % more", lo=0.0),
+    Param("rho_baseline", 0.0, "1/pu", "weight of the farm's predicted loss of its own MPPT orders: each unit's slope of P_MPPT in omega (estimated from its measurements) times its predicted speed change, rating-weighted, summed over the horizon (0: the paper's cost)", "experiments/baseline_pricing", lo=0.0, research="experiments/baseline_pricing"),
     Param("slack_quadratic", 1e4, "1/pu^2", "quadratic penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("slack_linear", 1e2, "1/pu", "linear penalty of the rotor-speed bound slack", "our choice", lo=0.0),
     Param("omega_upper_bound", "deloaded_units", "", "where the QP bounds over-speed (the upper side of eq. 27): deloaded_units (units that hold a reserve, whose speed controller runs them up to omega_max and pitches there), all_units (eq. 27 as printed), none. A unit at MPPT is held at rated speed by its own speed controller and pitch, below omega_max", "paper eq. 27; GE 2003 (sim_nodes/dfig.py). The models have no pitch: above rated wind they predict over-speeds the plant does not reach, and bounding those made OSQP slow (150 turbines); with a reserve the bound lowered gamma on development seeds 2-6 (docs/mpc.md)", choices=("deloaded_units", "all_units", "none"), research="experiments/omega_upper_bound"),
@@ -147,8 +148,8 @@ class MpcResult:
         rho_dev and the slack penalties; NaN when not solved. Computed on demand, off the step."""
         if self._prediction is None or self._costs is None:
             return {k: float("nan") for k in Objective.TERMS}
-        objective, omega0, pp, pm, slack = self._costs
-        return objective.split(omega0, self.predicted_omega_pu, pp, self._prediction[5], pm, slack)
+        objective, omega0, pp, pm, slack, bw = self._costs
+        return objective.split(omega0, self.predicted_omega_pu, pp, self._prediction[5], pm, slack, bw)
 
 
 class Objective:
@@ -162,6 +163,7 @@ class Objective:
     def __init__(self, values: dict, block_len: np.ndarray, rho_dev_pu: np.ndarray):
         self.w_omega, self.rho_move = float(values["weight_omega"]), float(values["rho_move"])
         self.slack_q, self.slack_l = float(values["slack_quadratic"]), float(values["slack_linear"])
+        self.rho_baseline = float(values.get("rho_baseline", 0.0))
         self.block_len, self.rho_dev = block_len, np.asarray(rho_dev_pu, float)
         nb = len(block_len)
         Db = np.eye(nb) - np.eye(nb, k=-1)
@@ -178,23 +180,66 @@ class Objective:
     def slack_hessian(self, n: int) -> np.ndarray:
         return np.full(n, 2.0 * self.slack_q)
 
-    def linear(self, Etd: np.ndarray, p_prev: np.ndarray, p_mppt: np.ndarray) -> np.ndarray:
+    def linear(self, Etd: np.ndarray, p_prev: np.ndarray, p_mppt: np.ndarray, baseline=None) -> np.ndarray:
         """The step's linear term q: E^T d (Etd, (units, blocks)) of eq. (22)'s increments from
-        the free response, the first move from the last P_ref, the deviation from P_MPPT; then
-        the slacks' linear penalty."""
+        the free response, the first move from the last P_ref, the deviation from P_MPPT, the
+        baseline loss (baseline: (weights, GM) of baseline_weights, or None); then the slacks'
+        linear penalty."""
         qP = 2.0 * self.w_omega * Etd
         qP[:, 0] -= 2.0 * self.rho_move * p_prev
         qP -= 2.0 * self.rho_dev[:, None] * self.block_len[None, :] * p_mppt[:, None]
+        if baseline is not None:
+            bw, GM = baseline
+            qP -= bw[:, None] * GM.sum(axis=1)
         return np.concatenate([qP.ravel(), np.full(len(p_prev), self.slack_l)])
 
-    def split(self, omega0, omega_pred, p_prev, P, p_mppt, slack) -> dict:
+    def baseline_weights(self, wn: np.ndarray, slope: np.ndarray) -> np.ndarray:
+        """Each unit's weight in the baseline term, rho_baseline w_i / W dP_MPPT,i / domega: the
+        term is - sum_i weight_i sum_t (omega_i,t - omega_i,0), the rating-weighted MPPT orders
+        the predicted speeds would take from the farm."""
+        return self.rho_baseline * wn * slope
+
+    def split(self, omega0, omega_pred, p_prev, P, p_mppt, slack, baseline_w=None) -> dict:
         """Each term's value at a solution (omega_pred (units, T), P (units, blocks))."""
         inc = np.diff(np.column_stack([omega0, omega_pred]), axis=1)
         moves = np.diff(np.column_stack([p_prev, P]), axis=1)
-        return {"omega": float(self.w_omega * np.sum(inc * inc)),
-                "move": float(self.rho_move * np.sum(moves * moves)),
-                "dev": float(np.sum(self.rho_dev[:, None] * self.block_len[None, :] * (P - p_mppt[:, None]) ** 2)),
-                "slack": float(self.slack_q * np.sum(slack * slack) + self.slack_l * np.sum(slack))}
+        out = {"omega": float(self.w_omega * np.sum(inc * inc)),
+               "move": float(self.rho_move * np.sum(moves * moves)),
+               "dev": float(np.sum(self.rho_dev[:, None] * self.block_len[None, :] * (P - p_mppt[:, None]) ** 2)),
+               "slack": float(self.slack_q * np.sum(slack * slack) + self.slack_l * np.sum(slack))}
+        if baseline_w is not None:
+            out["baseline"] = float(-np.sum(baseline_w[:, None] * (omega_pred - np.asarray(omega0)[:, None])))
+        return out
+
+
+class MpptSlope:
+    """Each unit's slope of its own MPPT order in its rotor speed, dP_MPPT/domega [pu/pu], from
+    the measurements alone: an exponentially weighted regression of P_MPPT on omega over about
+    WINDOW_STEPS steps, clipped to [0, MAX]; 0 while the speed has not moved enough
+    to tell (a unit that pitch holds at rated speed, whose order does not follow it)."""
+    WINDOW_STEPS = 600            # 60 s at 0.1 s
+    MAX = 5.0                     # pu/pu: the GE and NREL 5 MW MPPT curves are about 1.3-1.6
+    MIN_OMEGA_VAR = 1e-6          # pu^2: (1e-3 pu)^2
+
+    def __init__(self, n: int):
+        self.a = 1.0 / self.WINDOW_STEPS
+        self.mean_w = self.mean_p = None
+        self.var_w = np.zeros(n)
+        self.cov_wp = np.zeros(n)
+
+    def update(self, omega_pu, p_mppt_pu) -> np.ndarray:
+        w, p = np.asarray(omega_pu, float), np.asarray(p_mppt_pu, float)
+        if self.mean_w is None:
+            self.mean_w, self.mean_p = w.copy(), p.copy()
+        else:
+            dw, dp, a = w - self.mean_w, p - self.mean_p, self.a
+            self.mean_w += a * dw
+            self.mean_p += a * dp
+            self.var_w = (1.0 - a) * (self.var_w + a * dw * dw)
+            self.cov_wp = (1.0 - a) * (self.cov_wp + a * dw * dp)
+        ok = self.var_w > self.MIN_OMEGA_VAR
+        slope = np.divide(self.cov_wp, self.var_w, out=np.zeros_like(self.var_w), where=ok)
+        return np.clip(slope, 0.0, self.MAX)
 
 
 class StepBounds(NamedTuple):
@@ -290,6 +335,7 @@ class FarmMpc:
         self._dirty = True
         self._stacks = None
         self.history = MeasurementHistory()   # the units' latest samples, which their states come from
+        self.mppt_slope = MpptSlope(n)        # each unit's dP_MPPT/domega, for rho_baseline
         self._depth = 0                       # samples of it the models' states need
         self._polished = False
         nc = len(self.check)
@@ -498,7 +544,9 @@ class FarmMpc:
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
         Etd = np.einsum("nbk,nk->nb", st.Kz, z0) + st.kv * vv[:, None] - st.k0 * omega[:, None]
-        q = self.objective.linear(Etd, pp, pm)
+        slope = self.mppt_slope.update(omega, pm)
+        bw = self.objective.baseline_weights(self.wn, slope) if self.objective.rho_baseline > 0.0 else None
+        q = self.objective.linear(Etd, pp, pm, None if bw is None else (bw, st.GM))
         lo, hi, req_b, lo_b0, hi_b0, saturated = self._constraint_bounds(st, z0, vv, pm, pp, delta_f_hz,
                                                                         kdf_pu_per_hz, bounds)
         self.refresh()  # set up, or new model matrices, if needed
@@ -516,7 +564,7 @@ class FarmMpc:
         return MpcResult(p0, status, iters, elapsed, obj, err, "", saturated, polished=self._polished,
                          unmodelled=tuple(np.flatnonzero(st.pinned).tolist()) if st.pinned is not None else (),
                          _prediction=(st.Fz, st.fv, st.GM, z0, vv, P.copy()),
-                         _costs=(self.objective, omega, pp, pm, x[n * nb:].copy()))
+                         _costs=(self.objective, omega, pp, pm, x[n * nb:].copy(), bw))
 
     def _constraint_bounds(self, st, z0, vv, pm, pp, delta_f_hz, kdf, bounds: StepBounds):
         """The step's l and u: the droop requirement per block, saturated at what the bounds and
