@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from conftest import PAPER_CASE, wait_for
+from wfc_ros.tools.graph import up_exit_code   # the run's verdict, as wfc chaos judges it: a hung DDS teardown after the summary is not a failed run
 
 
 def scenario(tmp_path, name="sc.yaml", **sections):
@@ -47,7 +48,7 @@ def test_up_runs_the_case_study_and_records_everything(tmp_path):
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 2.0})
     r = wfc("up", str(sc), "--out", str(out))
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert up_exit_code(r.returncode, out) == 0, r.stderr[-3000:]
     assert "the grid finished its duration" in r.stderr
     s = json.loads((out / "up_summary.json").read_text())
     assert s["exit_code"] == 0 and s["grid_samples_seen"] == 21 and s["mpc_steps_seen"] == 21
@@ -77,7 +78,7 @@ def test_up_runs_each_andes_case(tmp_path, case):
     sc.write_text(yaml.safe_dump(doc))
     out = tmp_path / "run"
     r = wfc("up", str(sc), "--out", str(out))
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert up_exit_code(r.returncode, out) == 0, r.stderr[-3000:]
     s = json.loads((out / "up_summary.json").read_text())
     assert s["exit_code"] == 0 and s["grid_samples_seen"] == 21 and s["mpc_steps_seen"] == 21
     assert s["mpc_fallbacks_seen"] == 0 and s["bag_topics"]["/grid/state"]["count"] == 21
@@ -106,7 +107,7 @@ def test_ctrl_c_stops_every_child_finalises_the_bag_and_exits_0(tmp_path):
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-    assert p.returncode == 0, err[-3000:]
+    assert up_exit_code(p.returncode, out) == 0, err[-3000:]
     assert "interrupted: stopping the graph" in err
     assert not children_alive(out)
     s = json.loads((out / "up_summary.json").read_text())
@@ -135,7 +136,7 @@ def test_a_child_that_dies_is_reported_and_the_exit_code_says_so(tmp_path):
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-    assert p.returncode == 1
+    assert up_exit_code(p.returncode, out) == 1
     assert "node 'turbine_group_2' exited with code -9" in err
     assert not children_alive(out)
     assert (out / "bag" / "metadata.yaml").exists()
@@ -150,7 +151,7 @@ def test_a_node_that_fails_to_start_is_reported_with_its_reason(tmp_path):
                                                                     "/x/g3.json"]}, grid={"duration_s": 0.0})
     r = wfc("up", str(sc), "--out", str(out), timeout=120)
     assert "no restarts left" in r.stderr
-    assert r.returncode == 1
+    assert up_exit_code(r.returncode, out) == 1
     assert "node 'identification' exited with code 2" in r.stderr
     assert "/nonexistent/g1.json" in r.stderr  # the node's own message, from its log
     assert not children_alive(out)
@@ -278,7 +279,7 @@ def test_deactivated_or_silent_mpc_turbines_fall_back_after_the_timeout(tmp_path
         finally:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
-    assert p.returncode == 0
+    assert up_exit_code(p.returncode, out) == 0
     assert not children_alive(out)
     assert np.isfinite([k for _, k, _ in modes]).all()
 
@@ -336,7 +337,7 @@ def test_a_warm_up_without_history_shows_no_error(tmp_path):
     out = tmp_path / "run"
     sc = scenario(tmp_path, grid={"duration_s": 8.0, "real_time": True})
     r = wfc("up", str(sc), "--out", str(out), "--no-history", "--no-bag")
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert up_exit_code(r.returncode, out) == 0, r.stderr[-3000:]
     s = json.loads((out / "up_summary.json").read_text())
     assert s["mpc_fallbacks_seen"] == s["mpc_steps_seen"] > 60   # droop allocation throughout
     assert "ERROR" not in s["health"].values(), s["health"]
@@ -350,7 +351,6 @@ def test_a_hung_dds_teardown_of_the_launching_process_is_bounded_and_its_verdict
     bound: a close that hangs ends the process by SIGALRM within that bound, and up_exit_code
     takes the verdict from the summary (what `wfc chaos` counts); without a summary, the signal."""
     from wfc_ros.ros.node_util import TEARDOWN_TIMEOUT_S
-    from wfc_ros.tools.graph import up_exit_code
     code = ("import sys, time; from pathlib import Path; from wfc_ros.tools.graph import Children, Session\n"
             "class Hung(Session):\n"
             "    def __init__(self): self.ch = Children(Path(sys.argv[1]))\n"

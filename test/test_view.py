@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from conftest import PAPER_CASE, ROOT
+from wfc_ros.tools.graph import up_exit_code
 from wfc_ros.tools.view_client import FoxgloveClient
 
 def free_port() -> int:
@@ -82,7 +83,7 @@ def test_a_client_sees_the_running_graph_as_the_bag_records_it(tmp_path):
         response = c.decode("/view/farm_response")
         c.close()
         _, err = up.communicate(timeout=120)
-    assert up.returncode == 0, err[-3000:]
+    assert up_exit_code(up.returncode, out) == 0, err[-3000:]     # a hung DDS teardown after the summary is no failure
     assert len(grid) >= 5 and len(p_ref) >= 5 and len(response) >= 5
     bag = recorded(out / "bag", "/grid/state")
     for m in grid:
