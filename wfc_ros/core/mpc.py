@@ -544,8 +544,9 @@ class FarmMpc:
         # objective vector from the free response (eq. 29 lift, then eq. 26), through the
         # per-model maps of set_model (the (N, T) free response itself is not needed)
         Etd = np.einsum("nbk,nk->nb", st.Kz, z0) + st.kv * vv[:, None] - st.k0 * omega[:, None]
-        slope = self.mppt_slope.update(omega, pm)
-        bw = self.objective.baseline_weights(self.wn, slope) if self.objective.rho_baseline > 0.0 else None
+        bw = None   # the research term's weights (rho_baseline); the paper's cost has none
+        if self.objective.rho_baseline > 0.0:
+            bw = self.objective.baseline_weights(self.wn, self.mppt_slope.update(omega, pm))
         q = self.objective.linear(Etd, pp, pm, None if bw is None else (bw, st.GM))
         lo, hi, req_b, lo_b0, hi_b0, saturated = self._constraint_bounds(st, z0, vv, pm, pp, delta_f_hz,
                                                                         kdf_pu_per_hz, bounds)
