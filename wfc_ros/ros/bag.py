@@ -218,6 +218,12 @@ def _previous_splits(path: Path) -> dict:
 VIEW_CHANNELS_FILE = "view_channels.mcap"   # the live view's derived channels beside a bag (bag_tools)
 
 
+def bag_files(bag_dir: Path) -> list:
+    """The bag's own .mcap files in a directory, in split order (view_channels.mcap left out)."""
+    return sorted((f for f in Path(bag_dir).glob("*.mcap") if f.name != VIEW_CHANNELS_FILE),
+                  key=lambda f: (len(f.name), f.name))
+
+
 class BagError(ValueError):
     pass
 
@@ -275,7 +281,7 @@ def _locate(bag: Path, problems: list) -> tuple[list, dict | None]:
             problems.append(f"{meta_file}: malformed ({exc!r}); using the .mcap files in {bag}")
     elif not meta_file.exists():
         problems.append(f"{bag}: no metadata.yaml; reading the .mcap files directly")
-    found = sorted((f for f in bag.glob("*.mcap") if f.name != VIEW_CHANNELS_FILE), key=lambda f: (len(f.name), f.name))
+    found = bag_files(bag)
     if not found:
         raise BagError(f"{bag}: no .mcap file")
     return found, meta

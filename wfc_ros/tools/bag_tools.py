@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wfc_ros.ros.bag import VIEW_CHANNELS_FILE, BagContents, deserialize
+from wfc_ros.ros.bag import VIEW_CHANNELS_FILE, BagContents, bag_files, deserialize
 
 GRID_TYPE = "msg_schemas/msg/GridState"
 GROUP_TYPE = "msg_schemas/msg/TurbineGroupState"
@@ -16,8 +16,7 @@ STATUS_TYPE = "msg_schemas/msg/MpcStatus"
 
 
 def info(bag: BagContents) -> dict:
-    f = (sorted(p for p in Path(bag.path).glob("*.mcap") if p.name != VIEW_CHANNELS_FILE) if Path(bag.path).is_dir()
-         else [Path(bag.path)])
+    f = bag_files(bag.path) if Path(bag.path).is_dir() else [Path(bag.path)]
     topics = bag.topics()
     t0 = min((t["first_ns"] for t in topics.values()), default=0)
     t1 = max((t["last_ns"] for t in topics.values()), default=0)
